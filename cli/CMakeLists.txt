@@ -1,0 +1,11 @@
+add_executable(kneebench
+  main.c
+  cmd_default.c
+  # --- command sources (one line each) ---
+)
+target_include_directories(kneebench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kneebench PRIVATE
+  kb_core
+  # --- stage libraries (one line each) ---
+)
+set_target_properties(kneebench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

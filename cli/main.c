@@ -1,0 +1,112 @@
+/* main.c - `kneebench` entry point: dispatches to a subcommand and turns its
+ * status into the exit code. It is the only place that decides exit codes. */
+#define _POSIX_C_SOURCE 200809L
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "kb_cli.h"
+#include "kb_log.h"
+#include "kb_util.h"
+
+typedef struct command {
+    const char *name;
+    int (*fn)(int argc, char **argv, kb_error *err);
+    const char *summary;
+} command;
+
+static const command commands[] = {
+    /* --- commands (one line each, in pipeline order) --- */
+    {NULL, NULL, NULL},
+};
+
+const char kb_cli_common_help[] =
+    "\nCommon options:\n"
+    "  -h, --help     show this help and exit\n"
+    "  -q, --quiet    print only errors\n"
+    "  -v, --verbose  print debugging detail (and where in the source an error was raised)\n"
+    "\nExit codes: 0 success, 1 failure, 2 bad input or usage, 3 the solver did not converge.\n";
+
+int kb_cli_common_option(int opt)
+{
+    switch (opt) {
+    case 'h': return KB_CLI_HELP;
+    case 'q': kb_log_set_level(KB_LOG_ERROR); return KB_CLI_HANDLED;
+    case 'v': kb_log_set_level(KB_LOG_DEBUG); return KB_CLI_HANDLED;
+    default: return KB_CLI_NOT_COMMON;
+    }
+}
+
+void kb_cli_print_help(const char *text)
+{
+    fputs(text, stdout);
+    fputs(kb_cli_common_help, stdout);
+}
+
+int kb_cli_usage_error(kb_error *err, const char *cmd, const char *fmt, ...)
+{
+    char buf[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    return kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "%s: %s; see 'kneebench %s --help'",
+                        cmd, buf, cmd);
+}
+
+static void print_main_help(void)
+{
+    printf("kneebench %s - a pre-clinical test bench for total knee arthroplasty designs\n\n"
+           "Usage: kneebench [COMMAND] [OPTIONS]\n\n"
+           "Loads a TKA design (parametric or CAD meshes) with standardized in-vivo tibial\n"
+           "forces and a prescribed flexion angle, solves the quasi-static contact model of\n"
+           "femoral component, PE insert and patellar button, and writes kinematics, contact\n"
+           "forces and pressures. All lengths are mm, forces N, moments Nm, angles degrees.\n\n"
+           "Commands:\n",
+           kb_version());
+    for (const command *c = commands; c->name; c++)
+        printf("  %-10s %s\n", c->name, c->summary);
+    printf("\nRun 'kneebench COMMAND --help' for the options of one command.\n"
+           "\nGlobal options:\n"
+           "  -h, --help     show this help\n"
+           "  --version      print the version and git revision\n"
+           "\nExit codes: 0 success, 1 failure, 2 bad input or usage, 3 the solver did not converge.\n"
+           "\nThe built-in load cycles are SYNTHETIC stand-ins shaped after published peaks,\n"
+           "not measured data: results made from them are not a validation.\n");
+}
+
+int main(int argc, char **argv)
+{
+    kb_error err = {0};
+    int rc;
+    if (argc >= 2 && (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h") || !strcmp(argv[1], "help"))) {
+        print_main_help();
+        return 0;
+    }
+    if (argc >= 2 && (!strcmp(argv[1], "--version") || !strcmp(argv[1], "version"))) {
+        printf("kneebench %s (git %s)\n", kb_version(), kb_git_revision());
+        return 0;
+    }
+    const command *found = NULL;
+    if (argc >= 2 && argv[1][0] != '-') {
+        for (const command *c = commands; c->name; c++)
+            if (!strcmp(c->name, argv[1]))
+                found = c;
+        if (!found) {
+            fprintf(stderr, "kneebench: error: unknown command '%s'; run 'kneebench --help' for the list\n", argv[1]);
+            return KB_EINPUT;
+        }
+        rc = found->fn(argc - 1, argv + 1, &err);
+    } else {
+        rc = kb_cmd_default(argc, argv, &err);
+    }
+    if (rc != KB_OK) {
+        if (err.message[0])
+            kb_log_error("%s", err.message);
+        else
+            kb_log_error("%s", kb_status_name(rc));
+        if (err.src_file)
+            kb_log_debug("(raised at %s:%d)", err.src_file, err.src_line);
+    }
+    return rc;
+}
