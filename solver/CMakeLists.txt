@@ -2,6 +2,11 @@
 # links only what it exercises. Sources are listed explicitly.
 
 # --- study (study files, libcyaml) ---
+add_library(kb_study STATIC
+  kb_study_defaults.c
+)
+target_include_directories(kb_study PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kb_study PUBLIC kb_core)
 
 # --- loads (load cycles: readers and the synthetic stand-in) ---
 
