@@ -1,0 +1,145 @@
+/* kb_state.h - the per-step state of one run: written by the solver, read by
+ * render/ and report/. This is the only coupling between the stages.
+ *
+ * Files of one run directory:
+ *   state.h5        HDF5: provenance attributes, the component meshes, one
+ *                   row per step of every scalar/vector quantity below, the
+ *                   body poses and the per-triangle pressure fields;
+ *   state.xdmf      XDMF 3 time series over state.h5 for ParaView;
+ *   timeseries.csv  one row per step, units in the column names.
+ * Frames: everything is in the tibia frame T (mm, N, Nm, deg in files) unless
+ * the name says otherwise; the insert is fixed in T, the femur and patella
+ * move (poses below map body coordinates to T: x_T = R x_body + t).
+ * Sign conventions (MODEL.md section 2): F_tf is the force that the femur
+ * exerts on the insert (compression negative z) and FB/Mref the load file's
+ * force-on-tray values, so in equilibrium F_tf == FB.
+ *
+ * Lifecycle: kb_state_writer_create / _append_step / _finish /
+ * kb_state_writer_destroy(&w); kb_state_reader_open / _read_step /
+ * kb_state_reader_destroy(&r). Destroy accepts NULL and sets the pointer to
+ * NULL. The writer copies what it is given; the caller keeps ownership.
+ */
+#ifndef KB_STATE_H
+#define KB_STATE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "kb_error.h"
+
+/* Converged reason of one step (PETSc style: > 0 converged, < 0 failed). */
+typedef enum kb_step_reason {
+    KB_STEP_CONVERGED = 1,
+    KB_STEP_NOT_SOLVED = 0,
+    KB_STEP_MAX_ITERATIONS = -1,
+    KB_STEP_DIVERGED = -2,
+    KB_STEP_SINGULAR = -3
+} kb_step_reason;
+
+/* Short name of a reason ("converged", "max-iterations", ...). */
+const char *kb_step_reason_name(int reason);
+
+/* A triangle mesh as stored in the state file (mm, body frame). */
+typedef struct kb_state_mesh {
+    size_t n_vertices, n_triangles;
+    const double *vertices;   /* n_vertices x 3 */
+    const int32_t *triangles; /* n_triangles x 3 */
+} kb_state_mesh;
+
+enum { KB_BODY_FEMUR = 0, KB_BODY_INSERT = 1, KB_BODY_PATELLA = 2, KB_BODY_COUNT = 3 };
+
+/* Run-level description (provenance). Strings are copied by the writer. */
+typedef struct kb_run_info {
+    const char *program_version;
+    const char *git_revision;
+    const char *study_name;
+    const char *study_text;      /* the resolved study file (YAML) */
+    const char *cycle_name;
+    const char *load_source;     /* load file name or "built-in synthetic" */
+    uint64_t load_hash;
+    int synthetic;               /* 1 = synthetic stand-in loads */
+    int with_patella;            /* 0 = no-patella model */
+    double body_weight_N;
+    int n_steps;                 /* steps planned (rows = n_steps + 1 incl. step 0) */
+    kb_state_mesh mesh[KB_BODY_COUNT];
+    /* which component triangles carry the pressure fields (n entries each) */
+    size_t n_insert_faces, n_patella_faces;
+    const int32_t *insert_faces;  /* indices into mesh[KB_BODY_INSERT] triangles */
+    const int32_t *patella_faces; /* indices into mesh[KB_BODY_PATELLA] triangles */
+} kb_run_info;
+
+/* Everything of MODEL.md section 8 at one step. Plain data. */
+typedef struct kb_step_state {
+    int step;
+    double time_s, cycle_pct, flexion_deg;
+    int reason;                  /* kb_step_reason */
+    int iterations;
+    double residual;             /* final residual norm (N, N*mm scaled) */
+    int tendon_clamped;          /* 1: F_z^P would be < 0, set to 0 (MODEL.md 5) */
+    double unknowns[12];         /* tibia x,y,z (mm); femur varus-valgus, int-ext (deg);
+                                    patella x,y,z (mm, F frame), rotations (deg); F^Q (N) */
+    /* poses in T: x_T = R x_body + t; R row-major */
+    double femur_R[9], femur_t[3];
+    double patella_R[9], patella_t[3];
+    /* clinical kinematics */
+    double ap_medial_mm, ap_lateral_mm;      /* femoral AP of the lowest condyle points, + posterior */
+    double femoral_rotation_deg;             /* about tibial z, medial (internal) + */
+    double varus_valgus_deg;
+    double tibia_mm[3];
+    double patella_flexion_deg, patella_spin_deg, patella_tilt_deg, patella_shift_mm;
+    /* forces (N) and moments (Nm), T frame */
+    double F_tf[3], F_tf_medial[3], F_tf_lateral[3];
+    double FB[3];
+    double M[3], Mref[3];
+    double F_pf[3];
+    double F_patellar_tendon, F_quadriceps, F_mcl, F_lcl;
+    double Fr[3], FG;
+    double reaction_moment_tibia_Nm[3];      /* constraint moments holding the tibia's rotations */
+    double reaction_flexion_moment_Nm;       /* moment driving the prescribed flexion */
+    /* contact summary */
+    double area_mm2[3];                      /* medial, lateral, patellofemoral */
+    double p_max_MPa[3], p_mean_MPa[3];
+    double cop_mm[3][3];                     /* centres of pressure (medial, lateral in T; pf in T) */
+    /* fields, n_insert_faces and n_patella_faces long (MPa); may be NULL on write for zeros */
+    const float *insert_pressure_MPa;
+    const float *patella_pressure_MPa;
+} kb_step_state;
+
+typedef struct kb_state_writer kb_state_writer;
+
+/* Creates dir/state.h5 (and later state.xdmf, timeseries.csv) in an existing
+ * directory, writing the provenance and meshes. */
+int kb_state_writer_create(const char *dir, const kb_run_info *info, kb_state_writer **out,
+                           kb_error *err);
+
+/* Appends one step (steps must come in order 0, 1, 2, ...). */
+int kb_state_writer_append(kb_state_writer *w, const kb_step_state *s, kb_error *err);
+
+/* Writes the closing attributes (complete = 1 when every planned step
+ * converged, steps written, wall time), state.xdmf and timeseries.csv, and
+ * closes the files. */
+int kb_state_writer_finish(kb_state_writer *w, int complete, double wall_time_s, kb_error *err);
+
+/* Releases the writer (closing files without finishing if needed). */
+void kb_state_writer_destroy(kb_state_writer **w);
+
+typedef struct kb_state_reader kb_state_reader;
+
+/* Opens dir/state.h5 (or a path to a .h5 file). Fails with KB_EINPUT and a
+ * clear message for a missing or corrupt file. */
+int kb_state_reader_open(const char *path, kb_state_reader **out, kb_error *err);
+
+/* Run information; strings and meshes stay owned by the reader. Also
+ * reports n_steps_written and complete through the extra fields. */
+const kb_run_info *kb_state_reader_info(const kb_state_reader *r);
+int kb_state_reader_steps(const kb_state_reader *r);   /* rows written */
+int kb_state_reader_complete(const kb_state_reader *r);
+double kb_state_reader_wall_time(const kb_state_reader *r);
+
+/* Reads step i into s. The pressure arrays point into reader-owned buffers
+ * valid until the next read or destroy. */
+int kb_state_reader_read_step(kb_state_reader *r, int i, kb_step_state *s, kb_error *err);
+
+void kb_state_reader_destroy(kb_state_reader **r);
+
+#endif
