@@ -37,8 +37,8 @@ find_library(KB_LIBM m)
 
 # ---------------------------------------------------------------- stages
 add_subdirectory(core)
-add_subdirectory(solver)
 add_subdirectory(state)
+add_subdirectory(solver)
 add_subdirectory(cli)
 
 if(KB_BUILD_TESTS)

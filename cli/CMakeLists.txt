@@ -2,10 +2,14 @@ add_executable(kneebench
   main.c
   cmd_default.c
   # --- command sources (one line each) ---
+  cmd_loads.c
+  cmd_config.c
 )
 target_include_directories(kneebench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kneebench PRIVATE
   kb_core
   # --- stage libraries (one line each) ---
+  kb_loads
+  kb_study
 )
 set_target_properties(kneebench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -49,4 +49,12 @@ int kb_cmd_run(int argc, char **argv, kb_error *err);
 int kb_cmd_verify(int argc, char **argv, kb_error *err);
 int kb_cmd_default(int argc, char **argv, kb_error *err);
 
+/* Solves the cycles of a study (cycle: NULL = the study's, "all", or one
+ * name) into out (NULL = study outputs.dir or out/<name>); fills up to
+ * KB_CYCLE_COUNT + KB_MAX_CYCLES summaries. Shared by run and the default job. */
+struct kb_cycle_summary;
+struct kb_study;
+int kb__run_study(const struct kb_study *study, const char *cycle, const char *out, int force,
+                  struct kb_cycle_summary *sums, int *n_sums, kb_error *err);
+
 #endif

@@ -17,6 +17,8 @@ typedef struct command {
 
 static const command commands[] = {
     /* --- commands (one line each, in pipeline order) --- */
+    {"config", kb_cmd_config, "print or check study files (config --defaults prints every key)"},
+    {"loads", kb_cmd_loads, "synthesize, convert and check load cycles"},
     {NULL, NULL, NULL},
 };
 

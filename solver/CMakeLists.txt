@@ -2,14 +2,40 @@
 # links only what it exercises. Sources are listed explicitly.
 
 # --- study (study files, libcyaml) ---
+pkg_check_modules(CYAML REQUIRED IMPORTED_TARGET libcyaml)
+pkg_check_modules(YAML REQUIRED IMPORTED_TARGET yaml-0.1)
 add_library(kb_study STATIC
   kb_study_defaults.c
+  kb_study.c
+  kb_study_schema.c
 )
 target_include_directories(kb_study PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kb_study PUBLIC kb_core)
+target_link_libraries(kb_study PUBLIC kb_core PRIVATE PkgConfig::CYAML PkgConfig::YAML)
 
 # --- loads (load cycles: readers and the synthetic stand-in) ---
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
+pkg_check_modules(LIBXML2 REQUIRED IMPORTED_TARGET libxml-2.0)
+add_library(kb_loads STATIC
+  kb_loads.c
+  kb_loads_csv.c
+  kb_loads_akf.c
+  kb_loads_xlsx.c
+  kb_loads_synth.c
+)
+target_include_directories(kb_loads PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kb_loads PUBLIC kb_core kb_study PRIVATE PkgConfig::LIBZIP PkgConfig::LIBXML2)
 
 # --- geometry (parametric implant, meshes, distance queries) ---
 
 # --- model (rigid-body equilibrium solver) ---
+if(TARGET kb_geometry AND TARGET kb_loads AND TARGET kb_state)
+add_library(kb_model STATIC
+  kb_model.c
+  kb_model_solve.c
+  kb_model_output.c
+  kb_run.c
+  kb_verify.c
+)
+target_include_directories(kb_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kb_model PUBLIC kb_core kb_study kb_loads kb_geometry kb_state)
+endif()

@@ -2,8 +2,9 @@
  *
  * A study is plain data, filled from a YAML study file (kb_study_load) or
  * from the built-in defaults (kb_study_defaults). Every field has a default;
- * in a study file every key is optional and a zero/absent value means
- * "default". Units are in the field names: mm, deg, N, N_per_mm, MPa.
+ * in a study file every key is optional: an absent key takes its default, a
+ * present key is taken literally (so `friction: 0` is frictionless and
+ * `render: false` turns rendering off). Units are in the field names: mm, deg, N, N_per_mm, MPa.
  * docs/study.md describes every key; `kneebench config --defaults` prints a
  * complete commented study file.
  *
@@ -135,7 +136,7 @@ typedef struct kb_solver_settings {
     kb_solver_mode mode;             /* "rigid" (default) or "deformable" */
     kb_load_split load_split;        /* "coupled" (default) or "lagged" */
     int max_iterations;              /* Newton iterations per step, default 50 */
-    double force_tolerance_N;        /* residual norm for convergence, default 1e-3 */
+    double force_tolerance_N;        /* residual norm for convergence, default 0.01 */
     double friction_slip_mm;         /* regularisation of Coulomb friction, default 0.01 */
     int max_bisections;              /* step bisection depth, default 6 */
 } kb_solver_settings;

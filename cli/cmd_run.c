@@ -1,0 +1,155 @@
+/* cmd_run.c - `kneebench run`: solve the cycles of a study and write states. */
+#include <stdio.h>
+#include <string.h>
+
+#include "kb_cli.h"
+#include "kb_geometry.h"
+#include "kb_log.h"
+#include "kb_run.h"
+#include "kb_study.h"
+
+static const char help[] =
+    "Usage: kneebench run [STUDY.yaml] [--cycle NAME|all] [--out DIR] [--force] [--no-render]\n\n"
+    "Solves the quasi-static knee model (rigid elastic-foundation contact) for every\n"
+    "step of each load cycle and writes, per cycle, DIR/<cycle>/state.h5, state.xdmf\n"
+    "(opens in ParaView) and timeseries.csv (one row per step, units in the header).\n"
+    "Without STUDY the built-in default study is used (generic UC implant, synthetic\n"
+    "loads). At the end a summary table is printed.\n\n"
+    "Options:\n"
+    "  -c, --cycle NAME  kneebend, sitdown, standup, walking, stairsup, stairsdown, or\n"
+    "                    all (default: the study's loads.cycles; the built-in study\n"
+    "                    has kneebend, sitdown, standup). Walking and stairs use the\n"
+    "                    no-patella model.\n"
+    "  -o, --out DIR     parent output directory (default out/<study name>)\n"
+    "  -f, --force       replace existing cycle directories\n"
+    "      --no-render   do not render images/videos (rendering is not built yet)\n\n"
+    "Examples:\n"
+    "  kneebench run                                 # default study, 3 cycles\n"
+    "  kneebench run examples/stiff-tendon.yaml --cycle kneebend --force\n"
+    "  kneebench run --cycle walking --out out/nopatella\n\n"
+    "A step that does not converge stops its cycle: the converged steps are written,\n"
+    "the directory holds a file INCOMPLETE, and the exit code is 3.\n";
+
+/* Collects the cycle list. */
+static int pick_cycles(const kb_study *study, const char *cycle, kb_cycle_spec *specs, int *n,
+                       kb_error *err)
+{
+    *n = 0;
+    if (!cycle) {
+        for (int i = 0; i < study->loads.n_cycles; i++)
+            specs[(*n)++] = study->loads.cycles[i];
+        return KB_OK;
+    }
+    if (!strcmp(cycle, "all")) {
+        for (int k = 0; k < KB_CYCLE_COUNT; k++) {
+            kb_cycle_spec s;
+            memset(&s, 0, sizeof s);
+            s.kind = (kb_cycle_kind)k;
+            strcpy(s.sheet, "Dat_HIGH100");
+            /* a cycle the study names keeps its file */
+            for (int i = 0; i < study->loads.n_cycles; i++)
+                if (study->loads.cycles[i].kind == s.kind)
+                    s = study->loads.cycles[i];
+            specs[(*n)++] = s;
+        }
+        return KB_OK;
+    }
+    kb_cycle_kind kind;
+    KB_CALL(kb_cycle_from_name(cycle, &kind, err));
+    kb_cycle_spec s;
+    memset(&s, 0, sizeof s);
+    s.kind = kind;
+    strcpy(s.sheet, "Dat_HIGH100");
+    for (int i = 0; i < study->loads.n_cycles; i++)
+        if (study->loads.cycles[i].kind == kind)
+            s = study->loads.cycles[i];
+    specs[(*n)++] = s;
+    return KB_OK;
+}
+
+int kb__run_study(const kb_study *study, const char *cycle, const char *out, int force,
+                  kb_cycle_summary *sums, int *n_sums, kb_error *err)
+{
+    kb_cycle_spec specs[KB_CYCLE_COUNT + KB_MAX_CYCLES];
+    int n = 0;
+    KB_CALL(pick_cycles(study, cycle, specs, &n, err));
+    char outbuf[KB_PATH_MAX + 8];
+    if (!out || !out[0]) {
+        if (study->outputs.dir[0])
+            snprintf(outbuf, sizeof outbuf, "%s", study->outputs.dir);
+        else
+            snprintf(outbuf, sizeof outbuf, "out/%s", study->name);
+        out = outbuf;
+    }
+    kb_implant *imp = NULL;
+    kb_log_info("building the implant (%s)", study->design.name);
+    KB_CALL(kb_implant_create(study, &imp, err));
+    int rc = KB_OK;
+    *n_sums = 0;
+    for (int i = 0; i < n; i++) {
+        kb_run_options opt = {.out_dir = out, .force = force, .write_state = 1};
+        kb_error cerr = {0};
+        int r = kb_run_cycle(study, imp, &specs[i], &opt, &sums[*n_sums], &cerr);
+        if (r == KB_OK || r == KB_ENOCONV) {
+            (*n_sums)++;
+            if (r == KB_OK)
+                kb_log_info("%s: wrote %s", sums[*n_sums - 1].cycle, sums[*n_sums - 1].dir);
+        }
+        if (r != KB_OK) {
+            if (rc == KB_OK) {
+                rc = r;
+                *err = cerr;
+            } else {
+                kb_log_error("%s", cerr.message);
+            }
+            if (r != KB_ENOCONV)
+                break;
+        }
+    }
+    kb_implant_destroy(&imp);
+    return rc;
+}
+
+int kb_cmd_run(int argc, char **argv, kb_error *err)
+{
+    static const struct option longopts[] = {
+        {"cycle", required_argument, NULL, 'c'},
+        {"out", required_argument, NULL, 'o'},
+        {"force", no_argument, NULL, 'f'},
+        {"no-render", no_argument, NULL, 'R'},
+        KB_CLI_COMMON_LONGOPTS,
+        {NULL, 0, NULL, 0},
+    };
+    const char *cycle = NULL, *out = NULL;
+    int force = 0, opt;
+    optind = 1;
+    while ((opt = getopt_long(argc, argv, "c:o:f" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
+        int common = kb_cli_common_option(opt);
+        if (common == KB_CLI_HELP) {
+            kb_cli_print_help(help);
+            return KB_OK;
+        }
+        if (common == KB_CLI_HANDLED)
+            continue;
+        switch (opt) {
+        case 'c': cycle = optarg; break;
+        case 'o': out = optarg; break;
+        case 'f': force = 1; break;
+        case 'R': break;
+        default: return kb_cli_usage_error(err, "run", "unknown option");
+        }
+    }
+    if (argc - optind > 1)
+        return kb_cli_usage_error(err, "run", "expected at most one study file, got %d", argc - optind);
+    kb_study study;
+    if (optind < argc)
+        KB_CALL(kb_study_load(argv[optind], &study, err));
+    else
+        kb_study_defaults(&study);
+    kb_cycle_summary sums[KB_CYCLE_COUNT + KB_MAX_CYCLES];
+    int n = 0;
+    int rc = kb__run_study(&study, cycle, out, force, sums, &n, err);
+    if (n > 0)
+        kb_run_print_summary(sums, n);
+    return rc;
+}

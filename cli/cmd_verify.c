@@ -1,0 +1,60 @@
+/* cmd_verify.c - `kneebench verify`: the verification table. */
+#include <stdio.h>
+
+#include "kb_cli.h"
+#include "kb_study.h"
+#include "kb_verify.h"
+
+static const char help[] =
+    "Usage: kneebench verify [STUDY.yaml] [--quick]\n\n"
+    "Runs the model's verification checks on the study's design (default: built-in)\n"
+    "and prints one row per check with its criterion and the measured value:\n"
+    "  - elastic foundation: rigid sphere (R 20 mm) on a flat 8 mm layer, force within\n"
+    "    1 %% and peak pressure within 2 %% of the analytic solution (linear and\n"
+    "    nonlinear law) at the study's mesh density;\n"
+    "  - analytic Jacobian against central finite differences at three knee-bend states;\n"
+    "  - every step of the synthetic knee bend converges, and F_tf = FB within 0.5 N;\n"
+    "  - a mirror-symmetric design under a symmetric load: zero varus-valgus,\n"
+    "    rotation and patellar shift;\n"
+    "  - mesh convergence: half the triangle size changes the peak PF force and the\n"
+    "    moment curves by < 2 %% (skipped with --quick);\n"
+    "  - the paper's lagged load split against the coupled one (reported).\n"
+    "Exit code 0 only if every judged check passes, 1 otherwise.\n\n"
+    "Options:\n"
+    "      --quick   skip the mesh-convergence run\n";
+
+int kb_cmd_verify(int argc, char **argv, kb_error *err)
+{
+    static const struct option longopts[] = {
+        {"quick", no_argument, NULL, 'Q'},
+        KB_CLI_COMMON_LONGOPTS,
+        {NULL, 0, NULL, 0},
+    };
+    kb_verify_options vo = {0};
+    int opt;
+    optind = 1;
+    while ((opt = getopt_long(argc, argv, KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
+        int common = kb_cli_common_option(opt);
+        if (common == KB_CLI_HELP) {
+            kb_cli_print_help(help);
+            return KB_OK;
+        }
+        if (common == KB_CLI_HANDLED)
+            continue;
+        if (opt == 'Q')
+            vo.quick = 1;
+        else
+            return kb_cli_usage_error(err, "verify", "unknown option");
+    }
+    kb_study study;
+    if (optind < argc)
+        KB_CALL(kb_study_load(argv[optind], &study, err));
+    else
+        kb_study_defaults(&study);
+    kb_verify_report rep;
+    KB_CALL(kb_verify_run(&study, &vo, &rep, err));
+    kb_verify_print(&rep, stdout);
+    if (!rep.all_passed)
+        return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "verify: some checks failed (see the table)");
+    return KB_OK;
+}

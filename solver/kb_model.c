@@ -1,0 +1,635 @@
+/* kb_model.c - residual and analytic Jacobian of the rigid-body knee model.
+ *
+ * Every force is applied through kb__add_point_force, which adds the
+ * generalized force Jp^T f of a force f acting on a body at point X (Jp is
+ * the body's point-velocity Jacobian at X) and its derivative
+ * Jp^T df + d(Jp^T) f. Elements only have to supply f and df/dq. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kb_model_internal.h"
+#include "kb_util.h"
+#include "kb_vec.h"
+
+enum { BODY_TIBIA = 0, BODY_FEMUR = 1, BODY_PATELLA = 2 };
+
+/* Kinematic quantities of one pose (built once per evaluation). */
+typedef struct kin {
+    double Rf[9];       /* femur rotation */
+    double C[3];        /* rotation centre */
+    double w_vv[3];     /* femur angular velocity per d(vv) */
+    double w_ie[3];     /* per d(ie) */
+    double dw_vv_die[3];/* derivative of w_vv with respect to ie */
+    const double *t;    /* tibia translation */
+    const double *c;    /* patella origin */
+    const double *Q;    /* patella orientation */
+    int nq;
+} kin;
+
+typedef double jac3[3][KB_NQ];
+
+void kb__femur_rotation(double R[9], double flex, double vv, double ie)
+{
+    double Rx[9], Ry[9], Rz[9];
+    kb__rot_x(Rx, flex);
+    kb__rot_y(Ry, vv);
+    kb__rot_z(Rz, ie);
+    kb__m_mul(R, Ry, Rx);
+    kb__m_mul(R, Rz, R);
+}
+
+static void kin_init(kin *k, const kb_model *m, const kb_pose *p)
+{
+    kb__femur_rotation(k->Rf, m->flex, p->vv, p->ie);
+    kb__v_copy(k->C, m->implant->landmarks.rotation_centre);
+    kb__v_set(k->w_vv, -sin(p->ie), cos(p->ie), 0.0);
+    kb__v_set(k->w_ie, 0.0, 0.0, 1.0);
+    kb__v_set(k->dw_vv_die, -cos(p->ie), -sin(p->ie), 0.0);
+    k->t = p->tibia;
+    k->c = p->patella_c;
+    k->Q = p->patella_Q;
+    k->nq = m->n;
+}
+
+static void femur_point(const kin *k, const double a[3], double X[3])
+{
+    double d[3];
+    kb__v_sub(d, a, k->C);
+    kb__m_mul_v(X, k->Rf, d);
+    kb__v_add(X, X, k->C);
+}
+
+static void patella_point(const kin *k, const double a[3], double X[3])
+{
+    kb__m_mul_v(X, k->Q, a);
+    kb__v_add(X, X, k->c);
+}
+
+/* Point-velocity Jacobian of body b at ground point X. */
+static void point_jacobian(const kin *k, int body, const double X[3], jac3 J)
+{
+    memset(J, 0, sizeof(jac3));
+    if (body == BODY_TIBIA) {
+        J[0][KB_Q_TIBIA_X] = J[1][KB_Q_TIBIA_Y] = J[2][KB_Q_TIBIA_Z] = 1.0;
+    } else if (body == BODY_FEMUR) {
+        double r[3], a[3], b[3];
+        kb__v_sub(r, X, k->C);
+        kb__v_cross(a, k->w_vv, r);
+        kb__v_cross(b, k->w_ie, r);
+        for (int i = 0; i < 3; i++) {
+            J[i][KB_Q_FEMUR_VV] = a[i];
+            J[i][KB_Q_FEMUR_IE] = b[i];
+        }
+    } else {
+        double r[3];
+        kb__v_sub(r, X, k->c);
+        for (int i = 0; i < 3; i++)
+            J[i][KB_Q_PATELLA_X + i] = 1.0;
+        /* dX = delta x r = -[r]x delta */
+        J[0][KB_Q_PATELLA_RX] = 0.0;   J[0][KB_Q_PATELLA_RY] = r[2];  J[0][KB_Q_PATELLA_RZ] = -r[1];
+        J[1][KB_Q_PATELLA_RX] = -r[2]; J[1][KB_Q_PATELLA_RY] = 0.0;   J[1][KB_Q_PATELLA_RZ] = r[0];
+        J[2][KB_Q_PATELLA_RX] = r[1];  J[2][KB_Q_PATELLA_RY] = -r[0]; J[2][KB_Q_PATELLA_RZ] = 0.0;
+    }
+}
+
+/* Adds the generalized force of force f acting on body b at ground point X,
+ * whose motion is dX = dXdq dq, and (J != NULL) its derivative given
+ * df = dfdq dq. */
+static void add_point_force(const kin *k, int body, const double X[3], jac3 dXdq,
+                            const double f[3], jac3 dfdq, double *R, double *J)
+{
+    const int n = k->nq;
+    jac3 Jp;
+    point_jacobian(k, body, X, Jp);
+    int lo, hi;
+    if (body == BODY_TIBIA) { lo = 0; hi = 3; }
+    else if (body == BODY_FEMUR) { lo = 3; hi = 5; }
+    else { lo = 5; hi = 11; }
+    for (int r = lo; r < hi; r++)
+        R[r] += Jp[0][r] * f[0] + Jp[1][r] * f[1] + Jp[2][r] * f[2];
+    if (!J)
+        return;
+    for (int r = lo; r < hi; r++) {
+        double a0 = Jp[0][r], a1 = Jp[1][r], a2 = Jp[2][r];
+        if (a0 == 0.0 && a1 == 0.0 && a2 == 0.0)
+            continue;
+        double *row = J + (size_t)r * n;
+        for (int c = 0; c < n; c++)
+            row[c] += a0 * dfdq[0][c] + a1 * dfdq[1][c] + a2 * dfdq[2][c];
+    }
+    if (body == BODY_FEMUR) {
+        /* d/dq of (w_j x (X - C)) . f with f fixed: (f x w_j) . dX, plus dw_vv/die. */
+        double fw[3];
+        kb__v_cross(fw, f, k->w_vv);
+        double *row = J + (size_t)KB_Q_FEMUR_VV * n;
+        for (int c = 0; c < n; c++)
+            row[c] += fw[0] * dXdq[0][c] + fw[1] * dXdq[1][c] + fw[2] * dXdq[2][c];
+        double r[3], a[3];
+        kb__v_sub(r, X, k->C);
+        kb__v_cross(a, k->dw_vv_die, r);
+        row[KB_Q_FEMUR_IE] += kb__v_dot(a, f);
+        kb__v_cross(fw, f, k->w_ie);
+        row = J + (size_t)KB_Q_FEMUR_IE * n;
+        for (int c = 0; c < n; c++)
+            row[c] += fw[0] * dXdq[0][c] + fw[1] * dXdq[1][c] + fw[2] * dXdq[2][c];
+    } else if (body == BODY_PATELLA) {
+        /* d((X - c) x f) = (dX - dc) x f = -[f]x (dX - dc) */
+        for (int c = 0; c < n; c++) {
+            double v0 = dXdq[0][c], v1 = dXdq[1][c], v2 = dXdq[2][c];
+            if (c == KB_Q_PATELLA_X) v0 -= 1.0;
+            if (c == KB_Q_PATELLA_Y) v1 -= 1.0;
+            if (c == KB_Q_PATELLA_Z) v2 -= 1.0;
+            /* -(f x v) */
+            J[(size_t)KB_Q_PATELLA_RX * n + c] -= f[1] * v2 - f[2] * v1;
+            J[(size_t)KB_Q_PATELLA_RY * n + c] -= f[2] * v0 - f[0] * v2;
+            J[(size_t)KB_Q_PATELLA_RZ * n + c] -= f[0] * v1 - f[1] * v0;
+        }
+    }
+}
+
+/* Elastic-foundation pressure (MPa) and its derivative for penetration d
+ * into a layer of thickness h (MODEL.md 7). */
+static double ef_pressure(const kb_model *m, double d, double h, double *dp)
+{
+    if (m->contact_law == KB_CONTACT_LINEAR) {
+        *dp = m->ef_modulus / h;
+        return m->ef_modulus * d / h;
+    }
+    /* -K ln(1 - d/h), continued linearly beyond 0.95 h to stay finite. */
+    double r = d / h;
+    if (r < 0.95) {
+        *dp = m->ef_modulus / (h - d);
+        return -m->ef_modulus * log(1.0 - r);
+    }
+    double p0 = -m->ef_modulus * log(0.05), s = m->ef_modulus / (0.05 * h);
+    *dp = s;
+    return p0 + s * (d - 0.95 * h);
+}
+
+/* One PE contact element of body pe (tibia or patella) at ground point X
+ * against the femur. Returns the pressure (0 when not in contact); adds
+ * forces; writes the total force on the PE in f_out. */
+static double contact_element(kb_model *m, const kin *k, int pe, const double X[3], double area,
+                              double h, const double prev_ref[3], double *R, double *J,
+                              double f_out[3])
+{
+    double y[3], d3[3], phi, g[3], H[9];
+    kb__v_sub(d3, X, k->C);
+    kb__mt_mul_v(y, k->Rf, d3);
+    kb__v_add(y, y, k->C);
+    kb_distance_eval(m->implant->femur_distance, y, &phi, g, J ? H : NULL);
+    f_out[0] = f_out[1] = f_out[2] = 0.0;
+    if (phi >= 0.0)
+        return 0.0;
+    const int n = k->nq;
+    double d = -phi, dp;
+    double p = ef_pressure(m, d, h, &dp);
+    double mvec[3];
+    kb__m_mul_v(mvec, k->Rf, g);
+    double f[3];
+    kb__v_scale(f, mvec, p * area);
+
+    /* Friction: slip of the femur relative to the PE since the last
+     * converged step, regularised Coulomb. prev_ref is the PE-frame position
+     * the femoral material point at y had then, expressed as a ground vector
+     * difference v (see kb_model_solve.c for how it is formed). */
+    double v[3] = {0, 0, 0}, vt[3] = {0, 0, 0}, s[3] = {0, 0, 0}, rho = 1.0;
+    int fric = m->friction > 0.0 && m->have_prev;
+    double Yp[3], Mprev[9];
+    if (fric) {
+        /* Previous ground position of the femoral material point y. */
+        double Rp[9], dy[3];
+        kb__femur_rotation(Rp, m->prev_flex, m->prev.vv, m->prev.ie);
+        kb__v_sub(dy, y, k->C);
+        kb__m_mul_v(Yp, Rp, dy);
+        kb__v_add(Yp, Yp, k->C);
+        if (pe == BODY_TIBIA) {
+            /* v = x_i - (Yp - t_prev), x_i = X - t */
+            for (int i = 0; i < 3; i++)
+                v[i] = (X[i] - k->t[i]) - (Yp[i] - m->prev.tibia[i]);
+            /* dv = -Rp dy */
+            memcpy(Mprev, Rp, sizeof Mprev);
+        } else {
+            /* v = Q (x_P - Qp^T (Yp - c_prev)) = (X - c) - Q Qp^T (Yp - c_prev) */
+            double QQp[9], w[3], u[3];
+            kb__m_identity(QQp);
+            double Qt[9];
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++)
+                    Qt[3 * i + j] = m->prev.patella_Q[3 * j + i];
+            kb__m_mul(QQp, k->Q, Qt);
+            kb__v_sub(w, Yp, m->prev.patella_c);
+            kb__m_mul_v(u, QQp, w);
+            for (int i = 0; i < 3; i++)
+                v[i] = (X[i] - k->c[i]) - u[i];
+            kb__m_mul(Mprev, QQp, Rp);
+        }
+        (void)prev_ref;
+        double vm = kb__v_dot(v, mvec);
+        for (int i = 0; i < 3; i++)
+            vt[i] = v[i] - vm * mvec[i];
+        rho = sqrt(kb__v_dot(vt, vt) + m->slip_eps * m->slip_eps);
+        double fr = m->friction * p * area / rho;
+        for (int i = 0; i < 3; i++) {
+            s[i] = vt[i] / rho;
+            f[i] += fr * vt[i];
+        }
+    }
+
+    jac3 dXA, dXB, df;
+    if (J) {
+        point_jacobian(k, pe, X, dXA);
+        point_jacobian(k, BODY_FEMUR, X, dXB);
+        /* dy = Rf^T (dXA - dXB); dd = -m . (dXA - dXB) */
+        jac3 dy, dm;
+        double dd[KB_NQ], RH[9], RHRt[9];
+        kb__m_mul(RH, k->Rf, H);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                RHRt[3 * i + j] = RH[3 * i] * k->Rf[3 * j] + RH[3 * i + 1] * k->Rf[3 * j + 1] +
+                                  RH[3 * i + 2] * k->Rf[3 * j + 2];
+        for (int c = 0; c < n; c++) {
+            double D[3] = {dXA[0][c] - dXB[0][c], dXA[1][c] - dXB[1][c], dXA[2][c] - dXB[2][c]};
+            double yy[3], mm[3];
+            kb__mt_mul_v(yy, k->Rf, D);
+            kb__m_mul_v(mm, RHRt, D);
+            for (int i = 0; i < 3; i++) {
+                dy[i][c] = yy[i];
+                dm[i][c] = mm[i];
+            }
+            dd[c] = -kb__v_dot(mvec, D);
+        }
+        double a[3], b[3];
+        kb__v_cross(a, k->w_vv, mvec);
+        kb__v_cross(b, k->w_ie, mvec);
+        for (int i = 0; i < 3; i++) {
+            dm[i][KB_Q_FEMUR_VV] += a[i];
+            dm[i][KB_Q_FEMUR_IE] += b[i];
+        }
+        for (int i = 0; i < 3; i++)
+            for (int c = 0; c < n; c++)
+                df[i][c] = area * (dp * dd[c] * mvec[i] + p * dm[i][c]);
+        if (fric) {
+            /* dv: tibia: -Mprev dy; patella: -[v]x delta - Mprev dy */
+            jac3 dv, dvt;
+            for (int c = 0; c < n; c++) {
+                double col[3] = {dy[0][c], dy[1][c], dy[2][c]}, o[3];
+                kb__m_mul_v(o, Mprev, col);
+                for (int i = 0; i < 3; i++)
+                    dv[i][c] = -o[i];
+            }
+            if (pe == BODY_PATELLA) {
+                /* -[v]x e_j for the rotation columns */
+                for (int j = 0; j < 3; j++) {
+                    double e[3] = {0, 0, 0}, o[3];
+                    e[j] = 1.0;
+                    kb__v_cross(o, v, e);
+                    for (int i = 0; i < 3; i++)
+                        dv[i][KB_Q_PATELLA_RX + j] -= o[i];
+                }
+            }
+            double vm = kb__v_dot(v, mvec);
+            for (int c = 0; c < n; c++) {
+                double dvc[3] = {dv[0][c], dv[1][c], dv[2][c]};
+                double dmc[3] = {dm[0][c], dm[1][c], dm[2][c]};
+                double t1 = kb__v_dot(mvec, dvc) + kb__v_dot(v, dmc);
+                for (int i = 0; i < 3; i++)
+                    dvt[i][c] = dvc[i] - mvec[i] * t1 - vm * dmc[i];
+            }
+            double mu = m->friction * area;
+            for (int c = 0; c < n; c++) {
+                double dvc[3] = {dvt[0][c], dvt[1][c], dvt[2][c]};
+                double sd = kb__v_dot(s, dvc);
+                for (int i = 0; i < 3; i++) {
+                    double ds = (dvc[i] - s[i] * sd) / rho;
+                    df[i][c] += mu * (s[i] * dp * dd[c] + p * ds);
+                }
+            }
+        }
+    }
+    add_point_force(k, pe, X, dXA, f, df, R, J);
+    double mf[3] = {-f[0], -f[1], -f[2]};
+    if (J)
+        for (int i = 0; i < 3; i++)
+            for (int c = 0; c < n; c++)
+                df[i][c] = -df[i][c];
+    add_point_force(k, BODY_FEMUR, X, dXA, mf, df, R, J);
+    kb__v_copy(f_out, f);
+    return p;
+}
+
+/* Tension-only linear spring from point XA on body a to point XB on body b.
+ * Writes the force on b (k (L - L0) n, n from B to A) and its derivative. */
+static double spring_force(const kin *k, int a, const double XA[3], int b, const double XB[3],
+                           double stiffness, double L0, double f_b[3], jac3 df_b, int want_J,
+                           double dir[3])
+{
+    double e[3];
+    kb__v_sub(e, XA, XB);
+    double L = kb__v_norm(e);
+    double nvec[3];
+    kb__v_scale(nvec, e, 1.0 / L);
+    kb__v_copy(dir, nvec);
+    double T = L > L0 ? stiffness * (L - L0) : 0.0;
+    kb__v_scale(f_b, nvec, T);
+    if (!want_J)
+        return T;
+    memset(df_b, 0, sizeof(jac3));
+    if (T <= 0.0)
+        return T;
+    jac3 JA, JB;
+    point_jacobian(k, a, XA, JA);
+    point_jacobian(k, b, XB, JB);
+    double Ks[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            Ks[3 * i + j] = stiffness * nvec[i] * nvec[j] + (T / L) * ((i == j) - nvec[i] * nvec[j]);
+    for (int c = 0; c < k->nq; c++) {
+        double de[3] = {JA[0][c] - JB[0][c], JA[1][c] - JB[1][c], JA[2][c] - JB[2][c]}, o[3];
+        kb__m_mul_v(o, Ks, de);
+        for (int i = 0; i < 3; i++)
+            df_b[i][c] = o[i];
+    }
+    return T;
+}
+
+static void add_scaled(double *R, double *J, int n, int row, const double *f, jac3 df, int comp,
+                       double s)
+{
+    R[row] += s * f[comp];
+    if (J)
+        for (int c = 0; c < n; c++)
+            J[(size_t)row * n + c] += s * df[comp][c];
+}
+
+/* Collaterals: femur epicondyle to tibial attachment. */
+static void add_collaterals(kb_model *m, const kin *k, double *R, double *J, int collect,
+                            double *FCz, double *dFCz)
+{
+    const kb_landmarks *lm = &m->implant->landmarks;
+    const double *fem[2] = {lm->mcl_femur, lm->lcl_femur};
+    const double *tib[2] = {lm->mcl_tibia, lm->lcl_tibia};
+    const double L0[2] = {m->L0_mcl, m->L0_lcl};
+    const int n = k->nq;
+    for (int s = 0; s < 2; s++) {
+        double XA[3], XB[3], f[3], dir[3];
+        jac3 df, dXA, dXB;
+        femur_point(k, fem[s], XA);
+        kb__v_add(XB, tib[s], k->t);
+        double T = spring_force(k, BODY_FEMUR, XA, BODY_TIBIA, XB, m->k_collateral, L0[s], f, df,
+                                J != NULL, dir);
+        if (J) {
+            point_jacobian(k, BODY_FEMUR, XA, dXA);
+            point_jacobian(k, BODY_TIBIA, XB, dXB);
+        }
+        double mf[3] = {-f[0], -f[1], -f[2]};
+        jac3 mdf;
+        if (J)
+            for (int i = 0; i < 3; i++)
+                for (int c = 0; c < n; c++)
+                    mdf[i][c] = -df[i][c];
+        add_point_force(k, BODY_FEMUR, XA, dXA, mf, mdf, R, J);
+        /* In the coupled split the tibia side is cancelled by F^r (see kb__model_eval). */
+        if (m->lagged)
+            add_point_force(k, BODY_TIBIA, XB, dXB, f, df, R, J);
+        *FCz += f[2];
+        if (J)
+            for (int c = 0; c < n; c++)
+                dFCz[c] += df[2][c];
+        if (collect) {
+            if (s == 0) m->sum.F_mcl = T; else m->sum.F_lcl = T;
+            kb__v_axpy(m->sum.FC, 1.0, f);
+            double mo[3];
+            kb__v_cross(mo, tib[s], f);
+            kb__v_axpy(m->sum.M_tibia_other, 1.0, mo);
+        }
+    }
+}
+
+/* Patellar tendon halves and quadriceps tendon halves. */
+static void add_tendons(kb_model *m, const kin *k, const kb_pose *p, double *R, double *J,
+                        int collect, double *FPz, double *dFPz)
+{
+    const kb_landmarks *lm = &m->implant->landmarks;
+    const int n = k->nq;
+    const double *pt_p[2] = {lm->pt_patella_medial, lm->pt_patella_lateral};
+    const double *pt_t[2] = {lm->tubercle_medial, lm->tubercle_lateral};
+    double FP[3] = {0, 0, 0};
+    for (int s = 0; s < 2; s++) {
+        double XA[3], XB[3], f[3], dir[3];
+        jac3 df, dXA, dXB;
+        patella_point(k, pt_p[s], XA);
+        kb__v_add(XB, pt_t[s], k->t);
+        double T = spring_force(k, BODY_PATELLA, XA, BODY_TIBIA, XB, m->k_pt_half, m->L0_pt[s], f,
+                                df, J != NULL, dir);
+        if (J) {
+            point_jacobian(k, BODY_PATELLA, XA, dXA);
+            point_jacobian(k, BODY_TIBIA, XB, dXB);
+        }
+        double mf[3] = {-f[0], -f[1], -f[2]};
+        jac3 mdf;
+        if (J)
+            for (int i = 0; i < 3; i++)
+                for (int c = 0; c < n; c++)
+                    mdf[i][c] = -df[i][c];
+        add_point_force(k, BODY_PATELLA, XA, dXA, mf, mdf, R, J);
+        if (m->lagged)
+            add_point_force(k, BODY_TIBIA, XB, dXB, f, df, R, J);
+        *FPz += f[2];
+        if (J)
+            for (int c = 0; c < n; c++)
+                dFPz[c] += df[2][c];
+        kb__v_axpy(FP, 1.0, f);
+        if (collect) {
+            m->sum.F_pt[s] = T;
+            kb__v_axpy(m->sum.FP, 1.0, f);
+            double mo[3];
+            kb__v_cross(mo, pt_t[s], f);
+            kb__v_axpy(m->sum.M_tibia_other, 1.0, mo);
+        }
+    }
+    if (collect) {
+        double nn = kb__v_norm(FP);
+        if (nn > 0)
+            kb__v_scale(m->sum.pt_dir, FP, 1.0 / nn);
+    }
+    /* Quadriceps: force F^Q/2 on each proximal-pole point towards its origin. */
+    const double *qt_p[2] = {lm->qt_patella_medial, lm->qt_patella_lateral};
+    const double *qo[2] = {lm->quad_origin_medial, lm->quad_origin_lateral};
+    for (int s = 0; s < 2; s++) {
+        double XA[3], XO[3], e[3], nvec[3], f[3];
+        jac3 df, dXA, dXO;
+        patella_point(k, qt_p[s], XA);
+        femur_point(k, qo[s], XO);
+        kb__v_sub(e, XO, XA);
+        double L = kb__v_norm(e);
+        kb__v_scale(nvec, e, 1.0 / L);
+        double F = 0.5 * p->quadriceps_N;
+        kb__v_scale(f, nvec, F);
+        if (J) {
+            point_jacobian(k, BODY_PATELLA, XA, dXA);
+            point_jacobian(k, BODY_FEMUR, XO, dXO);
+            for (int c = 0; c < n; c++) {
+                double de[3] = {dXO[0][c] - dXA[0][c], dXO[1][c] - dXA[1][c], dXO[2][c] - dXA[2][c]};
+                double nd = kb__v_dot(nvec, de);
+                for (int i = 0; i < 3; i++)
+                    df[i][c] = F / L * (de[i] - nvec[i] * nd);
+            }
+            for (int i = 0; i < 3; i++)
+                df[i][KB_Q_QUADRICEPS] += 0.5 * nvec[i];
+        }
+        add_point_force(k, BODY_PATELLA, XA, dXA, f, df, R, J);
+        double mf[3] = {-f[0], -f[1], -f[2]};
+        if (J)
+            for (int i = 0; i < 3; i++)
+                for (int c = 0; c < n; c++)
+                    df[i][c] = -df[i][c];
+        add_point_force(k, BODY_FEMUR, XO, dXO, mf, df, R, J);
+    }
+}
+
+static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int collect)
+{
+    const kb_implant *imp = m->implant;
+    const kb_contact_surface *ins = &imp->insert_surface;
+    double f[3];
+    for (size_t ci = 0; ci < m->n_cand_insert; ci++) {
+        int e = m->cand_insert[ci];
+        double X[3];
+        kb__v_add(X, ins->centroid + 3 * e, k->t);
+        double p = contact_element(m, k, BODY_TIBIA, X, ins->area[e], ins->thickness[e], NULL, R, J, f);
+        if (!collect || p <= 0.0)
+            continue;
+        m->p_insert[e] = (float)p;
+        int reg = ins->region[e] == KB_REGION_LATERAL ? 1 : 0;
+        if (ins->region[e] == KB_REGION_OTHER)
+            reg = ins->centroid[3 * e] > 0 ? 1 : 0;
+        kb__v_axpy(m->sum.F_region[reg], 1.0, f);
+        double mo[3];
+        kb__v_cross(mo, ins->centroid + 3 * e, f);
+        kb__v_axpy(m->sum.M_insert, 1.0, mo);
+        m->sum.area[reg] += ins->area[e];
+        if (p > m->sum.p_max[reg])
+            m->sum.p_max[reg] = p;
+        double pa = p * ins->area[e];
+        m->sum.normal_sum[reg] += pa;
+        kb__v_axpy(m->sum.cop_num[reg], pa, ins->centroid + 3 * e);
+    }
+    if (!m->with_patella)
+        return;
+    const kb_contact_surface *pat = &imp->patella_surface;
+    for (size_t ci = 0; ci < m->n_cand_patella; ci++) {
+        int e = m->cand_patella[ci];
+        double X[3];
+        patella_point(k, pat->centroid + 3 * e, X);
+        double p = contact_element(m, k, BODY_PATELLA, X, pat->area[e], pat->thickness[e], NULL, R, J, f);
+        if (!collect || p <= 0.0)
+            continue;
+        m->p_patella[e] = (float)p;
+        kb__v_axpy(m->sum.F_region[2], 1.0, f);
+        m->sum.area[2] += pat->area[e];
+        if (p > m->sum.p_max[2])
+            m->sum.p_max[2] = p;
+        double pa = p * pat->area[e], XT[3];
+        kb__v_sub(XT, X, k->t);
+        m->sum.normal_sum[2] += pa;
+        kb__v_axpy(m->sum.cop_num[2], pa, XT);
+    }
+}
+
+int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int collect)
+{
+    const int n = m->n;
+    kin k;
+    kin_init(&k, m, p);
+    memset(R, 0, sizeof(double) * (size_t)n);
+    if (J)
+        memset(J, 0, sizeof(double) * (size_t)n * (size_t)n);
+    if (collect) {
+        memset(&m->sum, 0, sizeof m->sum);
+        memset(m->p_insert, 0, sizeof(float) * m->implant->insert_surface.n);
+        if (m->implant->patella_surface.n)
+            memset(m->p_patella, 0, sizeof(float) * m->implant->patella_surface.n);
+    }
+    add_contacts(m, &k, R, J, collect);
+
+    double FCz = 0.0, FPz = 0.0, dFCz[KB_NQ] = {0}, dFPz[KB_NQ] = {0};
+    add_collaterals(m, &k, R, J, collect, &FCz, dFCz);
+    if (m->with_patella)
+        add_tendons(m, &k, p, R, J, collect, &FPz, dFPz);
+
+    /* Tibia: coupled split -> the tissue forces cancel against F^r, leaving
+     * F_contact + F^B; lagged split -> tissue forces (added above) plus the
+     * lagged F^r and the ground reaction. */
+    if (m->lagged) {
+        for (int i = 0; i < 3; i++)
+            R[i] += m->lag_Fr[i];
+        R[2] += m->ground_N;
+    } else {
+        for (int i = 0; i < 3; i++)
+            R[i] += m->FB[i];
+    }
+    if (m->with_patella) {
+        double *row = J ? J + (size_t)KB_Q_QUADRICEPS * n : NULL;
+        if (m->clamped) {
+            R[KB_Q_QUADRICEPS] = p->quadriceps_N - m->preload_N;
+            if (row)
+                row[KB_Q_QUADRICEPS] = 1.0;
+        } else if (m->lagged) {
+            R[KB_Q_QUADRICEPS] = FPz - m->lag_target;
+            if (row)
+                for (int c = 0; c < n; c++)
+                    row[c] = dFPz[c];
+        } else {
+            R[KB_Q_QUADRICEPS] = FPz + FCz + m->ground_N - m->FB[2];
+            if (row)
+                for (int c = 0; c < n; c++)
+                    row[c] = dFPz[c] + dFCz[c];
+        }
+    }
+    if (collect) {
+        /* flexion moment about the femoral flexion axis through C */
+        (void)0;
+    }
+    for (int i = 0; i < n; i++)
+        if (!isfinite(R[i]))
+            return -1;
+    return 0;
+}
+
+void kb__model_build_candidates(kb_model *m, const kb_pose *p)
+{
+    kin k;
+    kin_init(&k, m, p);
+    const kb_implant *imp = m->implant;
+    const kb_contact_surface *ins = &imp->insert_surface;
+    m->n_cand_insert = 0;
+    for (size_t e = 0; e < ins->n; e++) {
+        double X[3], d3[3], y[3], phi, g[3];
+        kb__v_add(X, ins->centroid + 3 * e, k.t);
+        kb__v_sub(d3, X, k.C);
+        kb__mt_mul_v(y, k.Rf, d3);
+        kb__v_add(y, y, k.C);
+        kb_distance_eval(imp->femur_distance, y, &phi, g, NULL);
+        if (phi < m->margin)
+            m->cand_insert[m->n_cand_insert++] = (int)e;
+    }
+    m->n_cand_patella = 0;
+    if (m->with_patella) {
+        const kb_contact_surface *pat = &imp->patella_surface;
+        for (size_t e = 0; e < pat->n; e++) {
+            double X[3], d3[3], y[3], phi, g[3];
+            patella_point(&k, pat->centroid + 3 * e, X);
+            kb__v_sub(d3, X, k.C);
+            kb__mt_mul_v(y, k.Rf, d3);
+            kb__v_add(y, y, k.C);
+            kb_distance_eval(imp->femur_distance, y, &phi, g, NULL);
+            if (phi < m->margin)
+                m->cand_patella[m->n_cand_patella++] = (int)e;
+        }
+    }
+    m->cand_pose = *p;
+    m->cand_flex = m->flex;
+    m->cand_valid = 1;
+}

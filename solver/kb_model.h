@@ -1,0 +1,106 @@
+/* kb_model.h - the rigid-body knee model of MODEL.md sections 3-8: residual,
+ * analytic Jacobian and the Newton solution of one load step.
+ *
+ * Unknowns q (12, index constants below): tibia translation t (mm, 3), femoral
+ * varus-valgus beta and internal-external rotation gamma about the fixed
+ * centre C (rad), patella position c (mm, ground frame) and a rotation
+ * increment (rad, spatial) applied multiplicatively to the patella
+ * orientation, and the quadriceps force F^Q (N). Flexion is prescribed.
+ * Femur rotation R_f = R_z(gamma) R_y(beta) R_x(flexion): flexion is positive
+ * about +x (lateral), beta about +y (anterior; + moves the lateral condyle
+ * distally), gamma about +z (+ = medial/internal femoral rotation).
+ * Ground = tibia frame at neutral: x_ground = x_T + t for tibia points,
+ * x_ground = R_f (x_F - C) + C for femur points, x_ground = Q x_P + c for
+ * patella points.
+ *
+ * The residual is the vector of generalized forces (principle of virtual
+ * work): tibia force balance (N), femur moment balance about C along the two
+ * free rotation axes (N mm), patella force (N) and moment (N mm) balance,
+ * and the tendon equation F_z^P + F_z^C + F^G - F_z^B = 0 (N) of MODEL.md
+ * section 5 (or F^Q = preload when the tendon cannot carry the target).
+ *
+ * Lifecycle: kb_model_create / kb_model_set_cycle / kb_model_solve_step /
+ * kb_model_destroy(&m). The model borrows the study, implant and cycle
+ * (they must outlive it).
+ */
+#ifndef KB_MODEL_H
+#define KB_MODEL_H
+
+#include "kb_error.h"
+#include "kb_geometry.h"
+#include "kb_loads.h"
+#include "kb_state.h"
+#include "kb_study.h"
+
+enum {
+    KB_Q_TIBIA_X = 0, KB_Q_TIBIA_Y, KB_Q_TIBIA_Z,
+    KB_Q_FEMUR_VV, KB_Q_FEMUR_IE,
+    KB_Q_PATELLA_X, KB_Q_PATELLA_Y, KB_Q_PATELLA_Z,
+    KB_Q_PATELLA_RX, KB_Q_PATELLA_RY, KB_Q_PATELLA_RZ,
+    KB_Q_QUADRICEPS,
+    KB_NQ
+};
+
+/* The configuration of the bodies (what Newton iterates on). */
+typedef struct kb_pose {
+    double tibia[3];      /* t, mm */
+    double vv, ie;        /* rad */
+    double patella_c[3];  /* ground, mm */
+    double patella_Q[9];  /* orientation, row-major, P -> ground */
+    double quadriceps_N;  /* F^Q */
+} kb_pose;
+
+/* Per-step statistics and outcome of kb_model_solve_step. */
+typedef struct kb_step_stats {
+    int reason;           /* kb_step_reason */
+    int iterations;       /* Newton iterations incl. sub-steps */
+    int bisections;       /* sub-steps used */
+    double residual;      /* scaled residual norm at the end */
+} kb_step_stats;
+
+typedef struct kb_model kb_model;
+
+/* Creates a model for the study and implant (rigid mode). with_patella = 0
+ * gives the paper's no-patella model (5 unknowns: t, beta, gamma). */
+int kb_model_create(const kb_study *study, const kb_implant *implant, int with_patella,
+                    kb_model **out, kb_error *err);
+
+/* Attaches a load cycle (resampled to the study's steps + 1 samples), sets
+ * the collateral slack lengths from step 0 (55/45 split, MODEL.md 4) and
+ * resets the state to the neutral pose. */
+int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err);
+
+/* Solves step i (0..n-1) starting from the previous converged pose, with
+ * line-searched Newton, then step bisection and pseudo-transient
+ * continuation. A numerical failure is not an error: it is reported in
+ * stats->reason; the function returns KB_OK unless something is broken. On
+ * success the model's current pose becomes the solution. */
+int kb_model_solve_step(kb_model *m, int i, kb_step_stats *stats, kb_error *err);
+
+/* Fills the outputs of the current (solved) step i into s (MODEL.md 8).
+ * Pressure arrays in s point into model-owned buffers valid until the next
+ * solve. */
+void kb_model_step_state(kb_model *m, int i, const kb_step_stats *stats, kb_step_state *s);
+
+/* Number of unknowns (12, or 5 without patella). */
+int kb_model_unknowns(const kb_model *m);
+
+/* Current pose (read/write access for tests and the verification). */
+kb_pose *kb_model_pose(kb_model *m);
+
+/* Evaluates the residual R (n) and, when J is not NULL, the analytic
+ * Jacobian (n x n row-major) at the current pose for step i's prescribed
+ * flexion and load. Exposed for the finite-difference check. */
+int kb_model_residual(kb_model *m, int i, double *R, double *J, kb_error *err);
+
+/* Applies an increment dq (n) to a pose (the patella rotation
+ * multiplicatively), as Newton does. */
+void kb_model_pose_add(const kb_model *m, kb_pose *p, const double *dq, double scale);
+
+/* Scaled residual norm used for convergence (moments divided by 50 mm). */
+double kb_model_residual_norm(const kb_model *m, const double *R);
+
+/* Releases the model; accepts NULL, sets *m to NULL. */
+void kb_model_destroy(kb_model **m);
+
+#endif

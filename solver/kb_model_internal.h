@@ -1,0 +1,83 @@
+/* kb_model_internal.h - the model's private state, shared by kb_model.c
+ * (residual and Jacobian), kb_model_solve.c (Newton) and kb_model_output.c. */
+#ifndef KB_MODEL_INTERNAL_H
+#define KB_MODEL_INTERNAL_H
+
+#include "kb_model.h"
+
+/* Contact and tissue summary of one evaluation (for the step outputs). */
+typedef struct kb__summary {
+    double F_region[3][3];   /* contact force on the PE by region (medial, lateral, patella), N */
+    double M_insert[3];      /* moment of the TF contact forces on the insert about T origin, N mm */
+    double area[3];          /* mm^2: medial, lateral, patellofemoral */
+    double p_max[3];         /* MPa */
+    double normal_sum[3];    /* sum of p*A per region, N */
+    double cop_num[3][3];    /* sum of p*A*x (T frame), N mm */
+    double F_mcl, F_lcl;     /* tension, N */
+    double F_pt[2];          /* tension of the medial/lateral tendon halves, N */
+    double FC[3], FP[3];     /* force of collaterals / patellar tendon on the tibia, N */
+    double pt_dir[3];        /* unit direction of the patellar tendon resultant (tibia -> patella) */
+    double M_tibia_other[3]; /* moment about T origin of tissue forces on the tibia, N mm */
+    double femur_flexion_moment; /* about the femoral flexion axis through C, N mm */
+} kb__summary;
+
+struct kb_model {
+    const kb_study *study;
+    const kb_implant *implant;
+    const kb_load_cycle *cycle;
+    int with_patella;
+    int n;                   /* unknowns: 12 or 5 */
+
+    /* parameters (internal units: mm, N, MPa) */
+    double ef_modulus;       /* K = (1-nu) E / ((1+nu)(1-2nu)) */
+    int contact_law;
+    double friction, slip_eps;
+    double k_collateral, L0_mcl, L0_lcl;
+    double k_pt_half, L0_pt[2];
+    double ground_N, preload_N;
+    double tol;
+    int max_iter, max_bisect;
+    int lagged;
+
+    /* current state */
+    kb_pose pose;            /* iterate / solution */
+    kb_pose prev;            /* last converged pose (friction reference) */
+    double prev_flex;        /* rad */
+    int have_prev;
+    int clamped;             /* F^Q held at the preload */
+    int tendon_target_negative;
+    /* prescribed at the evaluation */
+    double flex;             /* rad */
+    double FB[3];            /* N, F^B (on the tibia) */
+    /* lagged load split (from the previous step) */
+    double lag_FC[3], lag_FP_dir[3];
+    double lag_Fr[3];
+    double lag_target;
+
+    /* contact candidates */
+    int *cand_insert, *cand_patella;
+    size_t n_cand_insert, n_cand_patella;
+    kb_pose cand_pose;
+    double cand_flex;
+    int cand_valid;
+    double margin;
+
+    /* outputs of the last evaluation with collection on */
+    float *p_insert, *p_patella;     /* per contact-surface element */
+    float *field_insert, *field_patella; /* per pressure face (same order) */
+    kb__summary sum;
+};
+
+/* Evaluates R (and J when not NULL) at pose p for the prescribed flexion
+ * and load in m (m->flex, m->FB). When collect is set, fills m->sum and the
+ * element pressures. Returns 0, or -1 if a value is not finite. */
+int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int collect);
+
+/* Rebuilds the contact candidate lists around pose p (elements within
+ * m->margin of the femoral surface). */
+void kb__model_build_candidates(kb_model *m, const kb_pose *p);
+
+/* Femur rotation R_f = R_z(ie) R_y(vv) R_x(flex). */
+void kb__femur_rotation(double R[9], double flex, double vv, double ie);
+
+#endif

@@ -1,0 +1,459 @@
+/* kb_model_solve.c - model lifecycle and the per-step nonlinear solution:
+ * Newton with the analytic Jacobian and a backtracking line search, then
+ * step bisection, then pseudo-transient continuation. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kb_log.h"
+#include "kb_model_internal.h"
+#include "kb_util.h"
+#include "kb_vec.h"
+
+#define MOMENT_SCALE_MM 50.0
+
+int kb_model_create(const kb_study *study, const kb_implant *implant, int with_patella,
+                    kb_model **out, kb_error *err)
+{
+    *out = NULL;
+    KB_CHECK(err, implant && implant->femur_distance, KB_EFAIL, "internal: implant has no distance field");
+    KB_CHECK(err, !with_patella || implant->patella_surface.n > 0, KB_EINPUT,
+             "the patella model needs a patellar button mesh");
+    kb_model *m = kb_calloc(1, sizeof *m);
+    KB_CHECK(err, m, KB_EFAIL, "out of memory");
+    m->study = study;
+    m->implant = implant;
+    m->with_patella = with_patella;
+    m->n = with_patella ? KB_NQ : 5;
+    const kb_materials *mat = &study->materials;
+    double E = mat->pe_youngs_modulus_MPa, nu = mat->pe_poisson_ratio;
+    m->ef_modulus = (1.0 - nu) * E / ((1.0 + nu) * (1.0 - 2.0 * nu));
+    m->contact_law = mat->contact_law;
+    m->friction = mat->friction;
+    m->slip_eps = study->solver.friction_slip_mm;
+    m->k_collateral = study->soft_tissue.collateral_stiffness_N_per_mm;
+    m->k_pt_half = 0.5 * study->soft_tissue.patellar_tendon_stiffness_N_per_mm;
+    m->ground_N = study->loads.ground_reaction_N;
+    m->preload_N = study->soft_tissue.quadriceps_preload_N;
+    m->tol = study->solver.force_tolerance_N;
+    m->max_iter = study->solver.max_iterations;
+    m->max_bisect = study->solver.max_bisections;
+    m->lagged = study->solver.load_split == KB_SPLIT_LAGGED && with_patella;
+    m->margin = 1.0;
+    size_t ni = implant->insert_surface.n, np = implant->patella_surface.n;
+    m->cand_insert = kb_malloc(sizeof(int) * (ni ? ni : 1));
+    m->cand_patella = kb_malloc(sizeof(int) * (np ? np : 1));
+    m->p_insert = kb_calloc(ni ? ni : 1, sizeof(float));
+    m->p_patella = kb_calloc(np ? np : 1, sizeof(float));
+    if (!m->cand_insert || !m->cand_patella || !m->p_insert || !m->p_patella) {
+        kb_model_destroy(&m);
+        KB_FAIL(err, KB_EFAIL, "out of memory");
+    }
+    *out = m;
+    return KB_OK;
+}
+
+void kb_model_destroy(kb_model **pm)
+{
+    if (!pm || !*pm)
+        return;
+    kb_model *m = *pm;
+    kb_free(m->cand_insert);
+    kb_free(m->cand_patella);
+    kb_free(m->p_insert);
+    kb_free(m->p_patella);
+    kb_free(m);
+    *pm = NULL;
+}
+
+int kb_model_unknowns(const kb_model *m) { return m->n; }
+kb_pose *kb_model_pose(kb_model *m) { return &m->pose; }
+
+static void neutral_pose(const kb_model *m, kb_pose *p)
+{
+    memset(p, 0, sizeof *p);
+    kb__v_copy(p->patella_c, m->implant->landmarks.patella_origin);
+    kb__m_identity(p->patella_Q);
+    p->quadriceps_N = m->with_patella ? m->preload_N : 0.0;
+}
+
+static double deg2rad(double d) { return d * M_PI / 180.0; }
+
+/* Prescribed flexion (rad) and F^B at step i. */
+static void prescribe(kb_model *m, int i)
+{
+    m->flex = deg2rad(m->cycle->flexion_deg[i]);
+    kb_load_cycle_tibial_load(m->cycle, (size_t)i, m->FB);
+}
+
+int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err)
+{
+    KB_CHECK(err, cycle && cycle->n >= 2, KB_EINPUT, "load cycle has fewer than 2 samples");
+    m->cycle = cycle;
+    const kb_landmarks *lm = &m->implant->landmarks;
+    /* Collateral slack lengths at full extension (neutral pose), carrying
+     * F_z^B - F^G of the sample closest to full extension, 55/45. */
+    size_t iext = 0;
+    for (size_t i = 1; i < cycle->n; i++)
+        if (fabs(cycle->flexion_deg[i]) < fabs(cycle->flexion_deg[iext]))
+            iext = i;
+    double FB[3];
+    kb_load_cycle_tibial_load(cycle, iext, FB);
+    double Fz = FB[2] - m->ground_N;
+    if (Fz < 0.0)
+        Fz = 0.0;
+    double share = m->study->soft_tissue.collateral_medial_share;
+    const double *fem[2] = {lm->mcl_femur, lm->lcl_femur};
+    const double *tib[2] = {lm->mcl_tibia, lm->lcl_tibia};
+    double L0[2];
+    for (int s = 0; s < 2; s++) {
+        double e[3];
+        kb__v_sub(e, fem[s], tib[s]);
+        double L = kb__v_norm(e), nz = e[2] / L;
+        KB_CHECK(err, nz > 0.2, KB_EINPUT,
+                 "collateral ligament %s is nearly horizontal (n_z = %.2f): check the landmarks",
+                 s ? "LCL" : "MCL", nz);
+        double T = (s == 0 ? share : 1.0 - share) * Fz / nz;
+        L0[s] = L - T / m->k_collateral;
+    }
+    m->L0_mcl = L0[0];
+    m->L0_lcl = L0[1];
+    /* Patellar tendon slack at the neutral pose (includes d_PD). */
+    const double *pp[2] = {lm->pt_patella_medial, lm->pt_patella_lateral};
+    const double *tt[2] = {lm->tubercle_medial, lm->tubercle_lateral};
+    for (int s = 0; s < 2; s++) {
+        double a[3], e[3];
+        kb__v_add(a, pp[s], lm->patella_origin);
+        kb__v_sub(e, a, tt[s]);
+        m->L0_pt[s] = kb__v_norm(e);
+    }
+    neutral_pose(m, &m->pose);
+    m->pose.tibia[2] = 0.02;
+    m->pose.patella_c[1] -= 0.02;
+    m->have_prev = 0;
+    m->cand_valid = 0;
+    m->clamped = 0;
+    return KB_OK;
+}
+
+void kb_model_pose_add(const kb_model *m, kb_pose *p, const double *dq, double s)
+{
+    for (int i = 0; i < 3; i++)
+        p->tibia[i] += s * dq[KB_Q_TIBIA_X + i];
+    p->vv += s * dq[KB_Q_FEMUR_VV];
+    p->ie += s * dq[KB_Q_FEMUR_IE];
+    if (m->n < KB_NQ)
+        return;
+    for (int i = 0; i < 3; i++)
+        p->patella_c[i] += s * dq[KB_Q_PATELLA_X + i];
+    double w[3] = {s * dq[KB_Q_PATELLA_RX], s * dq[KB_Q_PATELLA_RY], s * dq[KB_Q_PATELLA_RZ]}, E[9];
+    kb__rot_exp(E, w);
+    kb__m_mul(p->patella_Q, E, p->patella_Q);
+    p->quadriceps_N += s * dq[KB_Q_QUADRICEPS];
+}
+
+double kb_model_residual_norm(const kb_model *m, const double *R)
+{
+    double s = 0.0;
+    for (int i = 0; i < m->n; i++) {
+        int moment = i == KB_Q_FEMUR_VV || i == KB_Q_FEMUR_IE || i == KB_Q_PATELLA_RX ||
+                     i == KB_Q_PATELLA_RY || i == KB_Q_PATELLA_RZ;
+        double v = moment ? R[i] / MOMENT_SCALE_MM : R[i];
+        s += v * v;
+    }
+    return sqrt(s);
+}
+
+int kb_model_residual(kb_model *m, int i, double *R, double *J, kb_error *err)
+{
+    KB_CHECK(err, m->cycle && i >= 0 && (size_t)i < m->cycle->n, KB_EINPUT, "step %d out of range", i);
+    prescribe(m, i);
+    if (!m->cand_valid)
+        kb__model_build_candidates(m, &m->pose);
+    KB_CHECK(err, kb__model_eval(m, &m->pose, R, J, 0) == 0, KB_EFAIL, "residual is not finite");
+    return KB_OK;
+}
+
+/* Solves A x = b (n x n, row-major, destroyed) by Gaussian elimination
+ * with row equilibration and partial pivoting. Returns -1 if singular. */
+static int dense_solve(int n, double *A, double *b)
+{
+    for (int i = 0; i < n; i++) {
+        double mx = 0.0;
+        for (int j = 0; j < n; j++)
+            mx = fmax(mx, fabs(A[i * n + j]));
+        if (mx == 0.0)
+            return -1;
+        for (int j = 0; j < n; j++)
+            A[i * n + j] /= mx;
+        b[i] /= mx;
+    }
+    for (int c = 0; c < n; c++) {
+        int piv = c;
+        for (int r = c + 1; r < n; r++)
+            if (fabs(A[r * n + c]) > fabs(A[piv * n + c]))
+                piv = r;
+        if (fabs(A[piv * n + c]) < 1e-13)
+            return -1;
+        if (piv != c) {
+            for (int j = 0; j < n; j++) {
+                double t = A[c * n + j];
+                A[c * n + j] = A[piv * n + j];
+                A[piv * n + j] = t;
+            }
+            double t = b[c];
+            b[c] = b[piv];
+            b[piv] = t;
+        }
+        for (int r = c + 1; r < n; r++) {
+            double f = A[r * n + c] / A[c * n + c];
+            if (f == 0.0)
+                continue;
+            for (int j = c; j < n; j++)
+                A[r * n + j] -= f * A[c * n + j];
+            b[r] -= f * b[c];
+        }
+    }
+    for (int r = n - 1; r >= 0; r--) {
+        double s = b[r];
+        for (int j = r + 1; j < n; j++)
+            s -= A[r * n + j] * b[j];
+        b[r] = s / A[r * n + r];
+    }
+    return 0;
+}
+
+/* Limits a Newton step to a trust box (mm, rad, N). */
+static void limit_step(const kb_model *m, double *dq)
+{
+    double s = 1.0;
+    for (int i = 0; i < m->n; i++) {
+        double lim;
+        if (i <= KB_Q_TIBIA_Z || (i >= KB_Q_PATELLA_X && i <= KB_Q_PATELLA_Z))
+            lim = 1.0;
+        else if (i == KB_Q_QUADRICEPS)
+            lim = fmax(500.0, 0.5 * fabs(m->pose.quadriceps_N));
+        else
+            lim = 0.05;
+        if (fabs(dq[i]) * s > lim)
+            s = lim / fabs(dq[i]);
+    }
+    for (int i = 0; i < m->n; i++)
+        dq[i] *= s;
+}
+
+/* Motion bound (mm) of the PE points relative to the femur since the
+ * candidate lists were built. */
+static double candidate_drift(const kb_model *m, const kb_pose *p)
+{
+    const kb_pose *c = &m->cand_pose;
+    double d = 0.0;
+    for (int i = 0; i < 3; i++)
+        d += fabs(p->tibia[i] - c->tibia[i]) + fabs(p->patella_c[i] - c->patella_c[i]);
+    double ang = fabs(m->flex - m->cand_flex) + fabs(p->vv - c->vv) + fabs(p->ie - c->ie);
+    double tr = 0.0;
+    for (int i = 0; i < 9; i++)
+        tr += fabs(p->patella_Q[i] - c->patella_Q[i]);
+    return d + 80.0 * ang + 40.0 * tr;
+}
+
+/* Newton from m->pose at the prescribed flexion/load already set.
+ * ptc > 0 adds pseudo-transient damping. Returns a kb_step_reason. */
+static int newton(kb_model *m, int *iters, double *res, int ptc)
+{
+    const int n = m->n;
+    double R[KB_NQ], J[KB_NQ * KB_NQ], dq[KB_NQ], Rt[KB_NQ];
+    double tau_inv = 1.0;
+    int max_it = ptc ? 4 * m->max_iter : m->max_iter;
+    for (int it = 0; it <= max_it; it++) {
+        if (!m->cand_valid || candidate_drift(m, &m->pose) > m->margin / 3.0)
+            kb__model_build_candidates(m, &m->pose);
+        if (kb__model_eval(m, &m->pose, R, J, 0) != 0)
+            return KB_STEP_DIVERGED;
+        double nr = kb_model_residual_norm(m, R);
+        *res = nr;
+        if (nr < m->tol)
+            return KB_STEP_CONVERGED;
+        if (it == max_it)
+            break;
+        (*iters)++;
+        for (int i = 0; i < n; i++)
+            dq[i] = -R[i];
+        if (ptc) {
+            /* (J - D/tau) dq = -R with D = |diag J|: damped towards small steps. */
+            for (int i = 0; i < n; i++)
+                J[i * n + i] -= tau_inv * (fabs(J[i * n + i]) + 1e-6);
+        }
+        if (dense_solve(n, J, dq) != 0)
+            return KB_STEP_SINGULAR;
+        limit_step(m, dq);
+        double alpha = 1.0, nt = INFINITY;
+        kb_pose trial;
+        for (int ls = 0; ls < 14; ls++) {
+            trial = m->pose;
+            kb_model_pose_add(m, &trial, dq, alpha);
+            if (kb__model_eval(m, &trial, Rt, NULL, 0) == 0) {
+                nt = kb_model_residual_norm(m, Rt);
+                if (nt <= (1.0 - 1e-4 * alpha) * nr || (ptc && nt < 10.0 * nr))
+                    break;
+            }
+            alpha *= 0.5;
+        }
+        if (!isfinite(nt))
+            return KB_STEP_DIVERGED;
+        if (nt > nr && !ptc)
+            return KB_STEP_DIVERGED;
+        m->pose = trial;
+        if (ptc)
+            tau_inv = fmax(tau_inv * fmin(nt / nr, 1.0) * 0.5, 0.0);
+        if (nr > 1e12)
+            return KB_STEP_DIVERGED;
+    }
+    return KB_STEP_MAX_ITERATIONS;
+}
+
+/* Carries the patella along with the femur when the flexion changes. */
+static void transport_patella(const kb_model *m, kb_pose *p, double flex_from, double flex_to)
+{
+    if (m->n < KB_NQ)
+        return;
+    double R0[9], R1[9], D[9];
+    kb__femur_rotation(R0, flex_from, p->vv, p->ie);
+    kb__femur_rotation(R1, flex_to, p->vv, p->ie);
+    double R0t[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            R0t[3 * i + j] = R0[3 * j + i];
+    kb__m_mul(D, R1, R0t);
+    const double *C = m->implant->landmarks.rotation_centre;
+    double r[3], o[3];
+    kb__v_sub(r, p->patella_c, C);
+    kb__m_mul_v(o, D, r);
+    kb__v_add(p->patella_c, o, C);
+    kb__m_mul(p->patella_Q, D, p->patella_Q);
+}
+
+/* Lagged load split (the paper's scheme): F^C and the tendon direction of
+ * the previous converged step. */
+static void update_lagged(kb_model *m)
+{
+    kb__summary *s = &m->sum;
+    double target = m->FB[2] - m->ground_N - s->FC[2];
+    m->lag_target = target > 0.0 ? target : 0.0;
+    double FP[3] = {0, 0, 0};
+    if (s->pt_dir[2] > 1e-6)
+        kb__v_scale(FP, s->pt_dir, m->lag_target / s->pt_dir[2]);
+    for (int i = 0; i < 3; i++)
+        m->lag_Fr[i] = m->FB[i] - s->FC[i] - FP[i];
+    m->lag_Fr[2] = 0.0;
+    m->lag_Fr[2] = m->FB[2] - m->ground_N - s->FC[2] - FP[2];
+}
+
+/* Solves at the prescribed values currently in m, with the clamp logic. */
+static int solve_here(kb_model *m, int *iters, double *res, int ptc)
+{
+    kb_pose start = m->pose;
+    int reason = newton(m, iters, res, ptc);
+    if (reason != KB_STEP_CONVERGED || !m->with_patella)
+        return reason;
+    /* Tendon clamp: the quadriceps cannot go below the preload; if the
+     * tendon target asks for less, hold F^Q at the preload (MODEL.md 5). */
+    if (!m->clamped && m->pose.quadriceps_N < m->preload_N) {
+        m->clamped = 1;
+        m->pose = start;
+        reason = newton(m, iters, res, ptc);
+    } else if (m->clamped) {
+        /* Release the clamp when the target is above what the preload gives. */
+        double R[KB_NQ];
+        m->clamped = 0;
+        kb__model_eval(m, &m->pose, R, NULL, 0);
+        double gap = R[KB_Q_QUADRICEPS]; /* F_z^P + F_z^C + F^G - F_z^B */
+        if (gap < 0.0) {
+            kb_pose keep = m->pose;
+            int r2 = newton(m, iters, res, ptc);
+            if (r2 != KB_STEP_CONVERGED || m->pose.quadriceps_N < m->preload_N) {
+                m->clamped = 1;
+                m->pose = keep;
+                reason = newton(m, iters, res, ptc);
+            } else {
+                reason = r2;
+            }
+        } else {
+            m->clamped = 1;
+        }
+    }
+    return reason;
+}
+
+static void interpolate_prescribed(kb_model *m, int i, double s, const double FB0[3], double flex0)
+{
+    prescribe(m, i);
+    m->flex = flex0 + s * (m->flex - flex0);
+    for (int k = 0; k < 3; k++)
+        m->FB[k] = FB0[k] + s * (m->FB[k] - FB0[k]);
+}
+
+int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
+{
+    KB_CHECK(err, m->cycle && i >= 0 && (size_t)i < m->cycle->n, KB_EINPUT, "step %d out of range", i);
+    memset(st, 0, sizeof *st);
+    double flex0 = m->have_prev ? m->prev_flex : deg2rad(m->cycle->flexion_deg[i]);
+    double FB0[3];
+    kb_load_cycle_tibial_load(m->cycle, (size_t)(i > 0 ? i - 1 : 0), FB0);
+    prescribe(m, i);
+    if (m->lagged) {
+        if (m->have_prev)
+            update_lagged(m);
+        else {
+            /* first step: ligaments carry F_z^B - F^G, tendon nothing */
+            m->lag_target = 0.0;
+            for (int k = 0; k < 3; k++)
+                m->lag_Fr[k] = 0.0;
+            m->lag_Fr[0] = m->FB[0];
+            m->lag_Fr[1] = m->FB[1];
+        }
+    }
+    kb_pose start = m->pose;
+    transport_patella(m, &m->pose, flex0, m->flex);
+    int reason = solve_here(m, &st->iterations, &st->residual, 0);
+
+    /* Step bisection between the last converged and the target values. */
+    if (reason != KB_STEP_CONVERGED && m->have_prev) {
+        int pieces = 2;
+        for (int level = 1; level <= m->max_bisect && reason != KB_STEP_CONVERGED; level++, pieces *= 2) {
+            m->pose = start;
+            double fprev = flex0;
+            reason = KB_STEP_CONVERGED;
+            for (int k = 1; k <= pieces && reason == KB_STEP_CONVERGED; k++) {
+                interpolate_prescribed(m, i, (double)k / pieces, FB0, flex0);
+                transport_patella(m, &m->pose, fprev, m->flex);
+                fprev = m->flex;
+                reason = solve_here(m, &st->iterations, &st->residual, 0);
+            }
+            st->bisections = level;
+        }
+        prescribe(m, i);
+    }
+    /* Pseudo-transient continuation as the last resort. */
+    if (reason != KB_STEP_CONVERGED) {
+        m->pose = start;
+        transport_patella(m, &m->pose, flex0, m->flex);
+        reason = solve_here(m, &st->iterations, &st->residual, 1);
+        if (reason == KB_STEP_CONVERGED)
+            reason = solve_here(m, &st->iterations, &st->residual, 0);
+    }
+    st->reason = reason;
+    if (reason != KB_STEP_CONVERGED) {
+        m->pose = start;
+        return KB_OK;
+    }
+    /* Final evaluation with collection (outputs, lagged split of the next step). */
+    double R[KB_NQ];
+    kb__model_eval(m, &m->pose, R, NULL, 1);
+    m->tendon_target_negative = m->with_patella &&
+                                (m->FB[2] - m->ground_N - m->sum.FC[2]) < 0.0;
+    m->prev = m->pose;
+    m->prev_flex = m->flex;
+    m->have_prev = 1;
+    return KB_OK;
+}

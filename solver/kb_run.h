@@ -1,0 +1,59 @@
+/* kb_run.h - one solver run of a study: every requested cycle solved step by
+ * step and written as a state directory (state.h5, state.xdmf,
+ * timeseries.csv) through an atomic output directory.
+ *
+ * Layout: <out>/<cycle>/ per cycle. A cycle directory appears only when its
+ * run finished: complete (every step converged) or, after a non-converged
+ * step, with what converged, the state's `complete` attribute 0 and a file
+ * INCOMPLETE naming the failed step. An existing directory is never
+ * replaced without force. */
+#ifndef KB_RUN_H
+#define KB_RUN_H
+
+#include "kb_error.h"
+#include "kb_geometry.h"
+#include "kb_study.h"
+
+/* Results of one cycle, for the summary table, verify and sweeps. */
+typedef struct kb_cycle_summary {
+    char cycle[KB_NAME_MAX];
+    char dir[KB_PATH_MAX];
+    int synthetic;
+    int with_patella;
+    int steps;                    /* steps attempted (rows incl. step 0) */
+    int converged;                /* rows that converged */
+    int complete;
+    int failed_step;              /* -1 when complete */
+    double wall_s;
+    double body_weight_N;
+    double peak_pf_N, peak_pf_flexion_deg;
+    double peak_tf_N, medial_share_at_peak_tf;
+    double max_ap_medial_mm, max_ap_lateral_mm;
+    double max_tibial_rotation_deg, max_tibial_rotation_flexion_deg;
+    double moment_rmse_Nm[3], moment_nrmse_pct[3], moment_r[3];
+    double max_equilibrium_error_N; /* max |F_tf - FB| over converged steps */
+    double mean_iterations;
+    int clamped_steps;
+} kb_cycle_summary;
+
+/* Options of kb_run_cycle. */
+typedef struct kb_run_options {
+    const char *out_dir;          /* parent directory (required) */
+    int force;                    /* replace an existing cycle directory */
+    int quiet_progress;           /* no progress bar */
+    int write_state;              /* 0: solve only (verify), 1: write the state directory */
+    double *moments_Nm;           /* optional, (steps + 1) x 3: simulated tibial moments */
+} kb_run_options;
+
+/* Solves cycle spec of the study on the implant. Returns KB_OK, KB_ENOCONV
+ * (a step did not converge: what converged was written, marked incomplete),
+ * or an error status. The summary is filled in every case that got as far
+ * as solving. */
+int kb_run_cycle(const kb_study *study, const kb_implant *implant, const kb_cycle_spec *spec,
+                 const kb_run_options *opt, kb_cycle_summary *summary, kb_error *err);
+
+/* Prints the summary table of n cycles to stdout (with the synthetic
+ * warning when any is flagged). */
+void kb_run_print_summary(const kb_cycle_summary *s, int n);
+
+#endif
