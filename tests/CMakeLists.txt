@@ -21,13 +21,18 @@ endfunction()
 kb_add_test(test_core SOURCES core/test_core.c)
 
 # --- study ---
+kb_add_test(test_study SOURCES solver/test_study.c LIBS kb_study)
 
 # --- loads ---
+pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)
+kb_add_test(test_loads SOURCES solver/test_loads.c LIBS kb_loads PkgConfig::XLSXWRITER)
 
 # --- geometry ---
+kb_add_test(test_geometry SOURCES solver/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
 
 # --- model ---
 
 # --- state ---
+kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
 
 # --- cli (end-to-end through build/kneebench) ---
