@@ -1,1 +1,5 @@
 # bench/: benchmark programs that print their figures (not part of ctest).
+
+add_executable(bench_distance bench_distance.c)
+target_link_libraries(bench_distance PRIVATE kb_geometry kb_study kb_core)
+set_target_properties(bench_distance PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

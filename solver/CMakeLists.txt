@@ -26,6 +26,19 @@ target_include_directories(kb_loads PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kb_loads PUBLIC kb_core kb_study PRIVATE PkgConfig::LIBZIP PkgConfig::LIBXML2)
 
 # --- geometry (parametric implant, meshes, distance queries) ---
+pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
+add_library(kb_geometry STATIC
+  kb_geometry_parametric.c
+  kb_geometry_parts.c
+  kb_geometry_landmarks.c
+  kb_geometry_mesh.c
+  kb_implant.c
+  kb_distance.c
+  kb_mesh_io.c
+  kb_mesh_distance.c
+)
+target_include_directories(kb_geometry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kb_geometry PUBLIC kb_core kb_study PRIVATE PkgConfig::ASSIMP Threads::Threads ${KB_LIBM})
 
 # --- model (rigid-body equilibrium solver) ---
 if(TARGET kb_geometry AND TARGET kb_loads AND TARGET kb_state)

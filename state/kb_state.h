@@ -129,8 +129,7 @@ typedef struct kb_state_reader kb_state_reader;
  * clear message for a missing or corrupt file. */
 int kb_state_reader_open(const char *path, kb_state_reader **out, kb_error *err);
 
-/* Run information; strings and meshes stay owned by the reader. Also
- */
+/* Run information; strings and meshes stay owned by the reader. */
 const kb_run_info *kb_state_reader_info(const kb_state_reader *r);
 int kb_state_reader_steps(const kb_state_reader *r);   /* rows written */
 int kb_state_reader_complete(const kb_state_reader *r);
