@@ -60,7 +60,8 @@ int kb_load_cycle_read(const char *path, const kb_load_options *opt, kb_load_cyc
 int kb_load_cycle_synth(kb_cycle_kind kind, size_t n_samples, kb_load_cycle *out, kb_error *err);
 
 /* Writes the cycle as kneebench CSV (header comment block with provenance,
- * sign convention and, when synthetic, the SYNTHETIC notice). */
+ * sign convention and, when synthetic, the SYNTHETIC notice). The file is
+ * written to "<path>.tmp-<pid>" and renamed over path when complete. */
 int kb_load_cycle_write_csv(const kb_load_cycle *c, const char *path, kb_error *err);
 
 /* Resamples to n samples evenly spaced in time (linear interpolation). */
