@@ -3,3 +3,6 @@
 add_executable(bench_distance bench_distance.c)
 target_link_libraries(bench_distance PRIVATE kb_geometry kb_study kb_core)
 set_target_properties(bench_distance PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+add_executable(bench_solver bench_solver.c)
+target_link_libraries(bench_solver PRIVATE kb_model)
+set_target_properties(bench_solver PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

@@ -2,6 +2,9 @@ add_executable(kneebench
   main.c
   cmd_default.c
   # --- command sources (one line each) ---
+  cmd_geometry.c
+  cmd_run.c
+  cmd_verify.c
   cmd_loads.c
   cmd_config.c
 )
@@ -9,6 +12,8 @@ target_include_directories(kneebench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kneebench PRIVATE
   kb_core
   # --- stage libraries (one line each) ---
+  kb_geometry
+  kb_model
   kb_loads
   kb_study
 )

@@ -1,22 +1,68 @@
-/* cmd_default.c - `kneebench` with no command: the default job. Solves the
- * knee bend, sit down and stand up cycles of the built-in study into
- * out/default/ (replacing an earlier default job only once the new one is
- * complete) and prints the summary. */
+/* cmd_default.c - `kneebench` with no command: the default job.
+ *
+ * Until the solver converges through every shipped cycle (issue 3), the
+ * default job runs the parts of the pipeline that are complete: it writes
+ * the built-in SYNTHETIC load cycles and the default implant's meshes to
+ * out/default/, replacing an earlier default job only once the new one is
+ * complete. */
 #include <stdio.h>
+#include <math.h>
 #include <string.h>
 
 #include "kb_cli.h"
+#include "kb_geometry.h"
+#include "kb_loads.h"
 #include "kb_log.h"
-#include "kb_run.h"
 #include "kb_study.h"
+#include "kb_util.h"
 
 static const char help[] =
     "Usage: kneebench [--quiet|--verbose]\n\n"
-    "The default job: builds the generic ultra-congruent implant, solves the built-in\n"
-    "knee bend, sit down and stand up cycles (SYNTHETIC loads) and writes the states to\n"
-    "out/default/<cycle>/ (state.h5, state.xdmf, timeseries.csv), replacing the\n"
-    "previous default job once the new results are complete.\n"
+    "The default job on the built-in study: writes the six built-in load cycles\n"
+    "(SYNTHETIC stand-ins shaped after published peaks, not measured data) to\n"
+    "out/default/loads/<cycle>.csv and the generic ultra-congruent implant's meshes\n"
+    "(femur, insert, patella; STL, mm) to out/default/geometry/. The previous default\n"
+    "job is replaced only once the new one is complete.\n"
     "Run 'kneebench --help' for all commands.\n";
+
+static int write_default_job(const char *dir, const char *shown, kb_error *err)
+{
+    char sub[4200], path[4300];
+    snprintf(sub, sizeof sub, "%s/loads", dir);
+    KB_CALL(kb_mkdir_p(sub, err));
+    for (int k = 0; k < KB_CYCLE_COUNT; k++) {
+        kb_load_cycle c = {0};
+        KB_CALL(kb_load_cycle_synth((kb_cycle_kind)k, 601, &c, err));
+        snprintf(path, sizeof path, "%s/%s.csv", sub, kb_cycle_name((kb_cycle_kind)k));
+        int rc = kb_load_cycle_write_csv(&c, path, err);
+        double peak = 0.0;
+        for (size_t i = 0; i < c.n; i++) {
+            const double *f = c.force_N + 3 * i;
+            double r = f[0] * f[0] + f[1] * f[1] + f[2] * f[2];
+            if (r > peak)
+                peak = r;
+        }
+        if (rc == KB_OK)
+            printf("  %-11s %zu samples, peak |F| %6.0f N (%3.0f %%BW)  -> %s/loads/%s.csv\n", c.name,
+                   c.n, sqrt(peak), 100.0 * sqrt(peak) / c.body_weight_N, shown, c.name);
+        kb_load_cycle_free(&c);
+        KB_CALL(rc);
+    }
+    kb_study study;
+    kb_study_defaults(&study);
+    kb_implant *imp = NULL;
+    KB_CALL(kb_implant_create(&study, &imp, err));
+    snprintf(sub, sizeof sub, "%s/geometry", dir);
+    int rc = kb_mkdir_p(sub, err);
+    if (rc == KB_OK)
+        rc = kb_implant_export(imp, sub, "stl", err);
+    if (rc == KB_OK)
+        printf("  implant %s: femur %zu, insert %zu, patella %zu triangles -> %s/geometry/\n",
+               study.design.name, imp->femur.n_triangles, imp->insert.n_triangles,
+               imp->patella.n_triangles, shown);
+    kb_implant_destroy(&imp);
+    return rc;
+}
 
 int kb_cmd_default(int argc, char **argv, kb_error *err)
 {
@@ -34,14 +80,15 @@ int kb_cmd_default(int argc, char **argv, kb_error *err)
     }
     if (optind < argc)
         return kb_cli_usage_error(err, "kneebench", "unknown command '%s'", argv[optind]);
-    kb_study study;
-    kb_study_defaults(&study);
-    kb_cycle_summary sums[KB_CYCLE_COUNT + KB_MAX_CYCLES];
-    int n = 0;
-    int rc = kb__run_study(&study, NULL, "out/default", 1, sums, &n, err);
-    if (n > 0)
-        kb_run_print_summary(sums, n);
+    kb_outdir od;
+    KB_CALL(kb_outdir_begin(&od, "out/default", 1, err));
+    printf("kneebench default job (built-in study)\n");
+    int rc = write_default_job(od.tmp_path, "out/default", err);
     if (rc == KB_OK)
-        printf("\nResults: out/default/<cycle>/timeseries.csv, state.h5, state.xdmf\n");
+        rc = kb_outdir_commit(&od, err);
+    kb_outdir_abort(&od);
+    if (rc == KB_OK)
+        printf("\nWrote out/default/. The load cycles are a " KB_SYNTHETIC_NOTICE ".\n"
+               "Next: 'kneebench run --help' (solver, in progress), 'kneebench config --defaults'.\n");
     return rc;
 }

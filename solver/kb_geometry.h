@@ -14,7 +14,9 @@
  * (two condyle arcs of coronal_radius at x = +-condyle_spacing/2 joined by a
  * trochlear groove of the given sulcus angle and depth) along a sagittal
  * J-curve (anterior flange, distal arc of distal_radius centred at C,
- * posterior arc of posterior_radius). The condyle crests touch the insert
+ * posterior arc of posterior_radius; the flange is tangent to the distal
+ * arc, so a non-zero flange_angle_deg sets the anterior arc to
+ * 90 - flange_angle_deg). The condyle crests touch the insert
  * dish bottoms at (+-condyle_spacing/2, 0, 0) in the neutral pose; C is the
  * distal arc centre (0, 0, distal_radius). docs/geometry.md gives the
  * construction, defaults and landmark rules.
@@ -102,7 +104,12 @@ void kb_implant_destroy(kb_implant **p);
  * values are those of one smooth interpolant, so grad and hess are its exact
  * derivatives (the solver's Jacobian relies on that). Returns 1 inside the
  * precomputed band; outside it returns 0 with phi = the band half-width (a
- * "far" value), grad and hess zero. Thread-safe (read-only). */
+ * "far" value), grad and hess zero. Thread-safe (read-only).
+ * "Inside the band" means inside a stored brick: every point with
+ * |phi| <= band is covered, some points a little farther are too (their
+ * values are still those of the interpolant). The interpolant is C0 across
+ * cell faces, smooth inside a cell. Parametric femur: node spacing 0.25 mm,
+ * error <= 0.002 mm within 2 mm of the surface (bench/bench_distance). */
 int kb_distance_eval(const kb_distance_field *f, const double p[3], double *phi, double grad[3],
                      double hess[9]);
 
@@ -111,13 +118,20 @@ double kb_distance_band(const kb_distance_field *f);
 
 /* Exact signed distance to the parametric femoral articular surface (the
  * analytic form the distance field is checked against), with its unit
- * gradient. p in F frame, mm. */
+ * gradient (grad may be NULL). p in F frame, mm. Beyond the articular patch
+ * the surface continues smoothly: the sagittal curve by tangent rays past
+ * the flange top and the posterior end, the coronal profile by tangent lines
+ * past |x| = condyle_spacing/2 + condyle_width/2. Returns NAN (grad zero)
+ * for a design without a valid profile (kb_implant_create reports why). */
 double kb_parametric_femur_distance(const kb_parametric_design *d, const double p[3], double grad[3]);
 
 /* Lowest point (min z in T) of the medial (side = KB_REGION_MEDIAL) or
  * lateral condyle for the femur pose x_T = R (x_F - C) + C - t_tibia, i.e.
  * femur rotation R (3x3 row-major, F to T about C) and tibia translation t.
- * Writes the point in T frame. */
+ * Writes the point in T frame. Parametric femur: the exact minimum along the
+ * crest line x = -+condyle_spacing/2 of the sagittal curve (analytic on the
+ * arcs); imported or mixed designs: the lowest femur vertex with x < 0
+ * (medial) or x > 0 (lateral). */
 void kb_implant_condyle_lowest_point(const kb_implant *imp, int side, const double R[9],
                                      const double t_tibia[3], double out_T[3]);
 

@@ -196,7 +196,7 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
      * difference v (see kb_model_solve.c for how it is formed). */
     double v[3] = {0, 0, 0}, vt[3] = {0, 0, 0}, s[3] = {0, 0, 0}, rho = 1.0;
     int fric = m->friction > 0.0 && m->have_prev;
-    double Yp[3], Mprev[9];
+    double Yp[3], Mprev[9] = {0};
     if (fric) {
         /* Previous ground position of the femoral material point y. */
         double Rp[9], dy[3];
@@ -352,15 +352,6 @@ static double spring_force(const kin *k, int a, const double XA[3], int b, const
             df_b[i][c] = o[i];
     }
     return T;
-}
-
-static void add_scaled(double *R, double *J, int n, int row, const double *f, jac3 df, int comp,
-                       double s)
-{
-    R[row] += s * f[comp];
-    if (J)
-        for (int c = 0; c < n; c++)
-            J[(size_t)row * n + c] += s * df[comp][c];
 }
 
 /* Collaterals: femur epicondyle to tibial attachment. */

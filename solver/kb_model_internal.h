@@ -44,6 +44,9 @@ struct kb_model {
     kb_pose prev;            /* last converged pose (friction reference) */
     double prev_flex;        /* rad */
     int have_prev;
+    kb_pose prev2;           /* the converged pose before prev (predictor) */
+    double prev2_flex;
+    int have_prev2;
     int clamped;             /* F^Q held at the preload */
     int tendon_target_negative;
     /* prescribed at the evaluation */

@@ -2,6 +2,7 @@
  * Newton with the analytic Jacobian and a backtracking line search, then
  * step bisection, then pseudo-transient continuation. */
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -39,7 +40,7 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
     m->max_iter = study->solver.max_iterations;
     m->max_bisect = study->solver.max_bisections;
     m->lagged = study->solver.load_split == KB_SPLIT_LAGGED && with_patella;
-    m->margin = 1.0;
+    m->margin = 0.3;
     size_t ni = implant->insert_surface.n, np = implant->patella_surface.n;
     m->cand_insert = kb_malloc(sizeof(int) * (ni ? ni : 1));
     m->cand_patella = kb_malloc(sizeof(int) * (np ? np : 1));
@@ -131,6 +132,7 @@ int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err)
     m->pose.tibia[2] = 0.02;
     m->pose.patella_c[1] -= 0.02;
     m->have_prev = 0;
+    m->have_prev2 = 0;
     m->cand_valid = 0;
     m->clamped = 0;
     return KB_OK;
@@ -254,7 +256,7 @@ static double candidate_drift(const kb_model *m, const kb_pose *p)
     double tr = 0.0;
     for (int i = 0; i < 9; i++)
         tr += fabs(p->patella_Q[i] - c->patella_Q[i]);
-    return d + 80.0 * ang + 40.0 * tr;
+    return d + 60.0 * ang + 20.0 * tr;
 }
 
 /* Newton from m->pose at the prescribed flexion/load already set.
@@ -266,12 +268,16 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
     double tau_inv = 1.0;
     int max_it = ptc ? 4 * m->max_iter : m->max_iter;
     for (int it = 0; it <= max_it; it++) {
-        if (!m->cand_valid || candidate_drift(m, &m->pose) > m->margin / 3.0)
+        if (!m->cand_valid || candidate_drift(m, &m->pose) > m->margin / 2.0)
             kb__model_build_candidates(m, &m->pose);
         if (kb__model_eval(m, &m->pose, R, J, 0) != 0)
             return KB_STEP_DIVERGED;
         double nr = kb_model_residual_norm(m, R);
         *res = nr;
+        if (getenv("KB_DEBUG_NEWTON"))
+            fprintf(stderr, "  it %d ptc %d |R| %.3e R=[%.2e %.2e %.2e | %.2e %.2e | %.2e %.2e %.2e | %.2e %.2e %.2e | %.2e] ncand %zu %zu\n", it, ptc, nr,
+                    R[0], R[1], R[2], R[3], R[4], n > 5 ? R[5] : 0, n > 5 ? R[6] : 0, n > 5 ? R[7] : 0,
+                    n > 5 ? R[8] : 0, n > 5 ? R[9] : 0, n > 5 ? R[10] : 0, n > 5 ? R[11] : 0, m->n_cand_insert, m->n_cand_patella);
         if (nr < m->tol)
             return KB_STEP_CONVERGED;
         if (it == max_it)
@@ -292,6 +298,8 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         for (int ls = 0; ls < 14; ls++) {
             trial = m->pose;
             kb_model_pose_add(m, &trial, dq, alpha);
+            if (candidate_drift(m, &trial) > m->margin / 2.0)
+                kb__model_build_candidates(m, &trial);
             if (kb__model_eval(m, &trial, Rt, NULL, 0) == 0) {
                 nt = kb_model_residual_norm(m, Rt);
                 if (nt <= (1.0 - 1e-4 * alpha) * nr || (ptc && nt < 10.0 * nr))
@@ -414,6 +422,16 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         }
     }
     kb_pose start = m->pose;
+    if (m->have_prev2) {
+        /* linear predictor from the last two converged steps */
+        double a = (m->flex - flex0) / (flex0 - m->prev2_flex);
+        if (isfinite(a) && fabs(a) < 3.0) {
+            for (int k = 0; k < 3; k++)
+                m->pose.tibia[k] += a * (m->prev.tibia[k] - m->prev2.tibia[k]);
+            m->pose.vv += a * (m->prev.vv - m->prev2.vv);
+            m->pose.ie += a * (m->prev.ie - m->prev2.ie);
+        }
+    }
     transport_patella(m, &m->pose, flex0, m->flex);
     int reason = solve_here(m, &st->iterations, &st->residual, 0);
 
@@ -450,8 +468,20 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
     /* Final evaluation with collection (outputs, lagged split of the next step). */
     double R[KB_NQ];
     kb__model_eval(m, &m->pose, R, NULL, 1);
+    if (getenv("KB_DEBUG_POSE"))
+        fprintf(stderr, "step %d flex %.2f t %.3f %.3f %.3f vv %.3f ie %.3f c %.2f %.2f %.2f FQ %.0f | Fmed %.0f Flat %.0f Fpf %.0f area %.0f %.0f %.0f it %d\n",
+                i, m->flex * 57.2958, m->pose.tibia[0], m->pose.tibia[1], m->pose.tibia[2], m->pose.vv * 57.3,
+                m->pose.ie * 57.3, m->pose.patella_c[0], m->pose.patella_c[1], m->pose.patella_c[2],
+                m->pose.quadriceps_N, m->sum.F_region[0][2], m->sum.F_region[1][2],
+                sqrt(m->sum.F_region[2][0] * m->sum.F_region[2][0] + m->sum.F_region[2][1] * m->sum.F_region[2][1] + m->sum.F_region[2][2] * m->sum.F_region[2][2]),
+                m->sum.area[0], m->sum.area[1], m->sum.area[2], st->iterations);
     m->tendon_target_negative = m->with_patella &&
                                 (m->FB[2] - m->ground_N - m->sum.FC[2]) < 0.0;
+    if (m->have_prev) {
+        m->prev2 = m->prev;
+        m->prev2_flex = m->prev_flex;
+        m->have_prev2 = 1;
+    }
     m->prev = m->pose;
     m->prev_flex = m->flex;
     m->have_prev = 1;

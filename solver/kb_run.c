@@ -83,7 +83,7 @@ static void summary_add(kb_cycle_summary *s, const kb_step_state *st, double *pe
 
 static int write_incomplete_marker(const char *dir, int step, const char *reason, kb_error *err)
 {
-    char path[KB_PATH_MAX + 32], text[256];
+    char path[4200], text[256];
     snprintf(path, sizeof path, "%s/INCOMPLETE", dir);
     int n = snprintf(text, sizeof text,
                      "step %d did not converge (%s); the state holds steps 0..%d only\n", step,
@@ -129,9 +129,11 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     KB_CALL_GOTO(rc, done, kb_model_set_cycle(model, &cycle, err));
 
     if (opt->write_state) {
-        char final[KB_PATH_MAX + KB_NAME_MAX + 2];
+        char final[4096];
         snprintf(final, sizeof final, "%s/%s", opt->out_dir, name);
-        snprintf(s->dir, sizeof s->dir, "%s", final);
+        if (strlen(final) >= sizeof s->dir)
+            KB_CALL_GOTO(rc, done, kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "output path too long: %s", final));
+        memcpy(s->dir, final, strlen(final) + 1);
         KB_CALL_GOTO(rc, done, kb_outdir_begin(&od, final, opt->force, err));
         text = study_text(study);
         kb_run_info info = {0};

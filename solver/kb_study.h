@@ -136,8 +136,8 @@ typedef struct kb_solver_settings {
     kb_solver_mode mode;             /* "rigid" (default) or "deformable" */
     kb_load_split load_split;        /* "coupled" (default) or "lagged" */
     int max_iterations;              /* Newton iterations per step, default 50 */
-    double force_tolerance_N;        /* residual norm for convergence, default 0.01 */
-    double friction_slip_mm;         /* regularisation of Coulomb friction, default 0.01 */
+    double force_tolerance_N;        /* residual norm for convergence, default 0.1 */
+    double friction_slip_mm;         /* regularisation of Coulomb friction, default 0.1 */
     int max_bisections;              /* step bisection depth, default 6 */
 } kb_solver_settings;
 

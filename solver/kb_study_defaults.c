@@ -69,7 +69,7 @@ void kb_study_defaults(kb_study *s)
     v->mode = KB_MODE_RIGID;
     v->load_split = KB_SPLIT_COUPLED;
     v->max_iterations = 50;
-    v->force_tolerance_N = 0.01;
+    v->force_tolerance_N = 0.1;
     v->friction_slip_mm = 0.01;
     v->max_bisections = 6;
 

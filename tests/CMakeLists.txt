@@ -31,8 +31,11 @@ kb_add_test(test_loads SOURCES solver/test_loads.c LIBS kb_loads PkgConfig::XLSX
 kb_add_test(test_geometry SOURCES solver/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
 
 # --- model ---
+kb_add_test(test_model SOURCES solver/test_model.c LIBS kb_model TIMEOUT 300)
 
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
 
 # --- cli (end-to-end through build/kneebench) ---
+add_test(NAME test_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_cli PROPERTIES TIMEOUT 180)

@@ -1,0 +1,133 @@
+/* kb_geometry_internal.h - shared internals of the geometry module (not a
+ * public contract; names carry the kb__ prefix).
+ *
+ * The parametric femur is described by two planar curves:
+ *  - the coronal profile, folded to x >= 0: groove-bottom arc (radius Rg,
+ *    concave), straight facet at the half sulcus angle alpha, condyle arc
+ *    (radius Rc, crest at x = xc), then a tangent ray beyond the outer edge
+ *    x = X (the extension used outside the articular patch);
+ *  - the sagittal reference curve in the (y, z) plane: a ray upwards along
+ *    the flange, the distal arc (radius Rd about C), the posterior arc
+ *    (radius Rp about Cp) and a tangent ray beyond its end.
+ * Both are C1 chains, so the closest point is always a perpendicular foot and
+ * the signed distance is (p - q) . n at the nearest piece. */
+#ifndef KB_GEOMETRY_INTERNAL_H
+#define KB_GEOMETRY_INTERNAL_H
+
+#include "kb_geometry.h"
+
+#define KB__PI 3.14159265358979323846
+#define KB__DEG (KB__PI / 180.0)
+
+typedef struct kb__profile {
+    double D, Rc, Rg, xc, X;    /* groove depth, radii, crest x, outer edge x */
+    double alpha, beta;         /* half sulcus angle; outer end angle of the condyle arc */
+    double gv;                  /* v of the groove arc centre (0, gv); surface is v = -h */
+    double ax, av, bx, bv;      /* facet end points A (groove side) and B (condyle side) */
+    double ex, ev;              /* outer end E of the condyle arc */
+    double len_groove, len_facet, len_condyle, half_length; /* arc lengths, x >= 0 half */
+} kb__profile;
+
+typedef struct kb__sagittal {
+    double Rd, Rp;
+    double th_a, th_b, th_e;    /* anterior start (-th_a), distal/posterior transition, end (rad) */
+    double C[2], Cp[2];         /* (y, z) centres */
+    double P1[2], P3[2];        /* distal arc anterior end (flange foot), posterior end */
+    double up[2];               /* flange direction (from P1 upwards) */
+    double len_flange, len_distal, len_post, length;
+} kb__sagittal;
+
+typedef struct kb__femur_geom {
+    kb__profile prof;
+    kb__sagittal sag;
+} kb__femur_geom;
+
+/* Resolves and validates the femoral curves of a design (KB_EINPUT with a
+ * message naming the parameter when no valid profile exists). */
+int kb__femur_geom_init(const kb_parametric_design *d, kb__femur_geom *g, kb_error *err);
+
+/* Depth h(x) of the coronal profile below the reference curve (extended by
+ * the tangent ray beyond |x| = X). */
+double kb__profile_h(const kb__profile *p, double x);
+
+/* Point (x, h) of the profile at signed arc length sigma in [-half, half]. */
+void kb__profile_at(const kb__profile *p, double sigma, double *x, double *h);
+
+/* Point q and outward unit normal n (y, z) of the sagittal curve at arc
+ * length s (0 = flange top, length = posterior end; beyond: rays). */
+void kb__sagittal_at(const kb__sagittal *s, double arclen, double q[2], double n[2]);
+
+/* Exact signed distance to the femoral articular sweep, unit gradient. */
+double kb__femur_distance(const kb__femur_geom *g, const double p[3], double grad[3]);
+
+/* Lowest z in T of the crest line x = x_crest for x_T = R (x_F - C) + C - t. */
+void kb__crest_lowest(const kb__femur_geom *g, double x_crest, const double R[9],
+                      const double t[3], double out_T[3]);
+
+/* ---- mesh building ---- */
+
+/* Growable mesh under construction. */
+typedef struct kb__mesh_builder {
+    kb_mesh m;
+    size_t cap_v, cap_t;
+} kb__mesh_builder;
+
+int kb__mb_vertex(kb__mesh_builder *b, double x, double y, double z, int32_t *id);
+int kb__mb_triangle(kb__mesh_builder *b, int32_t a, int32_t c, int32_t d);
+/* Triangulates the strip between polylines A (na ids, params ta) and B (nb,
+ * tb), both parameterised 0..1; flip reverses the orientation. */
+int kb__mb_zipper(kb__mesh_builder *b, const int32_t *A, const double *ta, size_t na,
+                  const int32_t *B, const double *tb, size_t nb, int flip);
+/* Shrinks the arrays to size and moves the mesh out. */
+void kb__mb_finish(kb__mesh_builder *b, kb_mesh *out);
+
+/* A slab: top grid ni x nj (vertex ids row-major, i slow), the bottom grid on
+ * the index subsets is[], js[] (must include 0 and n-1), walls between. The
+ * top is oriented so that (e_j x e_i) points out. */
+typedef void (*kb__slab_fn)(const void *ctx, int i, int j, double out[3]);
+int kb__mb_slab(kb__mesh_builder *b, int ni, int nj, kb__slab_fn top, kb__slab_fn bottom,
+                const void *ctx, int step_i, int step_j);
+
+/* Reverses every triangle if the volume is negative. */
+void kb__mesh_orient_outward(kb_mesh *m);
+
+/* Releases a contact surface's arrays. */
+void kb__contact_surface_free(kb_contact_surface *s);
+
+/* ---- components (parametric) ---- */
+int kb__build_femur(const kb_parametric_design *d, const kb__femur_geom *g, kb_mesh *out,
+                    size_t *n_articular_vertices, kb_error *err);
+int kb__build_insert(const kb_parametric_design *d, const kb__femur_geom *g, kb_mesh *out,
+                     kb_contact_surface *cs, kb_error *err);
+int kb__build_patella(const kb_parametric_design *d, kb_mesh *out, kb_contact_surface *cs,
+                      kb_error *err);
+int kb__parametric_landmarks(const kb_study *st, const kb__femur_geom *g,
+                             const kb_mesh *patella, kb_landmarks *lm, kb_error *err);
+
+/* Fills a contact surface from the triangles flagged in is_articular (NULL:
+ * all); thickness and region from the callback. */
+typedef void (*kb__cs_fn)(const void *ctx, const double c[3], double *thickness, int *region);
+int kb__contact_surface_from(const kb_mesh *m, const unsigned char *is_articular,
+                             kb__cs_fn fn, const void *ctx, kb_contact_surface *cs,
+                             kb_error *err);
+
+/* ---- distance field ---- */
+typedef double (*kb__sdf_fn)(const void *ctx, const double p[3], double grad[3]);
+/* Builds the narrow-band field over the box lo..hi with node spacing h and
+ * band half-width band, sampling fn (thread-safe) with `threads` threads. */
+int kb__distance_build(kb__sdf_fn fn, const void *ctx, const double lo[3], const double hi[3],
+                       double h, double band, int threads, kb_distance_field **out,
+                       kb_error *err);
+void kb__distance_destroy(kb_distance_field **f);
+/* Bytes held by the field. */
+size_t kb__distance_bytes(const kb_distance_field *f);
+/* Number of active blocks and nodes. */
+size_t kb__distance_nodes(const kb_distance_field *f);
+
+/* ---- triangle-mesh signed distance (imported femur) ---- */
+typedef struct kb__mesh_sdf kb__mesh_sdf;
+int kb__mesh_sdf_create(const kb_mesh *m, kb__mesh_sdf **out, kb_error *err);
+double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3]);
+void kb__mesh_sdf_destroy(kb__mesh_sdf **s);
+
+#endif

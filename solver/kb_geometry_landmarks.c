@@ -1,0 +1,106 @@
+/* kb_geometry_landmarks.c - landmarks of the parametric design (the rules
+ * and their reasons are in docs/geometry.md, "Landmarks"). */
+#include <math.h>
+#include <string.h>
+
+#include "kb_geometry_internal.h"
+
+/* Generic anatomy of a size-4-like knee (mm). */
+#define KB__EPICONDYLE_OUT_MM 5.0     /* epicondyle points this far outside the condyles */
+#define KB__MCL_TIBIA_DISTAL_MM 50.0  /* MCL tibial insertion below the joint line */
+#define KB__MCL_TIBIA_X_MM 34.0       /* |x| of the MCL insertion (medial tibial cortex) */
+#define KB__LCL_TIBIA_DISTAL_MM 40.0  /* fibular head below the joint line */
+#define KB__LCL_TIBIA_X_MM 40.0       /* |x| of the fibular head */
+#define KB__LCL_TIBIA_Y_MM -8.0       /* fibular head slightly posterior */
+#define KB__TUBERCLE_HALF_X_MM 6.0    /* the two tendon halves, +-6 mm */
+#define KB__TUBERCLE_Y_MM 27.0        /* tubercle anterior of the origin */
+#define KB__TUBERCLE_Z_MM -37.0       /* tubercle below the joint line */
+#define KB__PATELLA_HALF_HEIGHT_MM 20.0 /* patella bone ~40 mm tall */
+#define KB__PATELLA_POLE_Y_MM 6.0     /* poles in the bone, anterior of the button base */
+#define KB__TENDON_LENGTH_MM 47.0     /* patellar tendon length at d_PD = 0 */
+#define KB__QUAD_ORIGIN_Z_MM 200.0    /* quadriceps origins up the femoral shaft */
+
+static void set3(double v[3], double x, double y, double z)
+{
+    v[0] = x;
+    v[1] = y;
+    v[2] = z;
+}
+
+/* y of the patella origin that seats the dome sphere (radius R, centre at
+ * yc in P) on the femoral surface at height z, by bisection on
+ * phi(centre) = R; *grad receives the contact normal. */
+static double seat_patella(const kb__femur_geom *g, double R, double yc, double z, double grad[3])
+{
+    double lo = -60.0, hi = 200.0;
+    for (int k = 0; k < 100; k++) {
+        double mid = 0.5 * (lo + hi), p[3] = {0, mid + yc, z};
+        if (kb__femur_distance(g, p, NULL) < R)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    double p[3] = {0, 0.5 * (lo + hi) + yc, z};
+    kb__femur_distance(g, p, grad);
+    return 0.5 * (lo + hi);
+}
+
+static void patella_landmarks(const kb_study *st, const kb__femur_geom *g, kb_landmarks *lm)
+{
+    const kb_parametric_design *d = &st->design.parametric;
+    double R = d->patella_dome_radius_mm, T = d->patella_thickness_mm;
+    double yc = -T + R, grad[3];
+    double hy = KB__PATELLA_HALF_HEIGHT_MM, py = KB__PATELLA_POLE_Y_MM;
+    set3(lm->pt_patella_medial, -KB__TUBERCLE_HALF_X_MM, py, -hy);
+    set3(lm->pt_patella_lateral, KB__TUBERCLE_HALF_X_MM, py, -hy);
+    set3(lm->qt_patella_medial, -KB__TUBERCLE_HALF_X_MM, py, hy);
+    set3(lm->qt_patella_lateral, KB__TUBERCLE_HALF_X_MM, py, hy);
+    /* height for the tendon length (the seat depends weakly on the height) */
+    double z = 25.0, y = 0;
+    for (int it = 0; it < 8; it++) {
+        y = seat_patella(g, R, yc, z, grad);
+        double dy = y + py - KB__TUBERCLE_Y_MM, L = KB__TENDON_LENGTH_MM;
+        z = sqrt(fmax(L * L - dy * dy, 1.0)) + KB__TUBERCLE_Z_MM + hy;
+    }
+    /* patella alta/baja, then re-seated onto the surface along y */
+    z += st->soft_tissue.patella_height_offset_mm;
+    y = seat_patella(g, R, yc, z, grad);
+    set3(lm->patella_origin, 0, y, z);
+}
+
+int kb__parametric_landmarks(const kb_study *st, const kb__femur_geom *g,
+                             const kb_mesh *patella, kb_landmarks *lm, kb_error *err)
+{
+    (void)patella;
+    const kb_parametric_design *d = &st->design.parametric;
+    double xc = d->condyle_spacing_mm / 2, Rd = d->distal_radius_mm;
+    double xe = xc + d->condyle_width_mm / 2 + KB__EPICONDYLE_OUT_MM;
+    memset(lm, 0, sizeof *lm);
+    set3(lm->rotation_centre, 0, 0, Rd);
+    set3(lm->mcl_femur, -xe, 0, Rd);
+    set3(lm->lcl_femur, xe, 0, Rd);
+    set3(lm->mcl_tibia, -KB__MCL_TIBIA_X_MM, 0, -KB__MCL_TIBIA_DISTAL_MM);
+    set3(lm->lcl_tibia, KB__LCL_TIBIA_X_MM, KB__LCL_TIBIA_Y_MM, -KB__LCL_TIBIA_DISTAL_MM);
+    set3(lm->tubercle_medial, -KB__TUBERCLE_HALF_X_MM, KB__TUBERCLE_Y_MM, KB__TUBERCLE_Z_MM);
+    set3(lm->tubercle_lateral, KB__TUBERCLE_HALF_X_MM, KB__TUBERCLE_Y_MM, KB__TUBERCLE_Z_MM);
+    patella_landmarks(st, g, lm);
+    /* quadriceps: from the proximal pole up the shaft, tilted laterally (+x)
+     * by the Q-angle, in the sagittal plane parallel to z */
+    double q = st->soft_tissue.quadriceps_q_angle_deg * KB__DEG;
+    for (int side = 0; side < 2; side++) {
+        const double *qt = side ? lm->qt_patella_lateral : lm->qt_patella_medial;
+        double *o = side ? lm->quad_origin_lateral : lm->quad_origin_medial;
+        double pole[3] = {lm->patella_origin[0] + qt[0], lm->patella_origin[1] + qt[1],
+                          lm->patella_origin[2] + qt[2]};
+        double rise = KB__QUAD_ORIGIN_Z_MM - pole[2];
+        KB_CHECK(err, rise > 10, KB_EINPUT,
+                 "soft_tissue.patella_height_offset_mm: value %g puts the patella above the "
+                 "quadriceps origins", st->soft_tissue.patella_height_offset_mm);
+        set3(o, pole[0] + rise * tan(q), pole[1], KB__QUAD_ORIGIN_Z_MM);
+    }
+    set3(lm->dish_lowest_medial, -xc, 0, 0);
+    set3(lm->dish_lowest_lateral, xc, 0, 0);
+    set3(lm->condyle_lowest_medial, -xc, 0, 0);
+    set3(lm->condyle_lowest_lateral, xc, 0, 0);
+    return KB_OK;
+}

@@ -1,0 +1,260 @@
+/* kb_implant.c - builds the implant of a study (parametric or imported
+ * components), its landmarks and the femoral distance field. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "kb_geometry_internal.h"
+#include "kb_util.h"
+
+#define KB__FIELD_H_PARAMETRIC_MM 0.25
+#define KB__FIELD_H_MESH_MM 0.35
+#define KB__FIELD_BAND_MM 3.0
+#define KB__FIELD_THREADS 2
+
+static double femur_sdf(const void *ctx, const double p[3], double grad[3])
+{
+    return kb__femur_distance(ctx, p, grad);
+}
+
+static void bbox(const double *v, size_t n, double lo[3], double hi[3])
+{
+    for (int a = 0; a < 3; a++) {
+        lo[a] = INFINITY;
+        hi[a] = -INFINITY;
+    }
+    for (size_t i = 0; i < n; i++)
+        for (int a = 0; a < 3; a++) {
+            lo[a] = fmin(lo[a], v[3 * i + a]);
+            hi[a] = fmax(hi[a], v[3 * i + a]);
+        }
+}
+
+/* Imported insert: articular = triangles facing up (n_z > 0.5); thickness =
+ * height above the lowest vertex (the base); region by side of x = 0 outside
+ * |x| < 5 mm. */
+static void imported_insert_cs(const void *ctx, const double c[3], double *thickness, int *region)
+{
+    const double *zmin = ctx;
+    *thickness = c[2] - *zmin;
+    *region = fabs(c[0]) < 5.0 ? KB_REGION_OTHER : (c[0] < 0 ? KB_REGION_MEDIAL : KB_REGION_LATERAL);
+}
+
+/* Imported patella: articular = triangles facing the femur (n_y < -0.5);
+ * thickness = distance to the base plane y = max y. */
+static void imported_patella_cs(const void *ctx, const double c[3], double *thickness, int *region)
+{
+    const double *ymax = ctx;
+    *thickness = *ymax - c[1];
+    *region = KB_REGION_PATELLA;
+}
+
+static int imported_surface(const kb_mesh *m, int axis, double sign, kb__cs_fn fn,
+                            const double *ref, kb_contact_surface *cs, kb_error *err)
+{
+    unsigned char *art = kb_calloc(m->n_triangles + 1, 1);
+    KB_CHECK(err, art, KB_EFAIL, "contact surface: out of memory");
+    for (size_t t = 0; t < m->n_triangles; t++) {
+        const double *a = m->vertices + 3 * m->triangles[3 * t];
+        const double *b = m->vertices + 3 * m->triangles[3 * t + 1];
+        const double *c = m->vertices + 3 * m->triangles[3 * t + 2];
+        double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+        double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        art[t] = len > 0 && sign * n[axis] / len > 0.5;
+    }
+    int rc = kb__contact_surface_from(m, art, fn, ref, cs, err);
+    kb_free(art);
+    return rc;
+}
+
+static int build_components(const kb_study *st, kb_implant *imp, const kb__femur_geom *g,
+                            kb__mesh_sdf **msdf, size_t *n_art_femur, kb_error *err)
+{
+    const kb_design *d = &st->design;
+    if (d->femur.file[0]) {
+        KB_CALL(kb_mesh_import(&d->femur, &imp->femur, err));
+        KB_CALL(kb__mesh_sdf_create(&imp->femur, msdf, err));
+        *n_art_femur = 0;
+    } else {
+        KB_CALL(kb__build_femur(&imp->design, g, &imp->femur, n_art_femur, err));
+    }
+    if (d->insert.file[0]) {
+        KB_CALL(kb_mesh_import(&d->insert, &imp->insert, err));
+        double lo[3], hi[3];
+        bbox(imp->insert.vertices, imp->insert.n_vertices, lo, hi);
+        KB_CALL(imported_surface(&imp->insert, 2, 1.0, imported_insert_cs, &lo[2],
+                                 &imp->insert_surface, err));
+    } else {
+        KB_CALL(kb__build_insert(&imp->design, g, &imp->insert, &imp->insert_surface, err));
+    }
+    if (d->patella.file[0]) {
+        KB_CALL(kb_mesh_import(&d->patella, &imp->patella, err));
+        double lo[3], hi[3];
+        bbox(imp->patella.vertices, imp->patella.n_vertices, lo, hi);
+        KB_CALL(imported_surface(&imp->patella, 1, -1.0, imported_patella_cs, &hi[1],
+                                 &imp->patella_surface, err));
+    } else {
+        KB_CALL(kb__build_patella(&imp->design, &imp->patella, &imp->patella_surface, err));
+    }
+    return KB_OK;
+}
+
+/* Landmarks of an imported design from the study file (kb_landmarks_in). */
+static void imported_landmarks(const kb_study *st, kb_implant *imp)
+{
+    const kb_landmarks_in *in = &st->design.landmarks;
+    kb_landmarks *lm = &imp->landmarks;
+    kb_landmarks para = *lm; /* pole points in P follow the parametric rule */
+    memset(lm, 0, sizeof *lm);
+    memcpy(lm->rotation_centre, in->rotation_centre_mm, sizeof lm->rotation_centre);
+    memcpy(lm->mcl_femur, in->mcl_femur_mm, sizeof lm->mcl_femur);
+    memcpy(lm->lcl_femur, in->lcl_femur_mm, sizeof lm->lcl_femur);
+    memcpy(lm->mcl_tibia, in->mcl_tibia_mm, sizeof lm->mcl_tibia);
+    memcpy(lm->lcl_tibia, in->lcl_tibia_mm, sizeof lm->lcl_tibia);
+    for (int a = 0; a < 3; a++) {
+        lm->tubercle_medial[a] = lm->tubercle_lateral[a] = in->tibial_tubercle_mm[a];
+        lm->quad_origin_medial[a] = lm->quad_origin_lateral[a] = in->quadriceps_origin_mm[a];
+        lm->patella_origin[a] = in->patella_centre_mm[a];
+    }
+    lm->tubercle_medial[0] -= 6.0;
+    lm->tubercle_lateral[0] += 6.0;
+    lm->quad_origin_medial[0] -= 6.0;
+    lm->quad_origin_lateral[0] += 6.0;
+    lm->patella_origin[2] += st->soft_tissue.patella_height_offset_mm;
+    memcpy(lm->pt_patella_medial, para.pt_patella_medial, sizeof lm->pt_patella_medial);
+    memcpy(lm->pt_patella_lateral, para.pt_patella_lateral, sizeof lm->pt_patella_lateral);
+    memcpy(lm->qt_patella_medial, para.qt_patella_medial, sizeof lm->qt_patella_medial);
+    memcpy(lm->qt_patella_lateral, para.qt_patella_lateral, sizeof lm->qt_patella_lateral);
+    /* lowest points: over the insert's articular centroids and the femur's vertices per side */
+    double inf[3] = {0, 0, INFINITY};
+    memcpy(lm->dish_lowest_medial, inf, sizeof inf);
+    memcpy(lm->dish_lowest_lateral, inf, sizeof inf);
+    const kb_contact_surface *cs = &imp->insert_surface;
+    if (!st->design.insert.file[0]) { /* parametric insert: its exact dish bottoms */
+        double xc = imp->design.condyle_spacing_mm / 2;
+        double m[3] = {-xc, 0, 0}, l[3] = {xc, 0, 0};
+        memcpy(lm->dish_lowest_medial, m, sizeof m);
+        memcpy(lm->dish_lowest_lateral, l, sizeof l);
+        cs = &(kb_contact_surface){0};
+    }
+    for (size_t k = 0; k < cs->n; k++) {
+        const double *c = cs->centroid + 3 * k;
+        double *best = c[0] < 0 ? lm->dish_lowest_medial : lm->dish_lowest_lateral;
+        if (c[2] < best[2])
+            memcpy(best, c, 3 * sizeof(double));
+    }
+    double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, zero[3] = {0, 0, 0};
+    kb_implant_condyle_lowest_point(imp, KB_REGION_MEDIAL, I, zero, lm->condyle_lowest_medial);
+    kb_implant_condyle_lowest_point(imp, KB_REGION_LATERAL, I, zero, lm->condyle_lowest_lateral);
+}
+
+static int build_field(kb_implant *imp, const kb__femur_geom *g, kb__mesh_sdf *msdf,
+                       size_t n_art, kb_error *err)
+{
+    double lo[3], hi[3], band = KB__FIELD_BAND_MM;
+    /* the articular grid's vertices come first in the parametric femur mesh */
+    size_t nv = msdf || !n_art ? imp->femur.n_vertices : n_art;
+    bbox(imp->femur.vertices, nv, lo, hi);
+    for (int a = 0; a < 3; a++) {
+        lo[a] -= band + 0.5;
+        hi[a] += band + 0.5;
+    }
+    if (msdf)
+        return kb__distance_build(kb__mesh_sdf_eval, msdf, lo, hi, KB__FIELD_H_MESH_MM, band,
+                                  KB__FIELD_THREADS, &imp->femur_distance, err);
+    return kb__distance_build(femur_sdf, g, lo, hi, KB__FIELD_H_PARAMETRIC_MM, band,
+                              KB__FIELD_THREADS, &imp->femur_distance, err);
+}
+
+int kb_implant_create(const kb_study *study, kb_implant **out, kb_error *err)
+{
+    *out = NULL;
+    kb_implant *imp = kb_calloc(1, sizeof *imp);
+    KB_CHECK(err, imp, KB_EFAIL, "implant: out of memory");
+    const kb_design *d = &study->design;
+    imp->design = d->parametric;
+    imp->parametric = !d->femur.file[0] && !d->insert.file[0] && !d->patella.file[0];
+    kb__femur_geom g;
+    kb__mesh_sdf *msdf = NULL;
+    size_t n_art = 0;
+    int rc = kb__femur_geom_init(&imp->design, &g, err);
+    if (rc != KB_OK && !d->femur.file[0])
+        goto fail;
+    rc = build_components(study, imp, &g, &msdf, &n_art, err);
+    if (rc != KB_OK)
+        goto fail;
+    if (!d->femur.file[0]) {
+        rc = kb__parametric_landmarks(study, &g, &imp->patella, &imp->landmarks, err);
+        if (rc != KB_OK)
+            goto fail;
+    }
+    if (d->femur.file[0] || d->insert.file[0])
+        imported_landmarks(study, imp);
+    rc = build_field(imp, &g, msdf, n_art, err);
+    if (rc != KB_OK)
+        goto fail;
+    kb__mesh_sdf_destroy(&msdf);
+    *out = imp;
+    return KB_OK;
+fail:
+    kb__mesh_sdf_destroy(&msdf);
+    kb_implant_destroy(&imp);
+    return rc;
+}
+
+void kb_implant_destroy(kb_implant **p)
+{
+    if (!p || !*p)
+        return;
+    kb_implant *imp = *p;
+    kb_mesh_free(&imp->femur);
+    kb_mesh_free(&imp->insert);
+    kb_mesh_free(&imp->patella);
+    kb__contact_surface_free(&imp->insert_surface);
+    kb__contact_surface_free(&imp->patella_surface);
+    kb__distance_destroy(&imp->femur_distance);
+    kb_free(imp);
+    *p = NULL;
+}
+
+void kb_implant_condyle_lowest_point(const kb_implant *imp, int side, const double R[9],
+                                     const double t_tibia[3], double out_T[3])
+{
+    const double *C = imp->landmarks.rotation_centre;
+    kb__femur_geom g;
+    if (imp->parametric && kb__femur_geom_init(&imp->design, &g, NULL) == KB_OK) {
+        /* the parametric femur: analytic minimum along the crest line */
+        double xc = imp->design.condyle_spacing_mm / 2;
+        kb__crest_lowest(&g, side == KB_REGION_MEDIAL ? -xc : xc, R, t_tibia, out_T);
+        return;
+    }
+    /* imported femur (or mixed design): over the femur vertices of that side */
+    out_T[0] = out_T[1] = 0;
+    out_T[2] = INFINITY;
+    for (size_t v = 0; v < imp->femur.n_vertices; v++) {
+        const double *x = imp->femur.vertices + 3 * v;
+        if ((side == KB_REGION_MEDIAL) != (x[0] < 0))
+            continue;
+        double d[3] = {x[0] - C[0], x[1] - C[1], x[2] - C[2]}, p[3];
+        for (int i = 0; i < 3; i++)
+            p[i] = R[3 * i] * d[0] + R[3 * i + 1] * d[1] + R[3 * i + 2] * d[2] + C[i] - t_tibia[i];
+        if (p[2] < out_T[2])
+            memcpy(out_T, p, sizeof p);
+    }
+}
+
+int kb_implant_export(const kb_implant *imp, const char *dir, const char *format, kb_error *err)
+{
+    KB_CHECK(err, format && (!strcmp(format, "stl") || !strcmp(format, "obj") || !strcmp(format, "ply")),
+             KB_EINPUT, "mesh format '%s': expected stl, obj or ply", format ? format : "(null)");
+    const kb_mesh *m[3] = {&imp->femur, &imp->insert, &imp->patella};
+    const char *name[3] = {"femur", "insert", "patella"};
+    for (int k = 0; k < 3; k++) {
+        char path[4200];
+        snprintf(path, sizeof path, "%s/%s.%s", dir, name[k], format);
+        KB_CALL(kb_mesh_export(m[k], path, err));
+    }
+    return KB_OK;
+}

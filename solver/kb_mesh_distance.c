@@ -1,0 +1,315 @@
+/* kb_mesh_distance.c - signed distance to a closed triangle mesh (used for an
+ * imported femoral component): a bounding-volume hierarchy for the nearest
+ * triangle and angle-weighted pseudonormals (Baerentzen & Aanaes 2005) for
+ * the sign, which is exact for closed, consistently oriented meshes. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kb_geometry_internal.h"
+#include "kb_util.h"
+
+#define LEAF_SIZE 4
+
+typedef struct bvh_node {
+    float lo[3], hi[3];
+    int32_t left, right; /* children, or -1 and the leaf's first/count in start/count */
+    int32_t start, count;
+} bvh_node;
+
+struct kb__mesh_sdf {
+    const kb_mesh *m;
+    double *face_n;   /* n_t x 3 unit face normals */
+    double *vert_n;   /* n_v x 3 angle-weighted vertex normals */
+    double *edge_n;   /* n_t x 3 x 3: normal of edge k (v_k, v_k+1) = sum of both faces */
+    int32_t *order;   /* triangle ids in leaf order */
+    bvh_node *nodes;
+    size_t n_nodes;
+};
+
+static void sub(const double *a, const double *b, double *o) { o[0] = a[0] - b[0]; o[1] = a[1] - b[1]; o[2] = a[2] - b[2]; }
+static double dot(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static void cross(const double *a, const double *b, double *o)
+{
+    o[0] = a[1] * b[2] - a[2] * b[1];
+    o[1] = a[2] * b[0] - a[0] * b[2];
+    o[2] = a[0] * b[1] - a[1] * b[0];
+}
+static void normalize(double *v)
+{
+    double l = sqrt(dot(v, v));
+    if (l > 0)
+        v[0] /= l, v[1] /= l, v[2] /= l;
+}
+
+static const double *V(const kb_mesh *m, int32_t t, int k) { return m->vertices + 3 * m->triangles[3 * t + k]; }
+
+static int cmp_u64(const void *a, const void *b)
+{
+    uint64_t x = *(const uint64_t *)a, y = *(const uint64_t *)b;
+    return x < y ? -1 : (x > y ? 1 : 0);
+}
+
+static int pseudonormals(kb__mesh_sdf *s)
+{
+    const kb_mesh *m = s->m;
+    size_t nt = m->n_triangles;
+    for (size_t t = 0; t < nt; t++) {
+        double e1[3], e2[3], *n = s->face_n + 3 * t;
+        sub(V(m, (int32_t)t, 1), V(m, (int32_t)t, 0), e1);
+        sub(V(m, (int32_t)t, 2), V(m, (int32_t)t, 0), e2);
+        cross(e1, e2, n);
+        normalize(n);
+        for (int k = 0; k < 3; k++) {
+            double a[3], b[3];
+            sub(V(m, (int32_t)t, (k + 1) % 3), V(m, (int32_t)t, k), a);
+            sub(V(m, (int32_t)t, (k + 2) % 3), V(m, (int32_t)t, k), b);
+            normalize(a);
+            normalize(b);
+            double ang = acos(fmax(-1.0, fmin(1.0, dot(a, b))));
+            double *vn = s->vert_n + 3 * m->triangles[3 * t + k];
+            for (int q = 0; q < 3; q++)
+                vn[q] += ang * n[q];
+        }
+    }
+    /* edge normals: pair each half-edge with its twin (sorted keys) */
+    uint64_t *key = kb_malloc(3 * nt * sizeof(uint64_t) + 1);
+    if (!key)
+        return KB_EFAIL;
+    for (size_t t = 0; t < nt; t++)
+        for (int k = 0; k < 3; k++) {
+            uint32_t a = (uint32_t)m->triangles[3 * t + k], b = (uint32_t)m->triangles[3 * t + (k + 1) % 3];
+            key[3 * t + k] = ((uint64_t)(a < b ? a : b) << 32) | (a < b ? b : a);
+        }
+    /* index array sorted by key */
+    uint64_t *pairs = kb_malloc(3 * nt * sizeof(uint64_t) * 2 + 1);
+    if (!pairs) {
+        kb_free(key);
+        return KB_EFAIL;
+    }
+    for (size_t h = 0; h < 3 * nt; h++) {
+        pairs[2 * h] = key[h];
+        pairs[2 * h + 1] = h;
+    }
+    qsort(pairs, 3 * nt, 2 * sizeof(uint64_t), cmp_u64);
+    for (size_t h = 0; h < 3 * nt; h++) {
+        size_t self = pairs[2 * h + 1];
+        double *en = s->edge_n + 3 * self;
+        const double *fn = s->face_n + 3 * (self / 3);
+        for (int q = 0; q < 3; q++)
+            en[q] = fn[q];
+        size_t other = SIZE_MAX;
+        if (h > 0 && pairs[2 * (h - 1)] == pairs[2 * h])
+            other = pairs[2 * (h - 1) + 1];
+        else if (h + 1 < 3 * nt && pairs[2 * (h + 1)] == pairs[2 * h])
+            other = pairs[2 * (h + 1) + 1];
+        if (other != SIZE_MAX)
+            for (int q = 0; q < 3; q++)
+                en[q] += s->face_n[3 * (other / 3) + q];
+    }
+    kb_free(pairs);
+    kb_free(key);
+    return KB_OK;
+}
+
+static const kb_mesh *g_sort_mesh;
+static int g_sort_axis;
+static int cmp_centroid(const void *a, const void *b)
+{
+    int32_t ta = *(const int32_t *)a, tb = *(const int32_t *)b;
+    const kb_mesh *m = g_sort_mesh;
+    double ca = V(m, ta, 0)[g_sort_axis] + V(m, ta, 1)[g_sort_axis] + V(m, ta, 2)[g_sort_axis];
+    double cb = V(m, tb, 0)[g_sort_axis] + V(m, tb, 1)[g_sort_axis] + V(m, tb, 2)[g_sort_axis];
+    return ca < cb ? -1 : (ca > cb ? 1 : 0);
+}
+
+static int32_t build_node(kb__mesh_sdf *s, int32_t start, int32_t count)
+{
+    int32_t id = (int32_t)s->n_nodes++;
+    bvh_node *nd = &s->nodes[id];
+    for (int a = 0; a < 3; a++) {
+        nd->lo[a] = INFINITY;
+        nd->hi[a] = -INFINITY;
+    }
+    for (int32_t i = start; i < start + count; i++)
+        for (int k = 0; k < 3; k++)
+            for (int a = 0; a < 3; a++) {
+                float c = (float)V(s->m, s->order[i], k)[a];
+                nd->lo[a] = fminf(nd->lo[a], nextafterf(c, -INFINITY));
+                nd->hi[a] = fmaxf(nd->hi[a], nextafterf(c, INFINITY));
+            }
+    nd->start = start;
+    nd->count = count;
+    nd->left = nd->right = -1;
+    if (count <= LEAF_SIZE)
+        return id;
+    int axis = 0;
+    for (int a = 1; a < 3; a++)
+        if (nd->hi[a] - nd->lo[a] > nd->hi[axis] - nd->lo[axis])
+            axis = a;
+    g_sort_mesh = s->m; /* qsort has no context; mesh import/build is not threaded */
+    g_sort_axis = axis;
+    qsort(s->order + start, (size_t)count, sizeof(int32_t), cmp_centroid);
+    int32_t half = count / 2;
+    int32_t l = build_node(s, start, half);
+    int32_t r = build_node(s, start + half, count - half);
+    s->nodes[id].left = l;
+    s->nodes[id].right = r;
+    return id;
+}
+
+int kb__mesh_sdf_create(const kb_mesh *m, kb__mesh_sdf **out, kb_error *err)
+{
+    kb__mesh_sdf *s = kb_calloc(1, sizeof *s);
+    KB_CHECK(err, s, KB_EFAIL, "mesh distance: out of memory");
+    s->m = m;
+    size_t nt = m->n_triangles;
+    s->face_n = kb_calloc(3 * nt, sizeof(double));
+    s->vert_n = kb_calloc(3 * m->n_vertices, sizeof(double));
+    s->edge_n = kb_calloc(9 * nt, sizeof(double));
+    s->order = kb_malloc(nt * sizeof(int32_t));
+    s->nodes = kb_malloc(2 * nt * sizeof(bvh_node) + sizeof(bvh_node));
+    if (!s->face_n || !s->vert_n || !s->edge_n || !s->order || !s->nodes || pseudonormals(s) != KB_OK) {
+        kb__mesh_sdf_destroy(&s);
+        KB_FAIL(err, KB_EFAIL, "mesh distance: out of memory (%zu triangles)", nt);
+    }
+    for (size_t t = 0; t < nt; t++)
+        s->order[t] = (int32_t)t;
+    build_node(s, 0, (int32_t)nt);
+    *out = s;
+    return KB_OK;
+}
+
+void kb__mesh_sdf_destroy(kb__mesh_sdf **ps)
+{
+    if (!ps || !*ps)
+        return;
+    kb__mesh_sdf *s = *ps;
+    kb_free(s->face_n);
+    kb_free(s->vert_n);
+    kb_free(s->edge_n);
+    kb_free(s->order);
+    kb_free(s->nodes);
+    kb_free(s);
+    *ps = NULL;
+}
+
+/* Closest point on triangle abc to p (Ericson, Real-Time Collision Detection
+ * 5.1.5); *feat = 0..2 vertex, 3..5 edge (a-b, b-c, c-a), 6 face. */
+static void closest_on_triangle(const double *p, const double *a, const double *b, const double *c,
+                                double *q, int *feat)
+{
+    double ab[3], ac[3], ap[3], bp[3], cp[3];
+    sub(b, a, ab);
+    sub(c, a, ac);
+    sub(p, a, ap);
+    double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0) { memcpy(q, a, 3 * sizeof(double)); *feat = 0; return; }
+    sub(p, b, bp);
+    double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3) { memcpy(q, b, 3 * sizeof(double)); *feat = 1; return; }
+    double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+        double v = d1 / (d1 - d3);
+        for (int i = 0; i < 3; i++) q[i] = a[i] + v * ab[i];
+        *feat = 3;
+        return;
+    }
+    sub(p, c, cp);
+    double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6) { memcpy(q, c, 3 * sizeof(double)); *feat = 2; return; }
+    double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+        double w = d2 / (d2 - d6);
+        for (int i = 0; i < 3; i++) q[i] = a[i] + w * ac[i];
+        *feat = 5;
+        return;
+    }
+    double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+        double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        for (int i = 0; i < 3; i++) q[i] = b[i] + w * (c[i] - b[i]);
+        *feat = 4;
+        return;
+    }
+    double den = 1.0 / (va + vb + vc), v = vb * den, w = vc * den;
+    for (int i = 0; i < 3; i++) q[i] = a[i] + ab[i] * v + ac[i] * w;
+    *feat = 6;
+}
+
+static double box_dist2(const bvh_node *n, const double *p)
+{
+    double d = 0;
+    for (int a = 0; a < 3; a++) {
+        double e = p[a] < n->lo[a] ? n->lo[a] - p[a] : (p[a] > n->hi[a] ? p[a] - n->hi[a] : 0);
+        d += e * e;
+    }
+    return d;
+}
+
+double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
+{
+    const kb__mesh_sdf *s = sdf;
+    const kb_mesh *m = s->m;
+    double best = INFINITY, bq[3] = {0, 0, 0};
+    int32_t bt = -1;
+    int bf = 6;
+    int32_t stack[128];
+    int sp = 0;
+    stack[sp++] = 0;
+    while (sp) {
+        const bvh_node *n = &s->nodes[stack[--sp]];
+        if (box_dist2(n, p) >= best)
+            continue;
+        if (n->left < 0) {
+            for (int32_t i = n->start; i < n->start + n->count; i++) {
+                int32_t t = s->order[i];
+                double q[3], d[3];
+                int f;
+                closest_on_triangle(p, V(m, t, 0), V(m, t, 1), V(m, t, 2), q, &f);
+                sub(p, q, d);
+                double d2 = dot(d, d);
+                if (d2 < best) {
+                    best = d2;
+                    bt = t;
+                    bf = f;
+                    memcpy(bq, q, sizeof q);
+                }
+            }
+            continue;
+        }
+        const bvh_node *l = &s->nodes[n->left], *r = &s->nodes[n->right];
+        double dl = box_dist2(l, p), dr = box_dist2(r, p);
+        /* push the farther child first so the nearer is searched first */
+        if (dl < dr) {
+            if (dr < best) stack[sp++] = n->right;
+            if (dl < best) stack[sp++] = n->left;
+        } else {
+            if (dl < best) stack[sp++] = n->left;
+            if (dr < best) stack[sp++] = n->right;
+        }
+    }
+    if (bt < 0) {
+        if (grad)
+            grad[0] = grad[1] = grad[2] = 0;
+        return INFINITY;
+    }
+    const double *pn;
+    if (bf < 3)
+        pn = s->vert_n + 3 * m->triangles[3 * bt + bf];
+    else if (bf < 6)
+        pn = s->edge_n + 9 * bt + 3 * (bf - 3);
+    else
+        pn = s->face_n + 3 * bt;
+    double d[3];
+    sub(p, bq, d);
+    double dist = sqrt(best), sign = dot(d, pn) >= 0 ? 1.0 : -1.0;
+    if (grad) {
+        if (dist > 1e-12)
+            for (int a = 0; a < 3; a++)
+                grad[a] = sign * d[a] / dist;
+        else
+            memcpy(grad, s->face_n + 3 * bt, 3 * sizeof(double));
+    }
+    return sign * dist;
+}

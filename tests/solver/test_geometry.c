@@ -1,0 +1,504 @@
+/* test_geometry.c - implant geometry: meshes, analytic volumes, density,
+ * exact distance, distance field accuracy and derivatives, neutral pose,
+ * landmarks, mesh I/O round trips and import checks. */
+#define _XOPEN_SOURCE 700
+#include "kb_test.h"
+
+#include <stdlib.h>
+#include <unistd.h>
+
+#include "kb_geometry.h"
+#include "kb_geometry_internal.h"
+#include "kb_util.h"
+
+static kb_study g_study;
+static kb_implant *g_imp;
+static kb__femur_geom g_geom;
+static char g_dir[64];
+
+static int setup(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb_study_defaults(&g_study);
+    if (kb_implant_create(&g_study, &g_imp, &err) != KB_OK) {
+        fprintf(stderr, "kb_implant_create: %s\n", err.message);
+        return -1;
+    }
+    kb__femur_geom_init(&g_study.design.parametric, &g_geom, NULL);
+    strcpy(g_dir, "/tmp/kb_test_geometry_XXXXXX");
+    return mkdtemp(g_dir) ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    kb_implant_destroy(&g_imp);
+    kb_error err = {0};
+    kb_remove_tree(g_dir, &err);
+    return 0;
+}
+
+static double urand(unsigned long long *s)
+{
+    *s = *s * 6364136223846793005ULL + 1442695040888963407ULL;
+    return (double)(*s >> 11) / 9007199254740992.0;
+}
+
+static double g_last_s; /* arc length of the last near_point */
+
+static void near_point(unsigned long long *seed, double within, double p[3])
+{
+    double s = urand(seed) * g_geom.sag.length, x, h, q[2], n[2], g[3];
+    g_last_s = s;
+    double sigma = (2 * urand(seed) - 1) * g_geom.prof.half_length, r = (2 * urand(seed) - 1) * within;
+    kb__profile_at(&g_geom.prof, sigma, &x, &h);
+    kb__sagittal_at(&g_geom.sag, s, q, n);
+    double pt[3] = {x, q[0] - h * n[0], q[1] - h * n[1]};
+    kb__femur_distance(&g_geom, pt, g);
+    for (int a = 0; a < 3; a++)
+        p[a] = pt[a] + r * g[a];
+}
+
+static double tri_area(const kb_mesh *m, size_t t)
+{
+    kb_mesh one = {m->n_vertices, 1, m->vertices, m->triangles + 3 * t};
+    return kb_mesh_area(&one);
+}
+
+/* ------------------------------------------------------------ meshes */
+
+static void test_meshes_closed(void **state)
+{
+    (void)state;
+    const kb_mesh *m[3] = {&g_imp->femur, &g_imp->insert, &g_imp->patella};
+    for (int k = 0; k < 3; k++) {
+        assert_true(kb_mesh_is_closed_oriented(m[k]));
+        assert_true(kb_mesh_volume(m[k]) > 0);
+    }
+    /* a mesh with one triangle flipped is not consistently oriented */
+    kb_mesh c = g_imp->patella;
+    int32_t *tri = kb_malloc(3 * c.n_triangles * sizeof(int32_t));
+    memcpy(tri, c.triangles, 3 * c.n_triangles * sizeof(int32_t));
+    int32_t t = tri[4];
+    tri[4] = tri[5];
+    tri[5] = t;
+    c.triangles = tri;
+    assert_false(kb_mesh_is_closed_oriented(&c));
+    kb_free(tri);
+}
+
+static void test_patella_volume(void **state)
+{
+    (void)state;
+    const kb_parametric_design *d = &g_study.design.parametric;
+    double R = d->patella_dome_radius_mm, r = d->patella_diameter_mm / 2, T = d->patella_thickness_mm;
+    double hc = R - sqrt(R * R - r * r);
+    double exact = KB__PI * hc * hc * (3 * R - hc) / 3 + KB__PI * r * r * (T - hc);
+    KB_ASSERT_REL(kb_mesh_volume(&g_imp->patella), exact, 0.005);
+    double dome = 0;
+    for (size_t k = 0; k < g_imp->patella_surface.n; k++)
+        dome += g_imp->patella_surface.area[k];
+    KB_ASSERT_REL(dome, 2 * KB__PI * R * hc, 0.005);
+}
+
+/* Femur shell: integral over the sweep (s, x, depth) of the Jacobian
+ * 1 - depth * kappa(s), kappa = 1/R on the arcs and 0 on the flange. */
+static void test_femur_volume(void **state)
+{
+    (void)state;
+    const kb_parametric_design *d = &g_study.design.parametric;
+    const kb__profile *p = &g_geom.prof;
+    const kb__sagittal *s = &g_geom.sag;
+    double t = d->femur_thickness_mm, X = p->X, ih = 0;
+    int n = 20000;
+    for (int i = 0; i <= n; i++) { /* Simpson over x of h(x) */
+        double x = -X + 2 * X * i / n, w = (i == 0 || i == n) ? 1 : (i % 2 ? 4 : 2);
+        ih += w * kb__profile_h(p, x);
+    }
+    ih *= 2 * X / n / 3;
+    double plane = t * 2 * X;
+    double curved = t * ih + t * t / 2 * 2 * X; /* integral of (t h + t^2/2) dx */
+    double exact = s->length * plane - (s->len_distal / s->Rd + s->len_post / s->Rp) * curved;
+    /* the mesh samples x by profile arc length: chord errors are O(a^2 kappa) */
+    KB_ASSERT_REL(kb_mesh_volume(&g_imp->femur), exact, 0.005);
+}
+
+static void test_articular_density(void **state)
+{
+    (void)state;
+    const kb_contact_surface *cs[2] = {&g_imp->insert_surface, &g_imp->patella_surface};
+    const kb_mesh *m[2] = {&g_imp->insert, &g_imp->patella};
+    for (int k = 0; k < 2; k++) {
+        double area = 0, mesh_area = 0;
+        for (size_t i = 0; i < cs[k]->n; i++) {
+            area += cs[k]->area[i];
+            mesh_area += tri_area(m[k], (size_t)cs[k]->mesh_triangle[i]);
+            KB_ASSERT_RANGE(cs[k]->thickness[i], 0.0, 30.0);
+        }
+        KB_ASSERT_REL(area, mesh_area, 1e-9);
+        KB_ASSERT_RANGE(cs[k]->n / area, 2.6, 1e9);
+    }
+    /* femur: the articular grid is the first part of the mesh */
+    const kb_parametric_design *d = &g_study.design.parametric;
+    double a = sqrt(2.0 / d->articular_density_per_mm2) / 1.03;
+    size_t ni = (size_t)ceil(g_geom.sag.length / a) + 1, nj = (size_t)ceil(2 * g_geom.prof.half_length / a) + 1;
+    size_t nart = 2 * (ni - 1) * (nj - 1);
+    double area = 0;
+    for (size_t t = 0; t < nart; t++)
+        area += tri_area(&g_imp->femur, t);
+    KB_ASSERT_RANGE(nart / area, 2.6, 1e9);
+    /* insert articular area: between the footprint and 1.3 x it */
+    double ins = 0;
+    for (size_t i = 0; i < g_imp->insert_surface.n; i++)
+        ins += g_imp->insert_surface.area[i];
+    KB_ASSERT_RANGE(ins, d->insert_width_mm * d->insert_depth_mm, 1.3 * d->insert_width_mm * d->insert_depth_mm);
+}
+
+/* ------------------------------------------------------------ distance */
+
+static void test_exact_distance(void **state)
+{
+    (void)state;
+    const kb_parametric_design *d = &g_study.design.parametric;
+    double Rd = d->distal_radius_mm, xc = d->condyle_spacing_mm / 2;
+    double angles[4] = {-60, 0, 20, 35};
+    for (int k = 0; k < 4; k++) {
+        double th = angles[k] * KB__DEG, u[2] = {-sin(th), -cos(th)}, g[3];
+        for (int side = -1; side <= 1; side += 2) {
+            double p[3] = {side * xc, Rd * u[0], Rd + Rd * u[1]};
+            KB_ASSERT_NEAR(kb_parametric_femur_distance(d, p, g), 0.0, 1e-12);
+            double q[3] = {p[0], p[1] + u[0], p[2] + u[1]};
+            KB_ASSERT_NEAR(kb_parametric_femur_distance(d, q, g), 1.0, 1e-12);
+            KB_ASSERT_NEAR(g[0], 0.0, 1e-12);
+            KB_ASSERT_NEAR(g[1], u[0], 1e-12);
+            KB_ASSERT_NEAR(g[2], u[1], 1e-12);
+            double r[3] = {p[0], p[1] - 2 * u[0], p[2] - 2 * u[1]};
+            KB_ASSERT_NEAR(kb_parametric_femur_distance(d, r, g), -2.0, 1e-12);
+        }
+    }
+    /* groove bottom on the flange: depth groove_depth_mm below the reference line */
+    double p[3] = {0, Rd - d->groove_depth_mm, Rd + 10}, g[3];
+    KB_ASSERT_NEAR(kb_parametric_femur_distance(d, p, g), 0.0, 1e-12);
+    KB_ASSERT_NEAR(g[1], 1.0, 1e-12);
+    /* posterior condyle: the posterior arc at 90 deg */
+    double y90 = g_geom.sag.Cp[0] - d->posterior_radius_mm, z90 = g_geom.sag.Cp[1];
+    double q[3] = {xc, y90 - 0.5, z90};
+    KB_ASSERT_NEAR(kb_parametric_femur_distance(d, q, g), 0.5, 1e-12);
+    /* a design without a valid groove profile is rejected with the key */
+    kb_study bad = g_study;
+    bad.design.parametric.groove_depth_mm = 12;
+    kb_implant *imp = NULL;
+    kb_error err = {0};
+    KB_ASSERT_STATUS(kb_implant_create(&bad, &imp, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "groove_depth_mm");
+    assert_null(imp);
+}
+
+static void test_field_accuracy(void **state)
+{
+    (void)state;
+    unsigned long long seed = 7;
+    double max_err = 0;
+    for (int k = 0; k < 50000; k++) {
+        double p[3], phi, g[3], ge[3];
+        near_point(&seed, 2.0, p);
+        double exact = kb_parametric_femur_distance(&g_study.design.parametric, p, ge);
+        assert_int_equal(kb_distance_eval(g_imp->femur_distance, p, &phi, g, NULL), 1);
+        max_err = fmax(max_err, fabs(phi - exact));
+    }
+    KB_ASSERT_RANGE(max_err, 0.0, 0.002);
+    double far[3] = {0, 0, -50}, phi, g[3], H[9];
+    assert_int_equal(kb_distance_eval(g_imp->femur_distance, far, &phi, g, H), 0);
+    KB_ASSERT_NEAR(phi, kb_distance_band(g_imp->femur_distance), 0);
+    KB_ASSERT_NEAR(g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + H[0] + H[4], 0, 0);
+}
+
+static void test_field_derivatives(void **state)
+{
+    (void)state;
+    unsigned long long seed = 11;
+    const double e = 1e-6;
+    for (int k = 0; k < 300; k++) {
+        double p[3], phi, g[3], H[9];
+        near_point(&seed, 2.5, p);
+        kb_distance_eval(g_imp->femur_distance, p, &phi, g, H);
+        for (int a = 0; a < 3; a++) {
+            double pp[3] = {p[0], p[1], p[2]}, pm[3] = {p[0], p[1], p[2]};
+            pp[a] += e;
+            pm[a] -= e;
+            double fp, fm, gp[3], gm[3], Hd[9];
+            kb_distance_eval(g_imp->femur_distance, pp, &fp, gp, Hd);
+            kb_distance_eval(g_imp->femur_distance, pm, &fm, gm, Hd);
+            KB_ASSERT_NEAR((fp - fm) / (2 * e), g[a], 2e-6);
+            for (int c = 0; c < 3; c++)
+                KB_ASSERT_NEAR((gp[c] - gm[c]) / (2 * e), H[3 * c + a], 2e-4);
+        }
+        KB_ASSERT_NEAR(H[1], H[3], 1e-12);
+        KB_ASSERT_NEAR(sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]), 1.0, 0.02);
+    }
+}
+
+/* ------------------------------------------------------------ neutral pose */
+
+static void test_neutral_pose(void **state)
+{
+    (void)state;
+    const kb_landmarks *lm = &g_imp->landmarks;
+    double phi, g[3];
+    kb_distance_eval(g_imp->femur_distance, lm->dish_lowest_medial, &phi, g, NULL);
+    KB_ASSERT_NEAR(phi, 0.0, 1e-3);
+    kb_distance_eval(g_imp->femur_distance, lm->dish_lowest_lateral, &phi, g, NULL);
+    KB_ASSERT_NEAR(phi, 0.0, 1e-3);
+    /* the insert never penetrates the femur at extension: vertices, and the
+     * eminence and rim triangles (centroids) */
+    double min_v = INFINITY, min_other = INFINITY;
+    for (size_t v = 0; v < g_imp->insert.n_vertices; v++) {
+        if (kb_distance_eval(g_imp->femur_distance, g_imp->insert.vertices + 3 * v, &phi, g, NULL))
+            min_v = fmin(min_v, phi);
+    }
+    const kb_contact_surface *cs = &g_imp->insert_surface;
+    int n_med = 0, n_lat = 0;
+    for (size_t k = 0; k < cs->n; k++) {
+        n_med += cs->region[k] == KB_REGION_MEDIAL;
+        n_lat += cs->region[k] == KB_REGION_LATERAL;
+        if (cs->region[k] == KB_REGION_OTHER &&
+            kb_distance_eval(g_imp->femur_distance, cs->centroid + 3 * k, &phi, g, NULL))
+            min_other = fmin(min_other, phi);
+    }
+    KB_ASSERT_RANGE(min_v, -1e-3, 0.01);
+    KB_ASSERT_RANGE(min_other, 0.0, 10.0);
+    assert_true(n_med > 1000 && n_lat > 1000);
+    assert_int_equal(n_med, n_lat);
+    /* the seated patella touches the femur: min phi over the dome */
+    double min_p = INFINITY;
+    for (size_t k = 0; k < g_imp->patella_surface.n; k++) {
+        const double *c = g_imp->patella_surface.centroid + 3 * k;
+        double p[3] = {c[0] + lm->patella_origin[0], c[1] + lm->patella_origin[1], c[2] + lm->patella_origin[2]};
+        min_p = fmin(min_p, kb_parametric_femur_distance(&g_study.design.parametric, p, g));
+    }
+    KB_ASSERT_RANGE(min_p, -1e-3, 0.01);
+}
+
+static double dist3(const double *a, const double *b)
+{
+    return sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+}
+
+static void test_landmarks(void **state)
+{
+    (void)state;
+    const kb_landmarks *lm = &g_imp->landmarks;
+    const double *o = lm->patella_origin;
+    double pole_m[3] = {o[0] + lm->pt_patella_medial[0], o[1] + lm->pt_patella_medial[1], o[2] + lm->pt_patella_medial[2]};
+    double pole_l[3] = {o[0] + lm->pt_patella_lateral[0], o[1] + lm->pt_patella_lateral[1], o[2] + lm->pt_patella_lateral[2]};
+    KB_ASSERT_RANGE(dist3(pole_m, lm->tubercle_medial), 40, 55);
+    KB_ASSERT_RANGE(dist3(pole_l, lm->tubercle_lateral), 40, 55);
+    KB_ASSERT_RANGE(dist3(lm->mcl_femur, lm->mcl_tibia), 70, 110);
+    KB_ASSERT_RANGE(dist3(lm->lcl_femur, lm->lcl_tibia), 50, 90);
+    KB_ASSERT_NEAR(lm->rotation_centre[2], g_study.design.parametric.distal_radius_mm, 0);
+    assert_true(lm->mcl_femur[0] < -32 && lm->lcl_femur[0] > 32);
+    /* Q-angle: the quadriceps line leans laterally by the configured angle */
+    double qt[3] = {o[0] + lm->qt_patella_lateral[0], o[1] + lm->qt_patella_lateral[1], o[2] + lm->qt_patella_lateral[2]};
+    double ang = atan2(lm->quad_origin_lateral[0] - qt[0], lm->quad_origin_lateral[2] - qt[2]) / KB__DEG;
+    KB_ASSERT_NEAR(ang, g_study.soft_tissue.quadriceps_q_angle_deg, 1e-9);
+    /* patella alta: +6 mm moves the origin up by 6 mm and lengthens the tendon */
+    kb_study alta = g_study;
+    alta.soft_tissue.patella_height_offset_mm = 6;
+    kb_landmarks la;
+    kb_error err = {0};
+    KB_ASSERT_OK(kb__parametric_landmarks(&alta, &g_geom, &g_imp->patella, &la, &err), &err);
+    KB_ASSERT_NEAR(la.patella_origin[2] - o[2], 6.0, 1e-9);
+    double pa[3] = {la.patella_origin[0] + la.pt_patella_medial[0], la.patella_origin[1] + la.pt_patella_medial[1],
+                    la.patella_origin[2] + la.pt_patella_medial[2]};
+    KB_ASSERT_RANGE(dist3(pa, la.tubercle_medial) - dist3(pole_m, lm->tubercle_medial), 4.5, 6.5);
+}
+
+static void test_lowest_point(void **state)
+{
+    (void)state;
+    double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, t0[3] = {0, 0, 0}, out[3];
+    kb_implant_condyle_lowest_point(g_imp, KB_REGION_MEDIAL, I, t0, out);
+    KB_ASSERT_NEAR(out[0], -22, 1e-12);
+    KB_ASSERT_NEAR(out[1], 0, 1e-9);
+    KB_ASSERT_NEAR(out[2], 0, 1e-9);
+    /* flexed 60 deg about the x axis through C, tibia moved: against a brute-force scan */
+    double a = 60 * KB__DEG, R[9] = {1, 0, 0, 0, cos(a), -sin(a), 0, sin(a), cos(a)}, t[3] = {1, 2, 3};
+    kb_implant_condyle_lowest_point(g_imp, KB_REGION_LATERAL, R, t, out);
+    double best = INFINITY;
+    for (int k = 0; k <= 200000; k++) {
+        double q[2], n[2], s = g_geom.sag.length * k / 200000.0;
+        kb__sagittal_at(&g_geom.sag, s, q, n);
+        double d[3] = {22, q[0], q[1] - 35};
+        double z = R[6] * d[0] + R[7] * d[1] + R[8] * d[2] + 35 - t[2];
+        best = fmin(best, z);
+    }
+    KB_ASSERT_NEAR(out[2], best, 1e-6);
+    KB_ASSERT_NEAR(out[0], 22 - t[0], 1e-12);
+}
+
+/* ------------------------------------------------------------ mesh I/O */
+
+static void test_round_trip(void **state)
+{
+    (void)state;
+    const char *fmt[3] = {"stl", "obj", "ply"};
+    const kb_mesh *m = &g_imp->patella;
+    for (int k = 0; k < 3; k++) {
+        kb_mesh_component c = {0};
+        snprintf(c.file, sizeof c.file, "%s/patella.%s", g_dir, fmt[k]);
+        strcpy(c.units, "mm");
+        kb_error err = {0};
+        KB_ASSERT_OK(kb_mesh_export(m, c.file, &err), &err);
+        kb_mesh in = {0};
+        KB_ASSERT_OK(kb_mesh_import(&c, &in, &err), &err);
+        assert_int_equal(in.n_vertices, m->n_vertices);
+        assert_int_equal(in.n_triangles, m->n_triangles);
+        double worst = 0;
+        for (size_t t = 0; t < m->n_triangles; t++)
+            for (int q = 0; q < 3; q++)
+                worst = fmax(worst, dist3(in.vertices + 3 * in.triangles[3 * t + q],
+                                          m->vertices + 3 * m->triangles[3 * t + q]));
+        KB_ASSERT_RANGE(worst, 0.0, 1e-4);
+        KB_ASSERT_REL(kb_mesh_volume(&in), kb_mesh_volume(m), 1e-5);
+        kb_mesh_free(&in);
+    }
+    /* pose: rotation about z by 90 deg then a translation */
+    kb_mesh_component c = {0};
+    snprintf(c.file, sizeof c.file, "%s/patella.stl", g_dir);
+    c.rotation_deg[2] = 90;
+    c.translation_mm[0] = 5;
+    kb_mesh in = {0};
+    kb_error err = {0};
+    KB_ASSERT_OK(kb_mesh_import(&c, &in, &err), &err);
+    const double *v0 = m->vertices + 3 * m->triangles[0], *w0 = in.vertices + 3 * in.triangles[0];
+    KB_ASSERT_NEAR(w0[0], -v0[1] + 5, 1e-4);
+    KB_ASSERT_NEAR(w0[1], v0[0], 1e-4);
+    kb_mesh_free(&in);
+}
+
+static void write_nan_stl(const char *path)
+{
+    FILE *f = fopen(path, "wb");
+    char header[80] = "kneebench NaN fixture";
+    fwrite(header, 1, 80, f);
+    uint32_t n = 4;
+    fwrite(&n, 4, 1, f);
+    float v[4][3] = {{0, 0, 0}, {20, 0, 0}, {0, 20, 0}, {0, 0, NAN}};
+    int tri[4][3] = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {2, 0, 3}};
+    for (int t = 0; t < 4; t++) {
+        float rec[12] = {0};
+        for (int q = 0; q < 3; q++)
+            memcpy(rec + 3 + 3 * q, v[tri[t][q]], sizeof v[0]);
+        fwrite(rec, 4, 12, f);
+        uint16_t attr = 0;
+        fwrite(&attr, 2, 1, f);
+    }
+    fclose(f);
+}
+
+static void test_import_checks(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb_mesh in = {0};
+    kb_mesh_component c = {0};
+    /* open mesh: the patella without its first triangle */
+    kb_mesh open = g_imp->patella;
+    open.triangles += 3;
+    open.n_triangles -= 1;
+    snprintf(c.file, sizeof c.file, "%s/open.stl", g_dir);
+    KB_ASSERT_OK(kb_mesh_export(&open, c.file, &err), &err);
+    KB_ASSERT_STATUS(kb_mesh_import(&c, &in, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "open.stl");
+    KB_ASSERT_CONTAINS(err.message, "not closed");
+    /* a mesh in metres read as mm */
+    kb_mesh small = g_imp->patella;
+    small.vertices = kb_malloc(3 * small.n_vertices * sizeof(double));
+    for (size_t v = 0; v < 3 * small.n_vertices; v++)
+        small.vertices[v] = g_imp->patella.vertices[v] / 1000.0;
+    snprintf(c.file, sizeof c.file, "%s/metres.ply", g_dir);
+    kb_error_clear(&err);
+    KB_ASSERT_OK(kb_mesh_export(&small, c.file, &err), &err);
+    kb_free(small.vertices);
+    KB_ASSERT_STATUS(kb_mesh_import(&c, &in, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "metres.ply");
+    KB_ASSERT_CONTAINS(err.message, "did you mean units: m?");
+    strcpy(c.units, "m");
+    kb_error_clear(&err);
+    KB_ASSERT_OK(kb_mesh_import(&c, &in, &err), &err);
+    KB_ASSERT_REL(kb_mesh_volume(&in), kb_mesh_volume(&g_imp->patella), 1e-4);
+    kb_mesh_free(&in);
+    /* a NaN vertex */
+    snprintf(c.file, sizeof c.file, "%s/nan.stl", g_dir);
+    strcpy(c.units, "mm");
+    write_nan_stl(c.file);
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_mesh_import(&c, &in, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "nan.stl");
+    KB_ASSERT_CONTAINS(err.message, "non-finite");
+    /* a missing file */
+    snprintf(c.file, sizeof c.file, "%s/missing.stl", g_dir);
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_mesh_import(&c, &in, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "missing.stl");
+}
+
+/* An implant whose femur and insert come from exported meshes: the mesh
+ * distance field agrees with the analytic one near the surface. */
+static void test_imported_implant(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    KB_ASSERT_OK(kb_implant_export(g_imp, g_dir, "stl", &err), &err);
+    kb_study st = g_study;
+    snprintf(st.design.femur.file, sizeof st.design.femur.file, "%s/femur.stl", g_dir);
+    snprintf(st.design.insert.file, sizeof st.design.insert.file, "%s/insert.stl", g_dir);
+    kb_landmarks_in *li = &st.design.landmarks;
+    const kb_landmarks *lm = &g_imp->landmarks;
+    memcpy(li->rotation_centre_mm, lm->rotation_centre, sizeof li->rotation_centre_mm);
+    memcpy(li->patella_centre_mm, lm->patella_origin, sizeof li->patella_centre_mm);
+    long live = kb_alloc_live();
+    kb_implant *imp = NULL;
+    KB_ASSERT_OK(kb_implant_create(&st, &imp, &err), &err);
+    assert_int_equal(imp->parametric, 0);
+    unsigned long long seed = 3;
+    double worst = 0;
+    for (int k = 0; k < 5000; k++) {
+        double p[3], phi, g[3];
+        near_point(&seed, 1.5, p);
+        if (fabs(p[0]) > 30 || g_last_s < 2 || g_last_s > g_geom.sag.length - 2)
+            continue; /* the mesh has side walls and end caps; the analytic sweep continues */
+        double exact = kb_parametric_femur_distance(&g_study.design.parametric, p, g);
+        if (kb_distance_eval(imp->femur_distance, p, &phi, g, NULL))
+            worst = fmax(worst, fabs(phi - exact));
+    }
+    KB_ASSERT_RANGE(worst, 0.0, 0.03);
+    KB_ASSERT_NEAR(imp->landmarks.dish_lowest_medial[0], -22, 1.0);
+    KB_ASSERT_NEAR(imp->landmarks.dish_lowest_medial[2], 0, 0.01);
+    KB_ASSERT_NEAR(imp->landmarks.condyle_lowest_lateral[2], 0, 0.01);
+    assert_true(imp->insert_surface.n > 10000);
+    kb_implant_destroy(&imp);
+    assert_null(imp);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_meshes_closed),
+        cmocka_unit_test(test_patella_volume),
+        cmocka_unit_test(test_femur_volume),
+        cmocka_unit_test(test_articular_density),
+        cmocka_unit_test(test_exact_distance),
+        cmocka_unit_test(test_field_accuracy),
+        cmocka_unit_test(test_field_derivatives),
+        cmocka_unit_test(test_neutral_pose),
+        cmocka_unit_test(test_landmarks),
+        cmocka_unit_test(test_lowest_point),
+        cmocka_unit_test(test_round_trip),
+        cmocka_unit_test(test_import_checks),
+        cmocka_unit_test(test_imported_implant),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
