@@ -17,11 +17,11 @@ typedef struct command {
 
 static const command commands[] = {
     /* --- commands (one line each, in pipeline order) --- */
-    {"geometry", kb_cmd_geometry, "build the implant and export its meshes (STL/OBJ/PLY)"},
-    {"run", kb_cmd_run, "solve load cycles and write the per-step state (state.h5, timeseries.csv)"},
-    {"verify", kb_cmd_verify, "run the model's verification checks and print the table"},
     {"config", kb_cmd_config, "print or check study files (config --defaults prints every key)"},
     {"loads", kb_cmd_loads, "synthesize, convert and check load cycles"},
+    {"geometry", kb_cmd_geometry, "build the implant and export its meshes (STL/OBJ/PLY)"},
+    {"run", kb_cmd_run, "solve load cycles and write the per-step state (in progress: see docs/model.md)"},
+    {"verify", kb_cmd_verify, "run the model's verification checks and print the table"},
     {NULL, NULL, NULL},
 };
 
