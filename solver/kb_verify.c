@@ -245,7 +245,7 @@ static int check_jacobian(const kb_study *study, const kb_implant *imp, kb_verif
         *kb_model_pose(m) = saved;
     }
     if (rc == KB_OK)
-        add_check(rep, "Jacobian vs central differences", 1, next == 3 && worst <= 2e-3, "<= 2e-3",
+        add_check(rep, "Jacobian vs central differences", 1, next == 3 && worst <= 1e-5, "<= 1e-5",
                   "max relative column error %.2e at steps %d, %d, %d of the knee bend", worst,
                   at[0], at[1], at[2]);
     kb_model_destroy(&m);

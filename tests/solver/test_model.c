@@ -117,7 +117,7 @@ static void test_jacobian_fd(void **state)
         double e = jacobian_error(m, i, &worst);
         print_message("step %d: max relative column error of the analytic Jacobian %.2e (column %g)\n",
                       i, e, worst);
-        KB_ASSERT_RANGE(e, 0.0, 2e-3);
+        KB_ASSERT_RANGE(e, 0.0, 1e-5);
         *kb_model_pose(m) = saved;
     }
     kb_model_destroy(&m);
@@ -140,7 +140,7 @@ static void test_no_patella_jacobian(void **state)
     double worst = -1;
     double e = jacobian_error(m, 100, &worst);
     print_message("no-patella model, step 100: Jacobian error %.2e\n", e);
-    KB_ASSERT_RANGE(e, 0.0, 2e-3);
+    KB_ASSERT_RANGE(e, 0.0, 1e-5);
     kb_model_destroy(&m);
     kb_load_cycle_free(&cycle);
 }
