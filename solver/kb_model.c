@@ -148,6 +148,20 @@ static void add_point_force(const kin *k, int body, const double X[3], jac3 dXdq
     }
 }
 
+/* Adds the reaction -f (derivative -df) on body b at X: the other half of
+ * an action-reaction pair. df is left unchanged. */
+static void add_reaction(const kin *k, int body, const double X[3], jac3 dXdq, const double f[3],
+                         jac3 dfdq, double *R, double *J)
+{
+    double mf[3] = {-f[0], -f[1], -f[2]};
+    jac3 mdf;
+    if (J)
+        for (int i = 0; i < 3; i++)
+            for (int c = 0; c < k->nq; c++)
+                mdf[i][c] = -dfdq[i][c];
+    add_point_force(k, body, X, dXdq, mf, mdf, R, J);
+}
+
 /* Elastic-foundation pressure (MPa) and its derivative for penetration d
  * into a layer of thickness h (MODEL.md 7). */
 static double ef_pressure(const kb_model *m, double d, double h, double *dp)
@@ -309,12 +323,7 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
         }
     }
     add_point_force(k, pe, X, dXA, f, df, R, J);
-    double mf[3] = {-f[0], -f[1], -f[2]};
-    if (J)
-        for (int i = 0; i < 3; i++)
-            for (int c = 0; c < n; c++)
-                df[i][c] = -df[i][c];
-    add_point_force(k, BODY_FEMUR, X, dXA, mf, df, R, J);
+    add_reaction(k, BODY_FEMUR, X, dXA, f, df, R, J);
     kb__v_copy(f_out, f);
     return p;
 }
@@ -374,13 +383,7 @@ static void add_collaterals(kb_model *m, const kin *k, double *R, double *J, int
             point_jacobian(k, BODY_FEMUR, XA, dXA);
             point_jacobian(k, BODY_TIBIA, XB, dXB);
         }
-        double mf[3] = {-f[0], -f[1], -f[2]};
-        jac3 mdf;
-        if (J)
-            for (int i = 0; i < 3; i++)
-                for (int c = 0; c < n; c++)
-                    mdf[i][c] = -df[i][c];
-        add_point_force(k, BODY_FEMUR, XA, dXA, mf, mdf, R, J);
+        add_reaction(k, BODY_FEMUR, XA, dXA, f, df, R, J);
         /* In the coupled split the tibia side is cancelled by F^r (see kb__model_eval). */
         if (m->lagged)
             add_point_force(k, BODY_TIBIA, XB, dXB, f, df, R, J);
@@ -418,13 +421,7 @@ static void add_tendons(kb_model *m, const kin *k, const kb_pose *p, double *R, 
             point_jacobian(k, BODY_PATELLA, XA, dXA);
             point_jacobian(k, BODY_TIBIA, XB, dXB);
         }
-        double mf[3] = {-f[0], -f[1], -f[2]};
-        jac3 mdf;
-        if (J)
-            for (int i = 0; i < 3; i++)
-                for (int c = 0; c < n; c++)
-                    mdf[i][c] = -df[i][c];
-        add_point_force(k, BODY_PATELLA, XA, dXA, mf, mdf, R, J);
+        add_reaction(k, BODY_PATELLA, XA, dXA, f, df, R, J);
         if (m->lagged)
             add_point_force(k, BODY_TIBIA, XB, dXB, f, df, R, J);
         *FPz += f[2];
@@ -471,12 +468,7 @@ static void add_tendons(kb_model *m, const kin *k, const kb_pose *p, double *R, 
                 df[i][KB_Q_QUADRICEPS] += 0.5 * nvec[i];
         }
         add_point_force(k, BODY_PATELLA, XA, dXA, f, df, R, J);
-        double mf[3] = {-f[0], -f[1], -f[2]};
-        if (J)
-            for (int i = 0; i < 3; i++)
-                for (int c = 0; c < n; c++)
-                    df[i][c] = -df[i][c];
-        add_point_force(k, BODY_FEMUR, XO, dXO, mf, df, R, J);
+        add_reaction(k, BODY_FEMUR, XO, dXO, f, df, R, J);
     }
 }
 
