@@ -6,3 +6,8 @@ set_target_properties(bench_distance PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE
 add_executable(bench_solver bench_solver.c)
 target_link_libraries(bench_solver PRIVATE kb_model)
 set_target_properties(bench_solver PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+# Each stage owns its own bench fragment (optional until it exists).
+include(${CMAKE_CURRENT_SOURCE_DIR}/render.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/report.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/fe.cmake OPTIONAL)

@@ -36,6 +36,12 @@ kb_add_test(test_model SOURCES solver/test_model.c LIBS kb_model TIMEOUT 300)
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
 
+# --- render (tests/render/tests.cmake, owned by render/) ---
+include(${CMAKE_CURRENT_SOURCE_DIR}/render/tests.cmake OPTIONAL)
+
+# --- report (tests/report/tests.cmake, owned by report/) ---
+include(${CMAKE_CURRENT_SOURCE_DIR}/report/tests.cmake OPTIONAL)
+
 # --- cli (end-to-end through build/kneebench) ---
 add_test(NAME test_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_cli PROPERTIES TIMEOUT 180)
