@@ -52,3 +52,6 @@ add_library(kb_model STATIC
 target_include_directories(kb_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kb_model PUBLIC kb_core kb_study kb_loads kb_geometry kb_state)
 endif()
+
+# --- fe (deformable insert, solver/fe.cmake, issue 7) ---
+include(${CMAKE_CURRENT_SOURCE_DIR}/fe.cmake OPTIONAL)

@@ -33,6 +33,9 @@ kb_add_test(test_geometry SOURCES solver/test_geometry.c LIBS kb_geometry kb_stu
 # --- model ---
 kb_add_test(test_model SOURCES solver/test_model.c LIBS kb_model TIMEOUT 300)
 
+# --- fe (tests/solver/fe.cmake, owned by the deformable insert) ---
+include(${CMAKE_CURRENT_SOURCE_DIR}/solver/fe.cmake OPTIONAL)
+
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
 
