@@ -7,11 +7,16 @@
  * a dense brick table, then 8 neighbouring nodes of 16 bytes. Each node keeps
  * the sampled value f and h * gradient (float).
  *
- * Interpolant: phi(p) = sum_c w_c(t) (f_c + g_c . (p - x_c)), trilinear
- * weights w_c in the cell coordinates t in [0,1]^3. Its gradient and Hessian
- * are differentiated exactly (d2w/dt_a^2 = 0 for trilinear weights). The
- * error of the blended first-order Taylor expansions is about kappa h^2 / 8
- * per curved direction (kappa the curvature of the distance level sets). */
+ * Interpolant: phi(p) = sum_c w_c(t) (f_c + g_c . (p - x_c)), tensor
+ * smoothstep weights w_c (s(t) = 3t^2 - 2t^3 per axis) in the cell
+ * coordinates t in [0,1]^3. Because s' vanishes at the cell faces, phi and
+ * its gradient are continuous across cells (C1): the contact normal never
+ * jumps, which Newton needs to converge below ~0.1 N (trilinear weights gave
+ * normal jumps of ~h kappa / 2 at every face and a residual that stalled).
+ * Gradient and Hessian are differentiated exactly; the Hessian jumps at
+ * faces (s'' = +-6), which only makes the Jacobian piecewise continuous.
+ * The error of the blended first-order Taylor expansions is about
+ * kappa h^2 / 8 per curved direction (kappa the level-set curvature). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <pthread.h>
@@ -205,9 +210,14 @@ static int far_value(const kb_distance_field *f, double *phi, double grad[3], do
     return 0;
 }
 
-typedef double v4d __attribute__((vector_size(32)));
-
-#define load4(q) ((v4d){(q)[0], (q)[1], (q)[2], (q)[3]})
+/* Smoothstep weight s(t) = 3t^2 - 2t^3 with s(0) = 0, s(1) = 1 and
+ * s'(0) = s'(1) = 0, and its first two derivatives. */
+static inline void smoothstep(double t, double w[3])
+{
+    w[0] = t * t * (3.0 - 2.0 * t);
+    w[1] = 6.0 * t * (1.0 - t);
+    w[2] = 6.0 - 12.0 * t;
+}
 
 int kb_distance_eval(const kb_distance_field *f, const double p[3], double *phi, double grad[3],
                      double hess[9])
@@ -226,44 +236,56 @@ int kb_distance_eval(const kb_distance_field *f, const double p[3], double *phi,
         return far_value(f, phi, grad, hess);
     unsigned lx = (unsigned)ci[0] % BRICK, ly = (unsigned)ci[1] % BRICK, lz = (unsigned)ci[2] % BRICK;
     const float *q = f->data + (size_t)b * BRICK_NODES * 4 + 4 * ((lz * BN + ly) * BN + lx);
-    double tx = u[0] - ci[0], ty = u[1] - ci[1], tz = u[2] - ci[2];
-    /* brick-local coordinate: the stored node is Q = (a, G), T = a + G . ul */
-    double ul[3] = {lx + tx, ly + ty, lz + tz};
-    const int DY = 4 * BN, DZ = 4 * BN * BN;
-    /* trilinear interpolation of Q with its first and mixed second derivatives,
-     * collapsing x, then y, then z */
-    v4d q000 = load4(q), q100 = load4(q + 4), q010 = load4(q + DY), q110 = load4(q + DY + 4);
-    v4d q001 = load4(q + DZ), q101 = load4(q + DZ + 4), q011 = load4(q + DZ + DY),
-        q111 = load4(q + DZ + DY + 4);
-    v4d d00 = q100 - q000, d10 = q110 - q010, d01 = q101 - q001, d11 = q111 - q011;
-    v4d l00 = q000 + tx * d00, l10 = q010 + tx * d10, l01 = q001 + tx * d01, l11 = q011 + tx * d11;
-    v4d ll0 = l00 + ty * (l10 - l00), ll1 = l01 + ty * (l11 - l01);
-    v4d lx0 = d00 + ty * (d10 - d00), lx1 = d01 + ty * (d11 - d01);
-    v4d ly0 = l10 - l00, ly1 = l11 - l01;
-    v4d V = ll0 + tz * (ll1 - ll0);
-    v4d Dx = lx0 + tz * (lx1 - lx0), Dy = ly0 + tz * (ly1 - ly0), Dz = ll1 - ll0;
-    double Gi[3] = {V[1], V[2], V[3]};
-    *phi = V[0] + Gi[0] * ul[0] + Gi[1] * ul[1] + Gi[2] * ul[2];
-    if (!grad && !hess)
-        return 1;
-    v4d D[3] = {Dx, Dy, Dz};
-    double gt[3];
+    /* brick-local coordinate: the stored node is (a, G), its plane T = a + G . ul */
+    double ul[3] = {lx + (u[0] - ci[0]), ly + (u[1] - ci[1]), lz + (u[2] - ci[2])};
+    double sw[3][3];
     for (int a = 0; a < 3; a++)
-        gt[a] = D[a][0] + D[a][1] * ul[0] + D[a][2] * ul[1] + D[a][3] * ul[2] + Gi[a];
+        smoothstep(u[a] - ci[a], sw[a]);
+    const int DY = 4 * BN, DZ = 4 * BN * BN;
+    double v = 0, g[3] = {0, 0, 0}, H[6] = {0, 0, 0, 0, 0, 0};
+    for (int c = 0; c < 8; c++) {
+        int cx = c & 1, cy = (c >> 1) & 1, cz = (c >> 2) & 1;
+        const float *n = q + cx * 4 + cy * DY + cz * DZ;
+        double G[3] = {n[1], n[2], n[3]};
+        double T = n[0] + G[0] * ul[0] + G[1] * ul[1] + G[2] * ul[2];
+        /* 1D weights (value, d/dt, d2/dt2) of this corner along each axis */
+        double w[3][3];
+        int cc[3] = {cx, cy, cz};
+        for (int a = 0; a < 3; a++) {
+            if (cc[a]) {
+                w[a][0] = sw[a][0]; w[a][1] = sw[a][1]; w[a][2] = sw[a][2];
+            } else {
+                w[a][0] = 1.0 - sw[a][0]; w[a][1] = -sw[a][1]; w[a][2] = -sw[a][2];
+            }
+        }
+        double W = w[0][0] * w[1][0] * w[2][0];
+        v += W * T;
+        if (!grad && !hess)
+            continue;
+        double dW[3] = {w[0][1] * w[1][0] * w[2][0], w[0][0] * w[1][1] * w[2][0],
+                        w[0][0] * w[1][0] * w[2][1]};
+        for (int a = 0; a < 3; a++)
+            g[a] += dW[a] * T + W * G[a];
+        if (hess) {
+            /* xx, yy, zz, xy, xz, yz */
+            double d2[6] = {w[0][2] * w[1][0] * w[2][0], w[0][0] * w[1][2] * w[2][0],
+                            w[0][0] * w[1][0] * w[2][2], w[0][1] * w[1][1] * w[2][0],
+                            w[0][1] * w[1][0] * w[2][1], w[0][0] * w[1][1] * w[2][1]};
+            static const int ia[6] = {0, 1, 2, 0, 0, 1}, ib[6] = {0, 1, 2, 1, 2, 2};
+            for (int k = 0; k < 6; k++)
+                H[k] += d2[k] * T + dW[ia[k]] * G[ib[k]] + dW[ib[k]] * G[ia[k]];
+        }
+    }
+    *phi = v;
     if (grad)
         for (int a = 0; a < 3; a++)
-            grad[a] = gt[a] * f->inv_h;
+            grad[a] = g[a] * f->inv_h;
     if (hess) {
-        v4d lxy0 = d10 - d00, lxy1 = d11 - d01;
-        v4d Dxy = lxy0 + tz * (lxy1 - lxy0), Dxz = lx1 - lx0, Dyz = ly1 - ly0;
-        double m[3] = {Dxy[0] + Dxy[1] * ul[0] + Dxy[2] * ul[1] + Dxy[3] * ul[2],
-                       Dxz[0] + Dxz[1] * ul[0] + Dxz[2] * ul[1] + Dxz[3] * ul[2],
-                       Dyz[0] + Dyz[1] * ul[0] + Dyz[2] * ul[1] + Dyz[3] * ul[2]};
-        double off[3][3] = {{0, m[0], m[1]}, {m[0], 0, m[2]}, {m[1], m[2], 0}};
-        double s = f->inv_h * f->inv_h;
-        for (int a = 0; a < 3; a++)
-            for (int c = 0; c < 3; c++)
-                hess[3 * a + c] = (off[a][c] + D[a][1 + c] + D[c][1 + a]) * s;
+        double s2 = f->inv_h * f->inv_h;
+        hess[0] = H[0] * s2; hess[4] = H[1] * s2; hess[8] = H[2] * s2;
+        hess[1] = hess[3] = H[3] * s2;
+        hess[2] = hess[6] = H[4] * s2;
+        hess[5] = hess[7] = H[5] * s2;
     }
     return 1;
 }

@@ -71,6 +71,8 @@ typedef struct kb_landmarks {
     double qt_patella_medial[3], qt_patella_lateral[3];   /* proximal pole, P frame */
     double quad_origin_medial[3], quad_origin_lateral[3]; /* up the femoral shaft, F frame */
     double patella_origin[3];                   /* neutral P origin in F, incl. the d_PD offset */
+    double quad_wrap_radius;                    /* mm: the quadriceps tendon wraps over a cylinder
+                                                   about the flexion axis (F x through C) */
     double dish_lowest_medial[3], dish_lowest_lateral[3];       /* T frame */
     double condyle_lowest_medial[3], condyle_lowest_lateral[3]; /* F frame, at extension */
 } kb_landmarks;
@@ -107,7 +109,7 @@ void kb_implant_destroy(kb_implant **p);
  * "far" value), grad and hess zero. Thread-safe (read-only).
  * "Inside the band" means inside a stored brick: every point with
  * |phi| <= band is covered, some points a little farther are too (their
- * values are still those of the interpolant). The interpolant is C0 across
+ * values are still those of the interpolant). The interpolant is C1 across
  * cell faces, smooth inside a cell. Parametric femur: node spacing 0.25 mm,
  * error <= 0.002 mm within 2 mm of the surface (bench/bench_distance). */
 int kb_distance_eval(const kb_distance_field *f, const double p[3], double *phi, double grad[3],

@@ -401,6 +401,76 @@ static void add_collaterals(kb_model *m, const kin *k, double *R, double *J, int
     }
 }
 
+/* 1 when the straight line from the pole p to the origin q0 (both relative
+ * to C, F frame) passes within the wrap radius a of the flexion axis in the
+ * sagittal (y, z) plane. */
+static int quad_wrapped(const double p[3], const double q0[3], double a)
+{
+    double ey = q0[1] - p[1], ez = q0[2] - p[2];
+    double e2 = ey * ey + ez * ez;
+    double tau = e2 > 0 ? -(p[1] * ey + p[2] * ez) / e2 : 0.0;
+    if (tau <= 0.0 || tau >= 1.0)
+        return 0;
+    double cy = p[1] + tau * ey, cz = p[2] + tau * ez;
+    return cy * cy + cz * cz < a * a && p[1] * p[1] + p[2] * p[2] > a * a;
+}
+
+/* Unit direction d of the quadriceps tendon at the proximal pole p towards
+ * its origin q0 (both relative to C, F frame) and, when D is not NULL, the
+ * 3x3 row-major derivative dd/dp. In the sagittal plane the tendon runs
+ * straight, or leaves p tangent to the circle of radius a about C on the
+ * side of q0 (the tendon wrapping over the trochlea); the medio-lateral
+ * slope is that of the straight line (dx over the sagittal distance), so d
+ * is continuous where the wrap begins. The straight and the tangent
+ * directions coincide there, so the switch is C0 in d (C1 in the force
+ * magnitude balance), and d never points into the femur. */
+static void quad_direction(const double p[3], const double q0[3], double a, double d[3], double D[9])
+{
+    double ey = q0[1] - p[1], ez = q0[2] - p[2], ex = q0[0] - p[0];
+    double L = sqrt(ey * ey + ez * ez);
+    double v[3], dv[9] = {0};
+    /* medio-lateral slope */
+    v[0] = ex / L;
+    dv[0] = -1.0 / L;
+    dv[1] = ex * ey / (L * L * L);
+    dv[2] = ex * ez / (L * L * L);
+    if (quad_wrapped(p, q0, a)) {
+        double py = p[1], pz = p[2], rho2 = py * py + pz * pz, l = sqrt(rho2 - a * a);
+        double s = (py * q0[2] - pz * q0[1]) > 0 ? 1.0 : -1.0;
+        /* u = (-l p + s a J p) / rho^2, J (y, z) = (-z, y) */
+        double u[2] = {(-l * py - s * a * pz) / rho2, (-l * pz + s * a * py) / rho2};
+        v[1] = u[0];
+        v[2] = u[1];
+        /* du/dp = (-p p^T / l - l I + s a J - 2 u p^T) / rho^2 */
+        double pp[2] = {py, pz};
+        double Jm[2][2] = {{0.0, -1.0}, {1.0, 0.0}};
+        for (int i = 0; i < 2; i++)
+            for (int j = 0; j < 2; j++)
+                dv[3 * (i + 1) + (j + 1)] = (-pp[i] * pp[j] / l - (i == j ? l : 0.0) +
+                                             s * a * Jm[i][j] - 2.0 * u[i] * pp[j]) / rho2;
+    } else {
+        double u[2] = {ey / L, ez / L};
+        v[1] = u[0];
+        v[2] = u[1];
+        for (int i = 0; i < 2; i++)
+            for (int j = 0; j < 2; j++)
+                dv[3 * (i + 1) + (j + 1)] = (-(i == j ? 1.0 : 0.0) + u[i] * u[j]) / L;
+    }
+    double nv = kb__v_norm(v);
+    for (int i = 0; i < 3; i++)
+        d[i] = v[i] / nv;
+    if (!D)
+        return;
+    /* dd = (I - d d^T) dv / |v| */
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < 3; k++)
+                acc += ((i == k ? 1.0 : 0.0) - d[i] * d[k]) * dv[3 * k + j];
+            D[3 * i + j] = acc / nv;
+        }
+}
+
 /* Patellar tendon halves and quadriceps tendon halves. */
 static void add_tendons(kb_model *m, const kin *k, const kb_pose *p, double *R, double *J,
                         int collect, double *FPz, double *dFPz)
@@ -442,33 +512,56 @@ static void add_tendons(kb_model *m, const kin *k, const kb_pose *p, double *R, 
         if (nn > 0)
             kb__v_scale(m->sum.pt_dir, FP, 1.0 / nn);
     }
-    /* Quadriceps: force F^Q/2 on each proximal-pole point towards its origin. */
+    /* Quadriceps: force F^Q/2 on each proximal-pole point along the tendon,
+     * which runs straight to its femoral origin or, when that line would cut
+     * into the femur, wraps over the cylinder about the flexion axis (see
+     * quad_direction). The tendon is massless and in equilibrium, so the
+     * femur receives exactly -f at the pole (the origin force and the wrap
+     * pressure together are equivalent to that). */
     const double *qt_p[2] = {lm->qt_patella_medial, lm->qt_patella_lateral};
     const double *qo[2] = {lm->quad_origin_medial, lm->quad_origin_lateral};
     for (int s = 0; s < 2; s++) {
-        double XA[3], XO[3], e[3], nvec[3], f[3];
-        jac3 df, dXA, dXO;
+        double XA[3], r[3], pF[3], q0F[3], dF[3], DF[9], f[3], nvec[3];
+        jac3 df, dXA;
         patella_point(k, qt_p[s], XA);
-        femur_point(k, qo[s], XO);
-        kb__v_sub(e, XO, XA);
-        double L = kb__v_norm(e);
-        kb__v_scale(nvec, e, 1.0 / L);
+        kb__v_sub(r, XA, k->C);
+        kb__mt_mul_v(pF, k->Rf, r);
+        kb__v_sub(q0F, qo[s], k->C);
+        quad_direction(pF, q0F, lm->quad_wrap_radius, dF, J ? DF : NULL);
+        kb__m_mul_v(nvec, k->Rf, dF);
         double F = 0.5 * p->quadriceps_N;
         kb__v_scale(f, nvec, F);
         if (J) {
+            /* ground-frame derivative of the direction: D_T = Rf DF Rf^T */
+            double T1[9], DT[9];
+            kb__m_mul(T1, k->Rf, DF);
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++)
+                    DT[3 * i + j] = T1[3 * i] * k->Rf[3 * j] + T1[3 * i + 1] * k->Rf[3 * j + 1] +
+                                    T1[3 * i + 2] * k->Rf[3 * j + 2];
             point_jacobian(k, BODY_PATELLA, XA, dXA);
-            point_jacobian(k, BODY_FEMUR, XO, dXO);
             for (int c = 0; c < n; c++) {
-                double de[3] = {dXO[0][c] - dXA[0][c], dXO[1][c] - dXA[1][c], dXO[2][c] - dXA[2][c]};
-                double nd = kb__v_dot(nvec, de);
+                double w[3] = {0, 0, 0};
+                if (c == KB_Q_FEMUR_VV) kb__v_copy(w, k->w_vv);
+                if (c == KB_Q_FEMUR_IE) kb__v_copy(w, k->w_ie);
+                double wr[3], wn[3], rel[3], o[3];
+                kb__v_cross(wr, w, r);
+                kb__v_cross(wn, w, nvec);
                 for (int i = 0; i < 3; i++)
-                    df[i][c] = F / L * (de[i] - nvec[i] * nd);
+                    rel[i] = dXA[i][c] - wr[i];
+                kb__m_mul_v(o, DT, rel);
+                for (int i = 0; i < 3; i++)
+                    df[i][c] = F * (wn[i] + o[i]);
             }
             for (int i = 0; i < 3; i++)
                 df[i][KB_Q_QUADRICEPS] += 0.5 * nvec[i];
         }
         add_point_force(k, BODY_PATELLA, XA, dXA, f, df, R, J);
-        add_reaction(k, BODY_FEMUR, XO, dXO, f, df, R, J);
+        add_reaction(k, BODY_FEMUR, XA, dXA, f, df, R, J);
+        if (collect) {
+            m->sum.quad_wrapped[s] = quad_wrapped(pF, q0F, lm->quad_wrap_radius);
+            kb__v_copy(m->sum.quad_dir[s], nvec);
+        }
     }
 }
 

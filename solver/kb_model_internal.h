@@ -19,6 +19,8 @@ typedef struct kb__summary {
     double pt_dir[3];        /* unit direction of the patellar tendon resultant (tibia -> patella) */
     double M_tibia_other[3]; /* moment about T origin of tissue forces on the tibia, N mm */
     double femur_flexion_moment; /* about the femoral flexion axis through C, N mm */
+    int quad_wrapped[2];     /* 1: the quadriceps half wraps over the trochlea */
+    double quad_dir[2][3];   /* unit direction of each quadriceps half at the pole, T frame */
 } kb__summary;
 
 struct kb_model {

@@ -357,6 +357,44 @@ static void update_lagged(kb_model *m)
     m->lag_Fr[2] = m->FB[2] - m->ground_N - s->FC[2] - FP[2];
 }
 
+/* KB_DEBUG_PF=1: one line per converged step with the patellofemoral lever
+ * geometry (dome centre, tendon directions, moment arms about the centre). */
+static void debug_patella(const kb_model *m, int i)
+{
+    {
+        const kb_landmarks *lm = &m->implant->landmarks;
+        double Rf[9], C[3];
+        kb__femur_rotation(Rf, m->flex, m->pose.vv, m->pose.ie);
+        kb__v_copy(C, lm->rotation_centre);
+        const kb_parametric_design *d = &m->study->design.parametric;
+        double cen_P[3] = {0, -d->patella_thickness_mm + d->patella_dome_radius_mm, 0}, cen[3];
+        kb__m_mul_v(cen, m->pose.patella_Q, cen_P);
+        kb__v_add(cen, cen, m->pose.patella_c);
+        double dp[3], dq[3], pp[3], qp[3], tb[3], qo[3], tmp[3];
+        kb__m_mul_v(pp, m->pose.patella_Q, lm->pt_patella_medial);
+        kb__v_add(pp, pp, m->pose.patella_c);
+        kb__m_mul_v(qp, m->pose.patella_Q, lm->qt_patella_medial);
+        kb__v_add(qp, qp, m->pose.patella_c);
+        kb__v_add(tb, lm->tubercle_medial, m->pose.tibia);
+        kb__v_sub(tmp, lm->quad_origin_medial, C);
+        kb__m_mul_v(qo, Rf, tmp);
+        kb__v_add(qo, qo, C);
+        kb__v_sub(dp, tb, pp); kb__v_scale(dp, dp, 1.0 / kb__v_norm(dp));
+        kb__v_sub(dq, qo, qp); kb__v_scale(dq, dq, 1.0 / kb__v_norm(dq));
+        if (m->sum.quad_wrapped[0]) kb__v_copy(dq, m->sum.quad_dir[0]);
+        double rP[3], rQ[3], aP[3], aQ[3];
+        kb__v_sub(rP, pp, cen); kb__v_sub(rQ, qp, cen);
+        kb__v_cross(aP, rP, dp); kb__v_cross(aQ, rQ, dq);
+        double cop[3] = {0, 0, 0};
+        if (m->sum.normal_sum[2] > 0)
+            kb__v_scale(cop, m->sum.cop_num[2], 1.0 / m->sum.normal_sum[2]);
+        fprintf(stderr, "PF wrap %d step %d flex %.1f cen %.1f %.1f %.1f | cop(T-t) %.1f %.1f %.1f | dPT %.2f %.2f %.2f dQ %.2f %.2f %.2f | armP %.1f armQ %.1f | FPT %.0f FQ %.0f | F_pf %.0f %.0f %.0f\n",
+                m->sum.quad_wrapped[0], i, m->flex * 57.2958, cen[0], cen[1], cen[2], cop[0], cop[1], cop[2], dp[0], dp[1], dp[2], dq[0], dq[1], dq[2],
+                aP[0], aQ[0], m->sum.F_pt[0] + m->sum.F_pt[1], m->pose.quadriceps_N,
+                m->sum.F_region[2][0], m->sum.F_region[2][1], m->sum.F_region[2][2]);
+    }
+}
+
 /* Solves at the prescribed values currently in m, with the clamp logic. */
 static int solve_here(kb_model *m, int *iters, double *res, int ptc)
 {
@@ -475,6 +513,8 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
                 m->pose.quadriceps_N, m->sum.F_region[0][2], m->sum.F_region[1][2],
                 sqrt(m->sum.F_region[2][0] * m->sum.F_region[2][0] + m->sum.F_region[2][1] * m->sum.F_region[2][1] + m->sum.F_region[2][2] * m->sum.F_region[2][2]),
                 m->sum.area[0], m->sum.area[1], m->sum.area[2], st->iterations);
+    if (getenv("KB_DEBUG_PF") && m->with_patella)
+        debug_patella(m, i);
     m->tendon_target_negative = m->with_patella &&
                                 (m->FB[2] - m->ground_N - m->sum.FC[2]) < 0.0;
     if (m->have_prev) {
