@@ -210,82 +210,107 @@ static int far_value(const kb_distance_field *f, double *phi, double grad[3], do
     return 0;
 }
 
-/* Smoothstep weight s(t) = 3t^2 - 2t^3 with s(0) = 0, s(1) = 1 and
- * s'(0) = s'(1) = 0, and its first two derivatives. */
-static inline void smoothstep(double t, double w[3])
-{
-    w[0] = t * t * (3.0 - 2.0 * t);
-    w[1] = 6.0 * t * (1.0 - t);
-    w[2] = 6.0 - 12.0 * t;
-}
+typedef double v4d __attribute__((vector_size(32)));
 
-int kb_distance_eval(const kb_distance_field *f, const double p[3], double *phi, double grad[3],
-                     double hess[9])
+#define load4(q) ((v4d){(q)[0], (q)[1], (q)[2], (q)[3]})
+
+/* Locates p: the first node of its cell in q, the brick-local coordinate ul
+ * and the in-cell coordinate t. Returns 0 outside the stored bricks. */
+static inline int locate(const kb_distance_field *f, const double p[3], const float **q,
+                         double ul[3], double t[3])
 {
     double u[3];
     int ci[3];
     for (int a = 0; a < 3; a++) {
         u[a] = (p[a] - f->lo[a]) * f->inv_h;
         if (!(u[a] >= 0) || u[a] >= f->ncell[a])
-            return far_value(f, phi, grad, hess);
+            return 0;
         ci[a] = (int)u[a];
     }
     unsigned bx = (unsigned)ci[0] / BRICK, by = (unsigned)ci[1] / BRICK, bz = (unsigned)ci[2] / BRICK;
     int32_t b = f->brick_index[((size_t)bz * f->nbrick[1] + by) * f->nbrick[0] + bx];
     if (b < 0)
-        return far_value(f, phi, grad, hess);
+        return 0;
     unsigned lx = (unsigned)ci[0] % BRICK, ly = (unsigned)ci[1] % BRICK, lz = (unsigned)ci[2] % BRICK;
-    const float *q = f->data + (size_t)b * BRICK_NODES * 4 + 4 * ((lz * BN + ly) * BN + lx);
-    /* brick-local coordinate: the stored node is (a, G), its plane T = a + G . ul */
-    double ul[3] = {lx + (u[0] - ci[0]), ly + (u[1] - ci[1]), lz + (u[2] - ci[2])};
-    double sw[3][3];
-    for (int a = 0; a < 3; a++)
-        smoothstep(u[a] - ci[a], sw[a]);
-    const int DY = 4 * BN, DZ = 4 * BN * BN;
-    double v = 0, g[3] = {0, 0, 0}, H[6] = {0, 0, 0, 0, 0, 0};
-    for (int c = 0; c < 8; c++) {
-        int cx = c & 1, cy = (c >> 1) & 1, cz = (c >> 2) & 1;
-        const float *n = q + cx * 4 + cy * DY + cz * DZ;
-        double G[3] = {n[1], n[2], n[3]};
-        double T = n[0] + G[0] * ul[0] + G[1] * ul[1] + G[2] * ul[2];
-        /* 1D weights (value, d/dt, d2/dt2) of this corner along each axis */
-        double w[3][3];
-        int cc[3] = {cx, cy, cz};
-        for (int a = 0; a < 3; a++) {
-            if (cc[a]) {
-                w[a][0] = sw[a][0]; w[a][1] = sw[a][1]; w[a][2] = sw[a][2];
-            } else {
-                w[a][0] = 1.0 - sw[a][0]; w[a][1] = -sw[a][1]; w[a][2] = -sw[a][2];
-            }
-        }
-        double W = w[0][0] * w[1][0] * w[2][0];
-        v += W * T;
-        if (!grad && !hess)
-            continue;
-        double dW[3] = {w[0][1] * w[1][0] * w[2][0], w[0][0] * w[1][1] * w[2][0],
-                        w[0][0] * w[1][0] * w[2][1]};
-        for (int a = 0; a < 3; a++)
-            g[a] += dW[a] * T + W * G[a];
-        if (hess) {
-            /* xx, yy, zz, xy, xz, yz */
-            double d2[6] = {w[0][2] * w[1][0] * w[2][0], w[0][0] * w[1][2] * w[2][0],
-                            w[0][0] * w[1][0] * w[2][2], w[0][1] * w[1][1] * w[2][0],
-                            w[0][1] * w[1][0] * w[2][1], w[0][0] * w[1][1] * w[2][1]};
-            static const int ia[6] = {0, 1, 2, 0, 0, 1}, ib[6] = {0, 1, 2, 1, 2, 2};
-            for (int k = 0; k < 6; k++)
-                H[k] += d2[k] * T + dW[ia[k]] * G[ib[k]] + dW[ib[k]] * G[ia[k]];
-        }
-    }
-    *phi = v;
-    if (grad)
-        for (int a = 0; a < 3; a++)
-            grad[a] = g[a] * f->inv_h;
-    if (hess) {
-        double s2 = f->inv_h * f->inv_h;
-        hess[0] = H[0] * s2; hess[4] = H[1] * s2; hess[8] = H[2] * s2;
-        hess[1] = hess[3] = H[3] * s2;
-        hess[2] = hess[6] = H[4] * s2;
-        hess[5] = hess[7] = H[5] * s2;
+    *q = f->data + (size_t)b * BRICK_NODES * 4 + 4 * ((lz * BN + ly) * BN + lx);
+    unsigned lc[3] = {lx, ly, lz};
+    for (int a = 0; a < 3; a++) {
+        t[a] = u[a] - ci[a];
+        ul[a] = lc[a] + t[a];
     }
     return 1;
+}
+
+int kb__distance_eval_below(const kb_distance_field *f, const double p[3], double cutoff,
+                            double *phi, double grad[3], double hess[9])
+{
+    const float *q;
+    double ul[3], t[3];
+    if (!locate(f, p, &q, ul, t))
+        return far_value(f, phi, grad, hess);
+    const int DY = 4 * BN, DZ = 4 * BN * BN;
+    /* smoothstep weights s = 3t^2 - 2t^3 (s' = 6t(1-t), s'' = 6 - 12t) */
+    double s[3], s1[3], s2[3];
+    for (int a = 0; a < 3; a++) {
+        s[a] = t[a] * t[a] * (3.0 - 2.0 * t[a]);
+        s1[a] = 6.0 * t[a] * (1.0 - t[a]);
+        s2[a] = 6.0 - 12.0 * t[a];
+    }
+    /* Interpolate the node quadruples Q = (a, G) with tensor smoothstep
+     * weights, collapsing x, then y, then z; phi = Q0 + QG . ul. */
+    v4d q000 = load4(q), q100 = load4(q + 4), q010 = load4(q + DY), q110 = load4(q + DY + 4);
+    v4d q001 = load4(q + DZ), q101 = load4(q + DZ + 4), q011 = load4(q + DZ + DY),
+        q111 = load4(q + DZ + DY + 4);
+    v4d d00 = q100 - q000, d10 = q110 - q010, d01 = q101 - q001, d11 = q111 - q011;
+    v4d l00 = q000 + s[0] * d00, l10 = q010 + s[0] * d10, l01 = q001 + s[0] * d01,
+        l11 = q011 + s[0] * d11;
+    v4d m0 = l00 + s[1] * (l10 - l00), m1 = l01 + s[1] * (l11 - l01);
+    v4d V = m0 + s[2] * (m1 - m0);
+    *phi = V[0] + V[1] * ul[0] + V[2] * ul[1] + V[3] * ul[2];
+    if ((!grad && !hess) || *phi >= cutoff) {
+        if (grad)
+            grad[0] = grad[1] = grad[2] = 0;
+        if (hess)
+            memset(hess, 0, 9 * sizeof(double));
+        return 1;
+    }
+    /* first derivatives of the interpolated quadruple */
+    v4d lx0 = d00 + s[1] * (d10 - d00), lx1 = d01 + s[1] * (d11 - d01);
+    v4d Vx = s1[0] * (lx0 + s[2] * (lx1 - lx0));
+    v4d ly0 = l10 - l00, ly1 = l11 - l01;
+    v4d Vy = s1[1] * (ly0 + s[2] * (ly1 - ly0));
+    v4d Vz = s1[2] * (m1 - m0);
+    v4d D[3] = {Vx, Vy, Vz};
+    double Gi[3] = {V[1], V[2], V[3]};
+    double gt[3];
+    for (int a = 0; a < 3; a++)
+        gt[a] = D[a][0] + D[a][1] * ul[0] + D[a][2] * ul[1] + D[a][3] * ul[2] + Gi[a];
+    if (grad)
+        for (int a = 0; a < 3; a++)
+            grad[a] = gt[a] * f->inv_h;
+    if (!hess)
+        return 1;
+    /* second derivatives */
+    v4d Vxx = s2[0] * (lx0 + s[2] * (lx1 - lx0));
+    v4d Vyy = s2[1] * (ly0 + s[2] * (ly1 - ly0));
+    v4d Vzz = s2[2] * (m1 - m0);
+    v4d lxy0 = d10 - d00, lxy1 = d11 - d01;
+    v4d Vxy = s1[0] * s1[1] * (lxy0 + s[2] * (lxy1 - lxy0));
+    v4d Vxz = s1[0] * s1[2] * (lx1 - lx0);
+    v4d Vyz = s1[1] * s1[2] * (ly1 - ly0);
+    v4d DD[3][3] = {{Vxx, Vxy, Vxz}, {Vxy, Vyy, Vyz}, {Vxz, Vyz, Vzz}};
+    double sc = f->inv_h * f->inv_h;
+    for (int a = 0; a < 3; a++)
+        for (int c = a; c < 3; c++) {
+            v4d W = DD[a][c];
+            double val = W[0] + W[1] * ul[0] + W[2] * ul[1] + W[3] * ul[2] + D[a][1 + c] + D[c][1 + a];
+            hess[3 * a + c] = hess[3 * c + a] = val * sc;
+        }
+    return 1;
+}
+
+int kb_distance_eval(const kb_distance_field *f, const double p[3], double *phi, double grad[3],
+                     double hess[9])
+{
+    return kb__distance_eval_below(f, p, INFINITY, phi, grad, hess);
 }

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "kb_geometry_internal.h"
 #include "kb_model_internal.h"
 #include "kb_util.h"
 #include "kb_vec.h"
@@ -192,7 +193,7 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
     kb__v_sub(d3, X, k->C);
     kb__mt_mul_v(y, k->Rf, d3);
     kb__v_add(y, y, k->C);
-    kb_distance_eval(m->implant->femur_distance, y, &phi, g, J ? H : NULL);
+    kb__distance_eval_below(m->implant->femur_distance, y, 0.0, &phi, g, J ? H : NULL);
     f_out[0] = f_out[1] = f_out[2] = 0.0;
     if (phi >= 0.0)
         return 0.0;
@@ -682,12 +683,12 @@ void kb__model_build_candidates(kb_model *m, const kb_pose *p)
     const kb_contact_surface *ins = &imp->insert_surface;
     m->n_cand_insert = 0;
     for (size_t e = 0; e < ins->n; e++) {
-        double X[3], d3[3], y[3], phi, g[3];
+        double X[3], d3[3], y[3], phi;
         kb__v_add(X, ins->centroid + 3 * e, k.t);
         kb__v_sub(d3, X, k.C);
         kb__mt_mul_v(y, k.Rf, d3);
         kb__v_add(y, y, k.C);
-        kb_distance_eval(imp->femur_distance, y, &phi, g, NULL);
+        kb_distance_eval(imp->femur_distance, y, &phi, NULL, NULL);
         if (phi < m->margin)
             m->cand_insert[m->n_cand_insert++] = (int)e;
     }
@@ -695,12 +696,12 @@ void kb__model_build_candidates(kb_model *m, const kb_pose *p)
     if (m->with_patella) {
         const kb_contact_surface *pat = &imp->patella_surface;
         for (size_t e = 0; e < pat->n; e++) {
-            double X[3], d3[3], y[3], phi, g[3];
+            double X[3], d3[3], y[3], phi;
             patella_point(&k, pat->centroid + 3 * e, X);
             kb__v_sub(d3, X, k.C);
             kb__mt_mul_v(y, k.Rf, d3);
             kb__v_add(y, y, k.C);
-            kb_distance_eval(imp->femur_distance, y, &phi, g, NULL);
+            kb_distance_eval(imp->femur_distance, y, &phi, NULL, NULL);
             if (phi < m->margin)
                 m->cand_patella[m->n_cand_patella++] = (int)e;
         }
