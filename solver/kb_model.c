@@ -25,6 +25,7 @@ typedef struct kin {
     const double *t;    /* tibia translation */
     const double *c;    /* patella origin */
     const double *Q;    /* patella orientation */
+    double Rp[9];       /* femur rotation at the last converged step (friction) */
     int nq;
 } kin;
 
@@ -51,6 +52,10 @@ static void kin_init(kin *k, const kb_model *m, const kb_pose *p)
     k->c = p->patella_c;
     k->Q = p->patella_Q;
     k->nq = m->n;
+    if (m->have_prev)
+        kb__femur_rotation(k->Rp, m->prev_flex, m->prev.vv, m->prev.ie);
+    else
+        kb__m_identity(k->Rp);
 }
 
 static void femur_point(const kin *k, const double a[3], double X[3])
@@ -214,8 +219,8 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
     double Yp[3], Mprev[9] = {0};
     if (fric) {
         /* Previous ground position of the femoral material point y. */
-        double Rp[9], dy[3];
-        kb__femur_rotation(Rp, m->prev_flex, m->prev.vv, m->prev.ie);
+        const double *Rp = k->Rp;
+        double dy[3];
         kb__v_sub(dy, y, k->C);
         kb__m_mul_v(Yp, Rp, dy);
         kb__v_add(Yp, Yp, k->C);
@@ -668,6 +673,12 @@ int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int coll
     if (collect) {
         /* flexion moment about the femoral flexion axis through C */
         (void)0;
+    }
+    if (collect) {
+        m->collected_valid = 1;
+        m->collected_pose = *p;
+        m->collected_flex = m->flex;
+        m->collected_clamped = m->clamped;
     }
     for (int i = 0; i < n; i++)
         if (!isfinite(R[i]))

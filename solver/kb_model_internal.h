@@ -71,6 +71,10 @@ struct kb_model {
     float *p_insert, *p_patella;     /* per contact-surface element */
     float *field_insert, *field_patella; /* per pressure face (same order) */
     kb__summary sum;
+    /* the pose, flexion and clamp state that sum and the pressures belong to */
+    int collected_valid, collected_clamped;
+    kb_pose collected_pose;
+    double collected_flex;
 };
 
 /* Evaluates R (and J when not NULL) at pose p for the prescribed flexion

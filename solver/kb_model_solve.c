@@ -264,14 +264,18 @@ static double candidate_drift(const kb_model *m, const kb_pose *p)
 static int newton(kb_model *m, int *iters, double *res, int ptc)
 {
     const int n = m->n;
-    double R[KB_NQ], J[KB_NQ * KB_NQ], dq[KB_NQ], Rt[KB_NQ];
+    double R[KB_NQ], J[KB_NQ * KB_NQ], dq[KB_NQ], Rt[KB_NQ], Jt[KB_NQ * KB_NQ];
     double tau_inv = 1.0;
     int max_it = ptc ? 4 * m->max_iter : m->max_iter;
+    int have = 0; /* R and J hold the evaluation at m->pose (from the line search) */
     for (int it = 0; it <= max_it; it++) {
-        if (!m->cand_valid || candidate_drift(m, &m->pose) > m->margin / 2.0)
-            kb__model_build_candidates(m, &m->pose);
-        if (kb__model_eval(m, &m->pose, R, J, 0) != 0)
-            return KB_STEP_DIVERGED;
+        if (!have) {
+            if (!m->cand_valid || candidate_drift(m, &m->pose) > m->margin / 2.0)
+                kb__model_build_candidates(m, &m->pose);
+            if (kb__model_eval(m, &m->pose, R, J, 1) != 0)
+                return KB_STEP_DIVERGED;
+        }
+        have = 0;
         double nr = kb_model_residual_norm(m, R);
         *res = nr;
         if (getenv("KB_DEBUG_NEWTON"))
@@ -293,6 +297,8 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         if (dense_solve(n, J, dq) != 0)
             return KB_STEP_SINGULAR;
         limit_step(m, dq);
+        /* Backtracking line search on |R|; each trial is evaluated with its
+         * Jacobian so that an accepted trial starts the next iteration. */
         double alpha = 1.0, nt = INFINITY;
         kb_pose trial;
         for (int ls = 0; ls < 14; ls++) {
@@ -300,7 +306,7 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
             kb_model_pose_add(m, &trial, dq, alpha);
             if (candidate_drift(m, &trial) > m->margin / 2.0)
                 kb__model_build_candidates(m, &trial);
-            if (kb__model_eval(m, &trial, Rt, NULL, 0) == 0) {
+            if (kb__model_eval(m, &trial, Rt, Jt, 1) == 0) {
                 nt = kb_model_residual_norm(m, Rt);
                 if (nt <= (1.0 - 1e-4 * alpha) * nr || (ptc && nt < 10.0 * nr))
                     break;
@@ -312,6 +318,9 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         if (nt > nr && !ptc)
             return KB_STEP_DIVERGED;
         m->pose = trial;
+        memcpy(R, Rt, sizeof(double) * (size_t)n);
+        memcpy(J, Jt, sizeof(double) * (size_t)n * (size_t)n);
+        have = 1;
         if (ptc)
             tau_inv = fmax(tau_inv * fmin(nt / nr, 1.0) * 0.5, 0.0);
         if (nr > 1e12)
@@ -395,6 +404,77 @@ static void debug_patella(const kb_model *m, int i)
     }
 }
 
+/* Linear predictor from the last two converged steps, per unit of flexion
+ * change (every unknown: the patella follows its own path, not the femur's,
+ * since the tendon holds it nearly fixed in T). Returns 0 when there is no
+ * usable history (the caller transports the patella with the femur). */
+static int predict(kb_model *m, double flex0)
+{
+    if (!m->have_prev2)
+        return 0;
+    double a = (m->flex - flex0) / (flex0 - m->prev2_flex);
+    if (!isfinite(a) || fabs(a) > 3.0)
+        return 0;
+    const kb_pose *p1 = &m->prev, *p0 = &m->prev2;
+    kb_pose *p = &m->pose;
+    for (int k = 0; k < 3; k++)
+        p->tibia[k] += a * (p1->tibia[k] - p0->tibia[k]);
+    p->vv += a * (p1->vv - p0->vv);
+    p->ie += a * (p1->ie - p0->ie);
+    if (m->n < KB_NQ)
+        return 1;
+    for (int k = 0; k < 3; k++)
+        p->patella_c[k] += a * (p1->patella_c[k] - p0->patella_c[k]);
+    /* rotation increment A = Q1 Q0^T, its axis-angle (small-angle vee) */
+    double A[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            A[3 * i + j] = p1->patella_Q[3 * i] * p0->patella_Q[3 * j] +
+                           p1->patella_Q[3 * i + 1] * p0->patella_Q[3 * j + 1] +
+                           p1->patella_Q[3 * i + 2] * p0->patella_Q[3 * j + 2];
+    double w[3] = {0.5 * a * (A[7] - A[5]), 0.5 * a * (A[2] - A[6]), 0.5 * a * (A[3] - A[1])}, E[9];
+    kb__rot_exp(E, w);
+    kb__m_mul(p->patella_Q, E, p->patella_Q);
+    double fq = p->quadriceps_N + a * (p1->quadriceps_N - p0->quadriceps_N);
+    p->quadriceps_N = fmax(fq, m->preload_N);
+    return 1;
+}
+
+static int solve_here(kb_model *m, int *iters, double *res, int ptc);
+
+/* A cycle that starts flexed (stand up starts at ~95 deg): reach the first
+ * flexion from the neutral pose at full extension in 1-degree increments
+ * under the first step's load, each increment solved and taken as the
+ * previous step (predictor, friction reference). Returns the flexion of the
+ * last converged increment (the start of the first step proper). Counts
+ * the increments' iterations in st. */
+static double ramp_to_first_step(kb_model *m, kb_step_stats *st)
+{
+    double target = m->flex, FB[3] = {m->FB[0], m->FB[1], m->FB[2]};
+    int K = (int)ceil(fabs(target) / deg2rad(1.0));
+    double from = 0.0;
+    for (int k = 1; k < K; k++) {
+        m->flex = target * k / K;
+        if (!predict(m, from))
+            transport_patella(m, &m->pose, from, m->flex);
+        double res;
+        if (solve_here(m, &st->iterations, &res, 0) != KB_STEP_CONVERGED)
+            break;
+        if (m->have_prev) {
+            m->prev2 = m->prev;
+            m->prev2_flex = m->prev_flex;
+            m->have_prev2 = 1;
+        }
+        m->prev = m->pose;
+        m->prev_flex = m->flex;
+        m->have_prev = 1;
+        from = m->flex;
+    }
+    m->flex = target;
+    memcpy(m->FB, FB, sizeof FB);
+    return from;
+}
+
 /* Solves at the prescribed values currently in m, with the clamp logic. */
 static int solve_here(kb_model *m, int *iters, double *res, int ptc)
 {
@@ -459,18 +539,11 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
             m->lag_Fr[1] = m->FB[1];
         }
     }
+    if (!m->have_prev && fabs(m->flex) > deg2rad(2.0))
+        flex0 = ramp_to_first_step(m, st);
     kb_pose start = m->pose;
-    if (m->have_prev2) {
-        /* linear predictor from the last two converged steps */
-        double a = (m->flex - flex0) / (flex0 - m->prev2_flex);
-        if (isfinite(a) && fabs(a) < 3.0) {
-            for (int k = 0; k < 3; k++)
-                m->pose.tibia[k] += a * (m->prev.tibia[k] - m->prev2.tibia[k]);
-            m->pose.vv += a * (m->prev.vv - m->prev2.vv);
-            m->pose.ie += a * (m->prev.ie - m->prev2.ie);
-        }
-    }
-    transport_patella(m, &m->pose, flex0, m->flex);
+    if (!predict(m, flex0))
+        transport_patella(m, &m->pose, flex0, m->flex);
     int reason = solve_here(m, &st->iterations, &st->residual, 0);
 
     /* Step bisection between the last converged and the target values. */
@@ -504,8 +577,13 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         return KB_OK;
     }
     /* Final evaluation with collection (outputs, lagged split of the next step). */
-    double R[KB_NQ];
-    kb__model_eval(m, &m->pose, R, NULL, 1);
+    /* (Newton evaluates with collection, so the last evaluation usually is
+     * at the converged pose already.) */
+    if (!m->collected_valid || memcmp(&m->collected_pose, &m->pose, sizeof m->pose) != 0 ||
+        m->collected_flex != m->flex || m->clamped != m->collected_clamped) {
+        double R[KB_NQ];
+        kb__model_eval(m, &m->pose, R, NULL, 1);
+    }
     if (getenv("KB_DEBUG_POSE"))
         fprintf(stderr, "step %d flex %.2f t %.3f %.3f %.3f vv %.3f ie %.3f c %.2f %.2f %.2f FQ %.0f | Fmed %.0f Flat %.0f Fpf %.0f area %.0f %.0f %.0f it %d\n",
                 i, m->flex * 57.2958, m->pose.tibia[0], m->pose.tibia[1], m->pose.tibia[2], m->pose.vv * 57.3,

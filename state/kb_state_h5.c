@@ -135,7 +135,7 @@ hid_t kb__h5_create_rows(hid_t loc, const char *name, hid_t file_type, int rank,
     H5Pset_chunk(dcpl, rank, chunk);
     if (compress) {
         H5Pset_shuffle(dcpl);
-        H5Pset_deflate(dcpl, 4);
+        H5Pset_deflate(dcpl, 1); /* level 1: ~3x faster than 4, files ~10 % larger */
     }
     /* The default 1 MiB cache cannot hold one large chunk (ENVIRONMENT.md):
      * keep two chunks; w0 = 1 evicts chunks that were written in full. */
@@ -150,18 +150,23 @@ hid_t kb__h5_create_rows(hid_t loc, const char *name, hid_t file_type, int rank,
 
 herr_t kb__h5_append_row(hid_t dset, hsize_t row, hid_t mem_type, const void *values)
 {
-    hsize_t dims[3] = {0}, start[3] = {row}, count[3] = {1};
+    return kb__h5_append_rows(dset, row, 1, mem_type, values);
+}
+
+herr_t kb__h5_append_rows(hid_t dset, hsize_t row, hsize_t rows, hid_t mem_type, const void *values)
+{
+    hsize_t dims[3] = {0}, start[3] = {row}, count[3] = {rows};
     hid_t space = H5Dget_space(dset);
     int rank = H5Sget_simple_extent_dims(space, dims, NULL);
     H5Sclose(space);
     if (rank < 1 || rank > 3)
         return -1;
-    hsize_t n = 1;
+    hsize_t n = rows;
     for (int d = 1; d < rank; d++) {
         count[d] = dims[d];
         n *= dims[d];
     }
-    dims[0] = row + 1;
+    dims[0] = row + rows;
     if (H5Dset_extent(dset, dims) < 0)
         return -1;
     space = H5Dget_space(dset);

@@ -77,6 +77,8 @@ hid_t kb__h5_create_rows(hid_t loc, const char *name, hid_t file_type, int rank,
                          const hsize_t *row_dims, hsize_t chunk_rows, int compress);
 /* Extends dset to row + 1 rows and writes row (values in mem_type). */
 herr_t kb__h5_append_row(hid_t dset, hsize_t row, hid_t mem_type, const void *values);
+/* Extends dset to row + rows rows and writes rows consecutive rows. */
+herr_t kb__h5_append_rows(hid_t dset, hsize_t row, hsize_t rows, hid_t mem_type, const void *values);
 
 /* ---- reading (kb status; file names the file in messages) ---- */
 int kb__h5_read_attr_string(hid_t obj, const char *file, const char *name, char **out,

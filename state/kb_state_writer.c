@@ -1,7 +1,9 @@
 /* kb_state_writer.c - writes state.h5 step by step, streams timeseries.csv,
- * and writes state.xdmf at finish. Every append extends each /steps dataset by
- * one row, updates the root attribute steps_written and flushes the file, so
- * an interrupted run keeps its converged steps (complete = 0). */
+ * and writes state.xdmf at finish. The per-step fields are written as they
+ * come (one step per chunk); the scalar /steps rows are gathered and written
+ * FLUSH_ROWS at a time, then steps_written is updated and the file flushed,
+ * so an interrupted run keeps the steps of its last flush (complete = 0).
+ * (Row-by-row appends with a flush per step cost ~5 s per 600-step run.) */
 #include <errno.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -10,6 +12,7 @@
 #include "kb_util.h"
 
 #define STEP_CHUNK_ROWS 256
+#define FLUSH_ROWS 50
 
 struct kb_state_writer {
     char h5_path[KB__STATE_PATH_MAX + 16];
@@ -26,6 +29,9 @@ struct kb_state_writer {
     double *vertices[KB_BODY_COUNT]; /* body-frame copies of the moving meshes */
     float *scratch;                  /* moved vertices or zero pressures */
     size_t scratch_len;
+    kb_step_state pending[FLUSH_ROWS]; /* rows not yet in /steps (field pointers unused) */
+    int n_pending;
+    double gather[FLUSH_ROWS * 16];    /* one quantity of the pending rows */
 };
 
 /* ------------------------------------------------------------------ checks */
@@ -323,15 +329,38 @@ int kb_state_writer_create(const char *dir, const kb_run_info *info, kb_state_wr
 
 /* ------------------------------------------------------------------ append */
 
-static int append_quantities(kb_state_writer *w, const kb_step_state *s, kb_error *err)
+/* Writes the pending rows of every /steps quantity, then steps_written,
+ * and flushes the file. */
+static int flush_pending(kb_state_writer *w, kb_error *err)
 {
+    if (w->n_pending == 0)
+        return KB_OK;
+    hsize_t row0 = (hsize_t)(w->n_rows - w->n_pending), rows = (hsize_t)w->n_pending;
     for (int q = 0; q < kb__state_n_quantities; q++) {
         const kb__state_quantity *d = &kb__state_quantities[q];
-        const void *value = (const char *)s + d->offset;
-        hid_t mem = d->type == KB__Q_INT ? H5T_NATIVE_INT : H5T_NATIVE_DOUBLE;
-        KB__H5_CHECK(err, kb__h5_append_row(w->steps[q], (hsize_t)w->n_rows, mem, value) >= 0,
-                     "%s: cannot append step %d to /steps/%s", w->h5_path, s->step, d->name);
+        size_t width = kb__quantity_count(d);
+        KB_CHECK(err, width <= 16, KB_EFAIL, "internal: /steps/%s is wider than 16", d->name);
+        herr_t rc;
+        if (d->type == KB__Q_INT) {
+            int *v = (int *)w->gather;
+            for (int r = 0; r < w->n_pending; r++)
+                memcpy(v + (size_t)r * width, (const char *)&w->pending[r] + d->offset, width * sizeof(int));
+            rc = kb__h5_append_rows(w->steps[q], row0, rows, H5T_NATIVE_INT, v);
+        } else {
+            for (int r = 0; r < w->n_pending; r++)
+                memcpy(w->gather + (size_t)r * width, (const char *)&w->pending[r] + d->offset,
+                       width * sizeof(double));
+            rc = kb__h5_append_rows(w->steps[q], row0, rows, H5T_NATIVE_DOUBLE, w->gather);
+        }
+        KB__H5_CHECK(err, rc >= 0, "%s: cannot write steps %d..%d to /steps/%s", w->h5_path,
+                     (int)row0, (int)(row0 + rows - 1), d->name);
     }
+    w->n_pending = 0;
+    /* steps_written is the reader's row count: set it only once every
+     * dataset holds the rows, then flush, so a killed run stays readable. */
+    KB__H5_CHECK(err, kb__h5_write_attr_int(w->file, "steps_written", w->n_rows) >= 0,
+                 "%s: cannot update steps_written", w->h5_path);
+    KB__H5_CHECK(err, H5Fflush(w->file, H5F_SCOPE_LOCAL) >= 0, "%s: cannot flush", w->h5_path);
     return KB_OK;
 }
 
@@ -382,15 +411,14 @@ static int append_impl(kb_state_writer *w, const kb_step_state *s, kb_error *err
     KB_CHECK(err, w->n_rows <= w->n_steps, KB_EINPUT,
              "%s: step %d is beyond the %d planned steps (rows 0..%d)", w->h5_path, s->step,
              w->n_steps, w->n_steps);
-    KB_CALL(append_quantities(w, s, err));
     KB_CALL(append_fields(w, s, err));
     KB_CALL(append_moved(w, s, err));
-    /* steps_written is the reader's row count: set it only once every
-     * dataset holds the row, then flush, so a killed run stays readable. */
-    KB__H5_CHECK(err, kb__h5_write_attr_int(w->file, "steps_written", w->n_rows + 1) >= 0,
-                 "%s: cannot update steps_written", w->h5_path);
-    KB__H5_CHECK(err, H5Fflush(w->file, H5F_SCOPE_LOCAL) >= 0, "%s: cannot flush", w->h5_path);
+    w->pending[w->n_pending] = *s;
+    w->pending[w->n_pending].insert_pressure_MPa = w->pending[w->n_pending].patella_pressure_MPa = NULL;
+    w->n_pending++;
     w->times[w->n_rows++] = s->time_s;
+    if (w->n_pending == FLUSH_ROWS)
+        KB_CALL(flush_pending(w, err));
     KB_CHECK(err, kb__csv_write_row(w->csv, s) == KB_OK, KB_EFAIL, "%s: write failed: %s",
              w->csv_path, strerror(errno));
     return KB_OK;
@@ -431,6 +459,7 @@ static int finish_impl(kb_state_writer *w, int complete, double wall_time_s, kb_
 {
     KB_CHECK(err, w, KB_EINPUT, "state: finish without a writer");
     KB_CHECK(err, !w->finished, KB_EINPUT, "%s: finished twice", w->h5_path);
+    KB_CALL(flush_pending(w, err));
     herr_t rc = kb__h5_write_attr_int(w->file, "complete", complete ? 1 : 0);
     rc |= kb__h5_write_attr_double(w->file, "wall_time_s", wall_time_s);
     KB__H5_CHECK(err, rc >= 0, "%s: cannot write the closing attributes", w->h5_path);
@@ -458,6 +487,11 @@ void kb_state_writer_destroy(kb_state_writer **pw)
     kb_state_writer *w = *pw;
     kb__h5_quiet quiet;
     kb__h5_quiet_begin(&quiet);
+    if (!w->finished && w->file >= 0) {
+        /* destroyed without finish (an aborted run): keep the rows appended */
+        kb_error ignored = {0};
+        flush_pending(w, &ignored);
+    }
     close_h5(w);
     kb__h5_quiet_end(&quiet);
     if (w->csv)
