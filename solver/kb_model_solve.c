@@ -443,22 +443,38 @@ static int predict(kb_model *m, double flex0)
 static int solve_here(kb_model *m, int *iters, double *res, int ptc);
 
 /* A cycle that starts flexed (stand up starts at ~95 deg): reach the first
- * flexion from the neutral pose at full extension in 1-degree increments
- * under the first step's load, each increment solved and taken as the
+ * step from the neutral pose at full extension in 1-degree increments,
+ * the load going linearly from that of the cycle's sample nearest full
+ * extension to the first step's, each increment solved and taken as the
  * previous step (predictor, friction reference). Returns the flexion of the
- * last converged increment (the start of the first step proper). Counts
- * the increments' iterations in st. */
+ * last converged increment (the start of the first step proper). Counts the
+ * increments' iterations in st. */
 static double ramp_to_first_step(kb_model *m, kb_step_stats *st)
 {
-    double target = m->flex, FB[3] = {m->FB[0], m->FB[1], m->FB[2]};
+    double target = m->flex, FB[3] = {m->FB[0], m->FB[1], m->FB[2]}, FBext[3];
+    size_t iext = 0;
+    for (size_t i = 1; i < m->cycle->n; i++)
+        if (fabs(m->cycle->flexion_deg[i]) < fabs(m->cycle->flexion_deg[iext]))
+            iext = i;
+    kb_load_cycle_tibial_load(m->cycle, iext, FBext);
     int K = (int)ceil(fabs(target) / deg2rad(1.0));
     double from = 0.0;
-    for (int k = 1; k < K; k++) {
-        m->flex = target * k / K;
+    for (int k = 0; k < K; k++) {
+        double s = (double)k / K;
+        m->flex = target * s;
+        for (int j = 0; j < 3; j++)
+            m->FB[j] = FBext[j] + s * (FB[j] - FBext[j]);
         if (!predict(m, from))
             transport_patella(m, &m->pose, from, m->flex);
         double res;
-        if (solve_here(m, &st->iterations, &res, 0) != KB_STEP_CONVERGED)
+        kb_pose before = m->pose;
+        int reason = solve_here(m, &st->iterations, &res, 0);
+        if (reason != KB_STEP_CONVERGED) {
+            m->pose = before;
+            if (solve_here(m, &st->iterations, &res, 1) == KB_STEP_CONVERGED)
+                reason = solve_here(m, &st->iterations, &res, 0);
+        }
+        if (reason != KB_STEP_CONVERGED)
             break;
         if (m->have_prev) {
             m->prev2 = m->prev;
