@@ -686,37 +686,60 @@ int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int coll
     return 0;
 }
 
+/* Candidate culling is lazy (a Verlet list): each element keeps a key,
+ * phi at its last evaluation plus its own motion bound accumulated until
+ * then; phi now is at least key minus the bound accumulated until now, so
+ * the element is evaluated again only when that falls below the margin. */
+static size_t cull(kb_model *m, const kin *k, const kb_contact_surface *cs, int patella,
+                   double *key, int *out)
+{
+    size_t nc = 0;
+    const kb_distance_field *field = m->implant->femur_distance;
+    const double *D = m->drift_total;
+    for (size_t e = 0; e < cs->n; e++) {
+        double bound = patella ? D[KB__DRIFT_PATELLA] + m->radius_patella[e] * D[KB__DRIFT_PATELLA_ROT] +
+                                     KB__PATELLA_LEVER_MM * D[KB__DRIFT_FEMUR_ANGLE]
+                               : D[KB__DRIFT_TIBIA] + m->lever_insert[e] * D[KB__DRIFT_FEMUR_ANGLE];
+        if (key[e] - bound > m->margin)
+            continue;
+        double X[3], d3[3], y[3], phi;
+        if (patella)
+            patella_point(k, cs->centroid + 3 * e, X);
+        else
+            kb__v_add(X, cs->centroid + 3 * e, k->t);
+        kb__v_sub(d3, X, k->C);
+        kb__mt_mul_v(y, k->Rf, d3);
+        kb__v_add(y, y, k->C);
+        kb_distance_eval(field, y, &phi, NULL, NULL);
+        key[e] = phi + bound;
+        if (phi < m->margin)
+            out[nc++] = (int)e;
+    }
+    return nc;
+}
+
 void kb__model_build_candidates(kb_model *m, const kb_pose *p)
 {
     kin k;
     kin_init(&k, m, p);
     const kb_implant *imp = m->implant;
-    const kb_contact_surface *ins = &imp->insert_surface;
-    m->n_cand_insert = 0;
-    for (size_t e = 0; e < ins->n; e++) {
-        double X[3], d3[3], y[3], phi;
-        kb__v_add(X, ins->centroid + 3 * e, k.t);
-        kb__v_sub(d3, X, k.C);
-        kb__mt_mul_v(y, k.Rf, d3);
-        kb__v_add(y, y, k.C);
-        kb_distance_eval(imp->femur_distance, y, &phi, NULL, NULL);
-        if (phi < m->margin)
-            m->cand_insert[m->n_cand_insert++] = (int)e;
+    if (!m->cand_valid) {
+        /* first build of a cycle: evaluate everything */
+        for (int i = 0; i < KB__DRIFT_N; i++)
+            m->drift_total[i] = 0.0;
+        for (size_t e = 0; e < imp->insert_surface.n; e++)
+            m->key_insert[e] = -INFINITY;
+        for (size_t e = 0; e < imp->patella_surface.n; e++)
+            m->key_patella[e] = -INFINITY;
+    } else {
+        double d[KB__DRIFT_N];
+        kb__pose_drift(m, p, d);
+        for (int i = 0; i < KB__DRIFT_N; i++)
+            m->drift_total[i] += d[i];
     }
-    m->n_cand_patella = 0;
-    if (m->with_patella) {
-        const kb_contact_surface *pat = &imp->patella_surface;
-        for (size_t e = 0; e < pat->n; e++) {
-            double X[3], d3[3], y[3], phi;
-            patella_point(&k, pat->centroid + 3 * e, X);
-            kb__v_sub(d3, X, k.C);
-            kb__mt_mul_v(y, k.Rf, d3);
-            kb__v_add(y, y, k.C);
-            kb_distance_eval(imp->femur_distance, y, &phi, NULL, NULL);
-            if (phi < m->margin)
-                m->cand_patella[m->n_cand_patella++] = (int)e;
-        }
-    }
+    m->n_cand_insert = cull(m, &k, &imp->insert_surface, 0, m->key_insert, m->cand_insert);
+    m->n_cand_patella = m->with_patella ? cull(m, &k, &imp->patella_surface, 1, m->key_patella,
+                                               m->cand_patella) : 0;
     m->cand_pose = *p;
     m->cand_flex = m->flex;
     m->cand_valid = 1;

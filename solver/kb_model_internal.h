@@ -5,6 +5,15 @@
 
 #include "kb_model.h"
 
+/* Motion since the last candidate build, split so that per-element bounds
+ * can be formed: tibia translation (mm), femur rotation (rad, the sum of
+ * the three angle changes), patella translation (mm) and rotation
+ * (Frobenius norm of the change of Q). A point at distance L from C moves
+ * relative to the femur by at most tibia + L * femur_angle (insert) or
+ * patella + |a| * patella_rot + L * femur_angle (button point a). */
+enum { KB__DRIFT_TIBIA, KB__DRIFT_FEMUR_ANGLE, KB__DRIFT_PATELLA, KB__DRIFT_PATELLA_ROT, KB__DRIFT_N };
+#define KB__PATELLA_LEVER_MM 70.0 /* bound of |X - C| for button points */
+
 /* Contact and tissue summary of one evaluation (for the step outputs). */
 typedef struct kb__summary {
     double F_region[3][3];   /* contact force on the PE by region (medial, lateral, patella), N */
@@ -66,6 +75,11 @@ struct kb_model {
     double cand_flex;
     int cand_valid;
     double margin;
+    double *key_insert, *key_patella; /* lazy culling keys (see kb__model_build_candidates) */
+    double *lever_insert;    /* |centroid - C| per insert element, mm */
+    double *radius_patella;  /* |centroid| per button element (P frame), mm */
+    double lever_max_insert, radius_max_patella;
+    double drift_total[KB__DRIFT_N]; /* accumulated drift since the first build */
 
     /* outputs of the last evaluation with collection on */
     float *p_insert, *p_patella;     /* per contact-surface element */
@@ -85,6 +99,12 @@ int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int coll
 /* Rebuilds the contact candidate lists around pose p (elements within
  * m->margin of the femoral surface). */
 void kb__model_build_candidates(kb_model *m, const kb_pose *p);
+
+void kb__pose_drift(const kb_model *m, const kb_pose *p, double d[KB__DRIFT_N]);
+
+/* Upper bound (mm) of the motion of any PE contact point relative to the
+ * femur between the pose of the last candidate build and p. */
+double kb__candidate_drift(const kb_model *m, const kb_pose *p);
 
 /* Femur rotation R_f = R_z(ie) R_y(vv) R_x(flex). */
 void kb__femur_rotation(double R[9], double flex, double vv, double ie);

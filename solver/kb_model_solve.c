@@ -40,15 +40,35 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
     m->max_iter = study->solver.max_iterations;
     m->max_bisect = study->solver.max_bisections;
     m->lagged = study->solver.load_split == KB_SPLIT_LAGGED && with_patella;
-    m->margin = 0.3;
+    m->margin = 0.15;
     size_t ni = implant->insert_surface.n, np = implant->patella_surface.n;
     m->cand_insert = kb_malloc(sizeof(int) * (ni ? ni : 1));
     m->cand_patella = kb_malloc(sizeof(int) * (np ? np : 1));
+    m->key_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
+    m->key_patella = kb_malloc(sizeof(double) * (np ? np : 1));
+    m->lever_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
+    m->radius_patella = kb_malloc(sizeof(double) * (np ? np : 1));
     m->p_insert = kb_calloc(ni ? ni : 1, sizeof(float));
     m->p_patella = kb_calloc(np ? np : 1, sizeof(float));
-    if (!m->cand_insert || !m->cand_patella || !m->p_insert || !m->p_patella) {
+    if (!m->cand_insert || !m->cand_patella || !m->p_insert || !m->p_patella || !m->key_insert ||
+        !m->key_patella || !m->lever_insert || !m->radius_patella) {
         kb_model_destroy(&m);
         KB_FAIL(err, KB_EFAIL, "out of memory");
+    }
+    /* lever arms for the culling bounds (the tibia translates by up to a few
+     * mm: 20 mm of slack covers it) */
+    const double *C = implant->landmarks.rotation_centre;
+    for (size_t e = 0; e < ni; e++) {
+        double d[3];
+        kb__v_sub(d, implant->insert_surface.centroid + 3 * e, C);
+        m->lever_insert[e] = kb__v_norm(d) + 20.0;
+        if (m->lever_insert[e] > m->lever_max_insert)
+            m->lever_max_insert = m->lever_insert[e];
+    }
+    for (size_t e = 0; e < np; e++) {
+        m->radius_patella[e] = kb__v_norm(implant->patella_surface.centroid + 3 * e);
+        if (m->radius_patella[e] > m->radius_max_patella)
+            m->radius_max_patella = m->radius_patella[e];
     }
     *out = m;
     return KB_OK;
@@ -61,6 +81,10 @@ void kb_model_destroy(kb_model **pm)
     kb_model *m = *pm;
     kb_free(m->cand_insert);
     kb_free(m->cand_patella);
+    kb_free(m->key_insert);
+    kb_free(m->key_patella);
+    kb_free(m->lever_insert);
+    kb_free(m->radius_patella);
     kb_free(m->p_insert);
     kb_free(m->p_patella);
     kb_free(m);
@@ -244,19 +268,31 @@ static void limit_step(const kb_model *m, double *dq)
         dq[i] *= s;
 }
 
-/* Motion bound (mm) of the PE points relative to the femur since the
- * candidate lists were built. */
-static double candidate_drift(const kb_model *m, const kb_pose *p)
+void kb__pose_drift(const kb_model *m, const kb_pose *p, double d[KB__DRIFT_N])
 {
     const kb_pose *c = &m->cand_pose;
-    double d = 0.0;
-    for (int i = 0; i < 3; i++)
-        d += fabs(p->tibia[i] - c->tibia[i]) + fabs(p->patella_c[i] - c->patella_c[i]);
-    double ang = fabs(m->flex - m->cand_flex) + fabs(p->vv - c->vv) + fabs(p->ie - c->ie);
-    double tr = 0.0;
+    double dt[3], dc[3], dQ = 0.0;
+    for (int i = 0; i < 3; i++) {
+        dt[i] = p->tibia[i] - c->tibia[i];
+        dc[i] = p->patella_c[i] - c->patella_c[i];
+    }
     for (int i = 0; i < 9; i++)
-        tr += fabs(p->patella_Q[i] - c->patella_Q[i]);
-    return d + 60.0 * ang + 20.0 * tr;
+        dQ += (p->patella_Q[i] - c->patella_Q[i]) * (p->patella_Q[i] - c->patella_Q[i]);
+    d[KB__DRIFT_TIBIA] = kb__v_norm(dt);
+    d[KB__DRIFT_FEMUR_ANGLE] = fabs(m->flex - m->cand_flex) + fabs(p->vv - c->vv) + fabs(p->ie - c->ie);
+    d[KB__DRIFT_PATELLA] = kb__v_norm(dc);
+    d[KB__DRIFT_PATELLA_ROT] = sqrt(dQ);
+}
+
+double kb__candidate_drift(const kb_model *m, const kb_pose *p)
+{
+    double d[KB__DRIFT_N];
+    kb__pose_drift(m, p, d);
+    double ins = d[KB__DRIFT_TIBIA] + m->lever_max_insert * d[KB__DRIFT_FEMUR_ANGLE];
+    double pat = m->with_patella ? d[KB__DRIFT_PATELLA] + m->radius_max_patella * d[KB__DRIFT_PATELLA_ROT] +
+                                       KB__PATELLA_LEVER_MM * d[KB__DRIFT_FEMUR_ANGLE]
+                                 : 0.0;
+    return ins > pat ? ins : pat;
 }
 
 /* Newton from m->pose at the prescribed flexion/load already set.
@@ -270,7 +306,7 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
     int have = 0; /* R and J hold the evaluation at m->pose (from the line search) */
     for (int it = 0; it <= max_it; it++) {
         if (!have) {
-            if (!m->cand_valid || candidate_drift(m, &m->pose) > m->margin / 2.0)
+            if (!m->cand_valid || kb__candidate_drift(m, &m->pose) > m->margin / 2.0)
                 kb__model_build_candidates(m, &m->pose);
             if (kb__model_eval(m, &m->pose, R, J, 1) != 0)
                 return KB_STEP_DIVERGED;
@@ -304,7 +340,7 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         for (int ls = 0; ls < 14; ls++) {
             trial = m->pose;
             kb_model_pose_add(m, &trial, dq, alpha);
-            if (candidate_drift(m, &trial) > m->margin / 2.0)
+            if (kb__candidate_drift(m, &trial) > m->margin / 2.0)
                 kb__model_build_candidates(m, &trial);
             if (kb__model_eval(m, &trial, Rt, Jt, 1) == 0) {
                 nt = kb_model_residual_norm(m, Rt);
