@@ -19,7 +19,6 @@
 #define KB__PATELLA_POLE_Y_MM 6.0     /* poles in the bone, anterior of the button base */
 #define KB__TENDON_LENGTH_MM 47.0     /* patellar tendon length at d_PD = 0 */
 #define KB__QUAD_ORIGIN_Z_MM 200.0    /* quadriceps origins up the femoral shaft */
-#define KB__QUAD_TENDON_HALF_MM 3.0   /* half the quadriceps tendon thickness (wrap radius) */
 
 static void set3(double v[3], double x, double y, double z)
 {
@@ -99,9 +98,9 @@ int kb__parametric_landmarks(const kb_study *st, const kb__femur_geom *g,
                  "quadriceps origins", st->soft_tissue.patella_height_offset_mm);
         set3(o, pole[0] + rise * tan(q), pole[1], KB__QUAD_ORIGIN_Z_MM);
     }
-    /* The tendon lies in the trochlear groove: it wraps over the groove bottom
-     * (distal radius less the groove depth) plus half its thickness. */
-    lm->quad_wrap_radius = Rd - d->groove_depth_mm + KB__QUAD_TENDON_HALF_MM;
+    /* The quadriceps tendon (~30 mm wide) rides on the trochlear crests, i.e.
+     * the distal arc, at half its thickness (docs/model.md, "Quadriceps"). */
+    lm->quad_wrap_radius = Rd + 0.5 * st->soft_tissue.quadriceps_tendon_thickness_mm;
     set3(lm->dish_lowest_medial, -xc, 0, 0);
     set3(lm->dish_lowest_lateral, xc, 0, 0);
     set3(lm->condyle_lowest_medial, -xc, 0, 0);

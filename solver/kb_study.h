@@ -100,6 +100,8 @@ typedef struct kb_soft_tissue {
     double collateral_medial_share;            /* of F_z^B(0) - F^G, default 0.55 */
     double quadriceps_q_angle_deg;             /* valgus line of action, default 6 */
     double quadriceps_preload_N;               /* seats the patella near extension */
+    double quadriceps_tendon_thickness_mm;     /* the tendon wraps over the trochlear crests
+                                                  at half this thickness, default 8 */
 } kb_soft_tissue;
 
 typedef enum kb_cycle_kind {

@@ -54,6 +54,7 @@ void kb_study_defaults(kb_study *s)
     t->collateral_medial_share = 0.55;
     t->quadriceps_q_angle_deg = 6.0;
     t->quadriceps_preload_N = 20.0;
+    t->quadriceps_tendon_thickness_mm = 8.0;
 
     kb_loads *l = &s->loads;
     l->n_cycles = 3;

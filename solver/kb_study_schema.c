@@ -138,6 +138,9 @@ const kb__field kb__study_fields[] = {
         KB__INCL, -30, KB__INCL, 30, "valgus line of action of the quadriceps, deg"),
     NUM("soft_tissue.quadriceps_preload_N", KB__DOUBLE, soft_tissue.quadriceps_preload_N,
         KB__INCL, 0, KB__NONE, 0, "seats the patella near extension, N"),
+    NUM("soft_tissue.quadriceps_tendon_thickness_mm", KB__DOUBLE,
+        soft_tissue.quadriceps_tendon_thickness_mm, KB__INCL, 0, KB__INCL, 30,
+        "the tendon wraps over the trochlear crests at half this, mm"),
 
     {"loads.cycles", KB__CYCLES, offsetof(kb_study, loads.cycles), MEMBER_SIZE(kb_study, loads.cycles),
      KB__NONE, 0, KB__NONE, 0, NULL, 0, "load cycles to run, in order (at most 8)"},
@@ -295,6 +298,7 @@ static const cyaml_schema_field_t soft_tissue_fields[] = {
     DBL("collateral_medial_share", kb_soft_tissue, collateral_medial_share),
     DBL("quadriceps_q_angle_deg", kb_soft_tissue, quadriceps_q_angle_deg),
     DBL("quadriceps_preload_N", kb_soft_tissue, quadriceps_preload_N),
+    DBL("quadriceps_tendon_thickness_mm", kb_soft_tissue, quadriceps_tendon_thickness_mm),
     CYAML_FIELD_END};
 
 static const cyaml_schema_field_t cycle_fields[] = {
