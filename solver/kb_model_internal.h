@@ -59,7 +59,6 @@ struct kb_model {
     double prev2_flex;
     int have_prev2;
     int clamped;             /* F^Q held at the preload */
-    int tendon_target_negative;
     /* prescribed at the evaluation */
     double flex;             /* rad */
     double FB[3];            /* N, F^B (on the tibia) */

@@ -33,7 +33,10 @@ void kb_model_step_state(kb_model *m, int i, const kb_step_stats *st, kb_step_st
     s->reason = st->reason;
     s->iterations = st->iterations;
     s->residual = st->residual;
-    s->tendon_clamped = m->tendon_target_negative;
+    /* flagged whenever F^Q is held at the preload: F_z^P then differs from
+     * F_z^B - F^G - F_z^C (which is negative or below what the preload
+     * gives) and F_z^r takes the difference */
+    s->tendon_clamped = m->with_patella && m->clamped;
 
     double Rf[9];
     kb__femur_rotation(Rf, m->flex, p->vv, p->ie);

@@ -249,6 +249,63 @@ static int dense_solve(int n, double *A, double *b)
     return 0;
 }
 
+/* Factor (<= 1) that brings a Newton step into the trust box (mm, rad, N). */
+static double step_scale(const kb_model *m, const double *dq)
+{
+    double s = 1.0;
+    for (int i = 0; i < m->n; i++) {
+        double lim;
+        if (i <= KB_Q_TIBIA_Z || (i >= KB_Q_PATELLA_X && i <= KB_Q_PATELLA_Z))
+            lim = 1.0;
+        else if (i == KB_Q_QUADRICEPS)
+            lim = fmax(500.0, 0.5 * fabs(m->pose.quadriceps_N));
+        else
+            lim = 0.05;
+        if (fabs(dq[i]) * s > lim)
+            s = lim / fabs(dq[i]);
+    }
+    return s;
+}
+
+/* Levenberg-Marquardt step for a nearly singular Jacobian (a Newton step
+ * that the trust box would shrink a hundredfold, e.g. a patella free to
+ * spin in a symmetric groove): minimises |W (R + J dq)|^2 + lambda
+ * |D dq|^2 with W the residual scaling of kb_model_residual_norm and D^2
+ * the diagonal of J^T W^2 J, increasing lambda until the step fits the box.
+ * Returns 0, or -1 if no damped system could be solved. */
+static int lm_step(const kb_model *m, const double *J, const double *R, double *dq)
+{
+    const int n = m->n;
+    double w[KB_NQ], A[KB_NQ * KB_NQ], g[KB_NQ];
+    for (int i = 0; i < n; i++) {
+        int moment = i == KB_Q_FEMUR_VV || i == KB_Q_FEMUR_IE || i == KB_Q_PATELLA_RX ||
+                     i == KB_Q_PATELLA_RY || i == KB_Q_PATELLA_RZ;
+        w[i] = moment ? 1.0 / (MOMENT_SCALE_MM * MOMENT_SCALE_MM) : 1.0;
+    }
+    double JtJ[KB_NQ * KB_NQ];
+    for (int a = 0; a < n; a++) {
+        g[a] = 0.0;
+        for (int r = 0; r < n; r++)
+            g[a] -= J[r * n + a] * w[r] * R[r];
+        for (int b = 0; b < n; b++) {
+            double acc = 0.0;
+            for (int r = 0; r < n; r++)
+                acc += J[r * n + a] * w[r] * J[r * n + b];
+            JtJ[a * n + b] = acc;
+        }
+    }
+    for (double lambda = 1e-6; lambda <= 1e6; lambda *= 10.0) {
+        memcpy(A, JtJ, sizeof(double) * (size_t)n * (size_t)n);
+        for (int a = 0; a < n; a++) {
+            A[a * n + a] += lambda * (JtJ[a * n + a] + 1e-12);
+            dq[a] = g[a];
+        }
+        if (dense_solve(n, A, dq) == 0 && step_scale(m, dq) > 0.1)
+            return 0;
+    }
+    return -1;
+}
+
 /* Limits a Newton step to a trust box (mm, rad, N). */
 static void limit_step(const kb_model *m, double *dq)
 {
@@ -330,8 +387,11 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
             for (int i = 0; i < n; i++)
                 J[i * n + i] -= tau_inv * (fabs(J[i * n + i]) + 1e-6);
         }
-        if (dense_solve(n, J, dq) != 0)
-            return KB_STEP_SINGULAR;
+        memcpy(Jt, J, sizeof(double) * (size_t)n * (size_t)n);
+        if (dense_solve(n, J, dq) != 0 || step_scale(m, dq) < 0.01) {
+            if (lm_step(m, Jt, R, dq) != 0)
+                return KB_STEP_SINGULAR;
+        }
         limit_step(m, dq);
         /* Backtracking line search on |R|; each trial is evaluated with its
          * Jacobian so that an accepted trial starts the next iteration. */
@@ -645,8 +705,6 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
                 m->sum.area[0], m->sum.area[1], m->sum.area[2], st->iterations);
     if (getenv("KB_DEBUG_PF") && m->with_patella)
         debug_patella(m, i);
-    m->tendon_target_negative = m->with_patella &&
-                                (m->FB[2] - m->ground_N - m->sum.FC[2]) < 0.0;
     if (m->have_prev) {
         m->prev2 = m->prev;
         m->prev2_flex = m->prev_flex;

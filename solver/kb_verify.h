@@ -43,4 +43,9 @@ int kb_verify_run(const kb_study *study, const kb_verify_options *opt, kb_verify
 /* Prints the report as a table. */
 void kb_verify_print(const kb_verify_report *r, FILE *out);
 
+/* Writes the report as CSV to path (replacing it atomically): header
+ * `check,measured,tolerance,judged,passed`, one row per check, text fields
+ * quoted, judged/passed 0 or 1. This is what report/ reads as verify.csv. */
+int kb_verify_write_csv(const kb_verify_report *r, const char *path, kb_error *err);
+
 #endif
