@@ -324,10 +324,19 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
                             kb_verify_report *rep, kb_cycle_summary *basep, double *mb, double *mf,
                             size_t nrow, kb_error *err);
 
-static int check_runs(const kb_study *study, const kb_implant *imp, int quick, kb_verify_report *rep,
-                      kb_error *err)
+static int check_runs(const kb_study *study, const kb_implant *imp, int quick,
+                      const kb_cycle_summary *given, kb_verify_report *rep, kb_error *err)
 {
     kb_cycle_summary base;
+    if (given) {
+        add_check(rep, "knee bend converges at every step", 1, given->complete, "all steps",
+                  "%d/%d steps, %.2f Newton iterations per step", given->converged, given->steps,
+                  given->mean_iterations);
+        add_check(rep, "equilibrium identity F_tf = FB", 1,
+                  given->complete && given->max_equilibrium_error_N <= 0.5, "<= 0.5 N",
+                  "max |F_tf - FB| %.3g N over the knee bend", given->max_equilibrium_error_N);
+        return KB_OK;
+    }
     size_t nrow = (size_t)study->loads.steps + 1;
     double *mb = kb_calloc(3 * nrow, sizeof(double)), *mf = kb_calloc(3 * nrow, sizeof(double));
     int rc = (mb && mf) ? KB_OK : kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "out of memory");
@@ -446,7 +455,7 @@ int kb_verify_run(const kb_study *study, const kb_verify_options *opt, kb_verify
     KB_CALL(kb_implant_create(study, &imp, err));
     int rc = check_jacobian(study, imp, rep, err);
     if (rc == KB_OK)
-        rc = check_runs(study, imp, opt && opt->quick, rep, err);
+        rc = check_runs(study, imp, opt && opt->quick, opt ? opt->kneebend : NULL, rep, err);
     kb_implant_destroy(&imp);
     KB_CALL(rc);
     KB_CALL(check_symmetry(study, rep, err));

@@ -29,9 +29,15 @@ typedef struct kb_verify_report {
     int all_passed;
 } kb_verify_report;
 
-/* Options: quick = 1 skips the mesh-convergence run (for quick checks). */
+/* Options: quick = 1 skips the mesh-convergence run (for quick checks).
+ * kneebend (optional): the summary of a knee bend of this study solved
+ * already (e.g. by the default job): the convergence and equilibrium checks
+ * use it instead of solving again, and the lagged-split comparison (a
+ * second solve, reported only) is left out. */
+struct kb_cycle_summary;
 typedef struct kb_verify_options {
     int quick;
+    const struct kb_cycle_summary *kneebend;
 } kb_verify_options;
 
 /* Runs every check on the study's design (the synthetic knee bend is the
