@@ -58,6 +58,8 @@ struct kb_model {
     kb_pose prev2;           /* the converged pose before prev (predictor) */
     double prev2_flex;
     int have_prev2;
+    kb_pose prev3;           /* the one before prev2 (quadratic predictor) */
+    int have_prev3;
     int clamped;             /* F^Q held at the preload */
     /* prescribed at the evaluation */
     double flex;             /* rad */

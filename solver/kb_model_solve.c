@@ -157,6 +157,7 @@ int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err)
     m->pose.patella_c[1] -= 0.02;
     m->have_prev = 0;
     m->have_prev2 = 0;
+    m->have_prev3 = 0;
     m->cand_valid = 0;
     m->clamped = 0;
     return KB_OK;
@@ -500,40 +501,86 @@ static void debug_patella(const kb_model *m, int i)
     }
 }
 
-/* Linear predictor from the last two converged steps, per unit of flexion
- * change (every unknown: the patella follows its own path, not the femur's,
- * since the tendon holds it nearly fixed in T). Returns 0 when there is no
- * usable history (the caller transports the patella with the femur). */
+/* Small-angle axis-angle (vee of the skew part) of A = Q1 Q0^T. */
+static void rotation_increment(const double Q1[9], const double Q0[9], double w[3])
+{
+    double A[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            A[3 * i + j] = Q1[3 * i] * Q0[3 * j] + Q1[3 * i + 1] * Q0[3 * j + 1] + Q1[3 * i + 2] * Q0[3 * j + 2];
+    w[0] = 0.5 * (A[7] - A[5]);
+    w[1] = 0.5 * (A[2] - A[6]);
+    w[2] = 0.5 * (A[3] - A[1]);
+}
+
+/* Predictor of every unknown from the last converged steps (the patella
+ * follows its own path, not the femur's: the tendon holds it nearly still
+ * in T). With three steps of history at the same time spacing it
+ * extrapolates quadratically in time (q = 3 q1 - 3 q2 + q3), with two
+ * linearly per unit of flexion change. Returns 0 when there is no usable
+ * history (the caller transports the patella with the femur). */
 static int predict(kb_model *m, double flex0)
 {
     if (!m->have_prev2)
         return 0;
-    double a = (m->flex - flex0) / (flex0 - m->prev2_flex);
-    if (!isfinite(a) || fabs(a) > 3.0)
-        return 0;
-    const kb_pose *p1 = &m->prev, *p0 = &m->prev2;
+    const kb_pose *p1 = &m->prev, *p2 = &m->prev2, *p3 = &m->prev3;
     kb_pose *p = &m->pose;
-    for (int k = 0; k < 3; k++)
-        p->tibia[k] += a * (p1->tibia[k] - p0->tibia[k]);
-    p->vv += a * (p1->vv - p0->vv);
-    p->ie += a * (p1->ie - p0->ie);
+    double c1, c2, c3; /* q = q1 + c1 (q1 - q2) + c3 (q2 - q3) */
+    if (m->have_prev3) {
+        c1 = 2.0;
+        c3 = -1.0;
+    } else {
+        double a = (m->flex - flex0) / (flex0 - m->prev2_flex);
+        if (!isfinite(a) || fabs(a) > 3.0)
+            return 0;
+        c1 = a;
+        c3 = 0.0;
+    }
+    c2 = 0.0;
+    (void)c2;
+#define KB__EXTRAP(x) ((x##1) + c1 * ((x##1) - (x##2)) + c3 * ((x##2) - (x##3)))
+    for (int k = 0; k < 3; k++) {
+        double t1 = p1->tibia[k], t2 = p2->tibia[k], t3 = p3->tibia[k];
+        p->tibia[k] = KB__EXTRAP(t);
+    }
+    double v1 = p1->vv, v2 = p2->vv, v3 = p3->vv, e1 = p1->ie, e2 = p2->ie, e3 = p3->ie;
+    p->vv = KB__EXTRAP(v);
+    p->ie = KB__EXTRAP(e);
     if (m->n < KB_NQ)
         return 1;
+    for (int k = 0; k < 3; k++) {
+        double c_1 = p1->patella_c[k], c_2 = p2->patella_c[k], c_3 = p3->patella_c[k];
+        p->patella_c[k] = c_1 + c1 * (c_1 - c_2) + c3 * (c_2 - c_3);
+    }
+    double w12[3], w23[3] = {0, 0, 0}, w[3], E[9];
+    rotation_increment(p1->patella_Q, p2->patella_Q, w12);
+    if (m->have_prev3)
+        rotation_increment(p2->patella_Q, p3->patella_Q, w23);
     for (int k = 0; k < 3; k++)
-        p->patella_c[k] += a * (p1->patella_c[k] - p0->patella_c[k]);
-    /* rotation increment A = Q1 Q0^T, its axis-angle (small-angle vee) */
-    double A[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            A[3 * i + j] = p1->patella_Q[3 * i] * p0->patella_Q[3 * j] +
-                           p1->patella_Q[3 * i + 1] * p0->patella_Q[3 * j + 1] +
-                           p1->patella_Q[3 * i + 2] * p0->patella_Q[3 * j + 2];
-    double w[3] = {0.5 * a * (A[7] - A[5]), 0.5 * a * (A[2] - A[6]), 0.5 * a * (A[3] - A[1])}, E[9];
+        w[k] = c1 * w12[k] + c3 * w23[k];
     kb__rot_exp(E, w);
-    kb__m_mul(p->patella_Q, E, p->patella_Q);
-    double fq = p->quadriceps_N + a * (p1->quadriceps_N - p0->quadriceps_N);
-    p->quadriceps_N = fmax(fq, m->preload_N);
+    kb__m_mul(p->patella_Q, E, p1->patella_Q);
+    double f1 = p1->quadriceps_N, f2 = p2->quadriceps_N, f3 = p3->quadriceps_N;
+    p->quadriceps_N = fmax(KB__EXTRAP(f), m->preload_N);
+#undef KB__EXTRAP
     return 1;
+}
+
+/* Shifts the history: the solved pose becomes the previous step. */
+static void push_history(kb_model *m)
+{
+    if (m->have_prev2) {
+        m->prev3 = m->prev2;
+        m->have_prev3 = 1;
+    }
+    if (m->have_prev) {
+        m->prev2 = m->prev;
+        m->prev2_flex = m->prev_flex;
+        m->have_prev2 = 1;
+    }
+    m->prev = m->pose;
+    m->prev_flex = m->flex;
+    m->have_prev = 1;
 }
 
 static int solve_here(kb_model *m, int *iters, double *res, int ptc);
@@ -572,14 +619,7 @@ static double ramp_to_first_step(kb_model *m, kb_step_stats *st)
         }
         if (reason != KB_STEP_CONVERGED)
             break;
-        if (m->have_prev) {
-            m->prev2 = m->prev;
-            m->prev2_flex = m->prev_flex;
-            m->have_prev2 = 1;
-        }
-        m->prev = m->pose;
-        m->prev_flex = m->flex;
-        m->have_prev = 1;
+        push_history(m);
         from = m->flex;
     }
     m->flex = target;
@@ -705,13 +745,6 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
                 m->sum.area[0], m->sum.area[1], m->sum.area[2], st->iterations);
     if (getenv("KB_DEBUG_PF") && m->with_patella)
         debug_patella(m, i);
-    if (m->have_prev) {
-        m->prev2 = m->prev;
-        m->prev2_flex = m->prev_flex;
-        m->have_prev2 = 1;
-    }
-    m->prev = m->pose;
-    m->prev_flex = m->flex;
-    m->have_prev = 1;
+    push_history(m);
     return KB_OK;
 }
