@@ -51,6 +51,14 @@ int main(int argc, char **argv)
     struct rusage ru;
     getrusage(RUSAGE_SELF, &ru);
     printf("  best cycle: %.3f s (target <= 1 s), %.0f steps/s\n", best, s.steps / best);
+    const kb_model_counters *c = &s.counters;
+    printf("  where the time goes (last run): solve %.3f s = residual/Jacobian evaluations %.3f s "
+           "(%ld, %ld with Jacobian, %.0f contact triangles each) + candidate culling %.3f s "
+           "(%ld builds, %.0f triangles each) + Newton bookkeeping and outputs %.3f s\n",
+           s.solve_s, c->eval_s, c->evaluations, c->jacobians,
+           c->evaluations ? (double)c->contact_evaluations / (double)c->evaluations : 0.0, c->cull_s,
+           c->culls, c->culls ? (double)c->cull_evaluations / (double)c->culls : 0.0,
+           s.solve_s - c->eval_s - c->cull_s);
     printf("  peak resident memory: %.1f MB (target <= 300 MB)\n", ru.ru_maxrss / 1024.0);
     kb_implant_destroy(&imp);
     return 0;

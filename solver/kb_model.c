@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "kb_geometry_internal.h"
+#include "kb_log.h"
 #include "kb_model_internal.h"
 #include "kb_util.h"
 #include "kb_vec.h"
@@ -620,7 +621,21 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
     }
 }
 
+static int model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int collect);
+
 int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int collect)
+{
+    double t0 = kb_now();
+    int rc = model_eval(m, p, R, J, collect);
+    m->counters.evaluations++;
+    if (J)
+        m->counters.jacobians++;
+    m->counters.contact_evaluations += (long)(m->n_cand_insert + m->n_cand_patella);
+    m->counters.eval_s += kb_now() - t0;
+    return rc;
+}
+
+static int model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int collect)
 {
     const int n = m->n;
     kin k;
@@ -686,22 +701,26 @@ int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int coll
     return 0;
 }
 
-/* Candidate culling is lazy (a Verlet list): each element keeps a key,
- * phi at its last evaluation plus its own motion bound accumulated until
- * then; phi now is at least key minus the bound accumulated until now, so
- * the element is evaluated again only when that falls below the margin. */
+/* Candidate culling is lazy: each triangle keeps the point y0 (femur frame)
+ * where its distance was last evaluated, with phi0 and the gradient g0
+ * there. Moved to y = y0 + d, its distance is at least
+ *   phi0 + g0 . d - K |d|^2 / 2    (K bounds the interpolant's Hessian)
+ * or, outside the stored band, band - 1.1 |d|. A triangle that moved less
+ * than KB__CULL_REUSE_MM is a candidate when that bound is below the margin
+ * and skipped otherwise, without evaluating the field; one that moved more
+ * is evaluated again (and its point, distance and gradient stored). Sliding
+ * along the femur (the patella in the trochlea, the dishes under the
+ * condyles) changes phi only to second order, so most triangles are skipped
+ * with a transform and a dot product. */
+#define KB__CULL_CURVATURE 1.0  /* 1/mm: level-set radii >= 1 mm, far below the implant's */
+#define KB__CULL_REUSE_MM 0.5
+
 static size_t cull(kb_model *m, const kin *k, const kb_contact_surface *cs, int patella,
-                   double *key, int *out)
+                   double *phi0, double *y0, double *g0, int *out)
 {
     size_t nc = 0;
     const kb_distance_field *field = m->implant->femur_distance;
-    const double *D = m->drift_total;
     for (size_t e = 0; e < cs->n; e++) {
-        double bound = patella ? D[KB__DRIFT_PATELLA] + m->radius_patella[e] * D[KB__DRIFT_PATELLA_ROT] +
-                                     KB__PATELLA_LEVER_MM * D[KB__DRIFT_FEMUR_ANGLE]
-                               : D[KB__DRIFT_TIBIA] + m->lever_insert[e] * D[KB__DRIFT_FEMUR_ANGLE];
-        if (key[e] - bound > m->margin)
-            continue;
         double X[3], d3[3], y[3], phi;
         if (patella)
             patella_point(k, cs->centroid + 3 * e, X);
@@ -710,8 +729,24 @@ static size_t cull(kb_model *m, const kin *k, const kb_contact_surface *cs, int 
         kb__v_sub(d3, X, k->C);
         kb__mt_mul_v(y, k->Rf, d3);
         kb__v_add(y, y, k->C);
-        kb_distance_eval(field, y, &phi, NULL, NULL);
-        key[e] = phi + bound;
+        double *ye = y0 + 3 * e, *ge = g0 + 3 * e;
+        if (!isnan(phi0[e])) {
+            double d[3] = {y[0] - ye[0], y[1] - ye[1], y[2] - ye[2]};
+            double dd = kb__v_dot(d, d);
+            if (dd < KB__CULL_REUSE_MM * KB__CULL_REUSE_MM) {
+                double lower = (ge[0] == 0.0 && ge[1] == 0.0 && ge[2] == 0.0)
+                                   ? phi0[e] - 1.1 * sqrt(dd)
+                                   : phi0[e] + kb__v_dot(ge, d) - 0.5 * KB__CULL_CURVATURE * dd;
+                /* a candidate by the bound alone: the residual evaluates it exactly */
+                if (lower <= m->margin)
+                    out[nc++] = (int)e;
+                continue;
+            }
+        }
+        kb_distance_eval(field, y, &phi, ge, NULL);
+        m->counters.cull_evaluations++;
+        phi0[e] = phi;
+        kb__v_copy(ye, y);
         if (phi < m->margin)
             out[nc++] = (int)e;
     }
@@ -720,27 +755,25 @@ static size_t cull(kb_model *m, const kin *k, const kb_contact_surface *cs, int 
 
 void kb__model_build_candidates(kb_model *m, const kb_pose *p)
 {
+    double t0 = kb_now();
+    m->counters.culls++;
     kin k;
     kin_init(&k, m, p);
     const kb_implant *imp = m->implant;
     if (!m->cand_valid) {
         /* first build of a cycle: evaluate everything */
-        for (int i = 0; i < KB__DRIFT_N; i++)
-            m->drift_total[i] = 0.0;
         for (size_t e = 0; e < imp->insert_surface.n; e++)
-            m->key_insert[e] = -INFINITY;
+            m->key_insert[e] = NAN;
         for (size_t e = 0; e < imp->patella_surface.n; e++)
-            m->key_patella[e] = -INFINITY;
-    } else {
-        double d[KB__DRIFT_N];
-        kb__pose_drift(m, p, d);
-        for (int i = 0; i < KB__DRIFT_N; i++)
-            m->drift_total[i] += d[i];
+            m->key_patella[e] = NAN;
     }
-    m->n_cand_insert = cull(m, &k, &imp->insert_surface, 0, m->key_insert, m->cand_insert);
+    m->n_cand_insert = cull(m, &k, &imp->insert_surface, 0, m->key_insert, m->cull_y_insert,
+                            m->cull_g_insert, m->cand_insert);
     m->n_cand_patella = m->with_patella ? cull(m, &k, &imp->patella_surface, 1, m->key_patella,
-                                               m->cand_patella) : 0;
+                                               m->cull_y_patella, m->cull_g_patella, m->cand_patella)
+                                        : 0;
     m->cand_pose = *p;
     m->cand_flex = m->flex;
     m->cand_valid = 1;
+    m->counters.cull_s += kb_now() - t0;
 }

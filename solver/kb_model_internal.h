@@ -9,10 +9,14 @@
  * can be formed: tibia translation (mm), femur rotation (rad, the sum of
  * the three angle changes), patella translation (mm) and rotation
  * (Frobenius norm of the change of Q). A point at distance L from C moves
- * relative to the femur by at most tibia + L * femur_angle (insert) or
- * patella + |a| * patella_rot + L * femur_angle (button point a). */
-enum { KB__DRIFT_TIBIA, KB__DRIFT_FEMUR_ANGLE, KB__DRIFT_PATELLA, KB__DRIFT_PATELLA_ROT, KB__DRIFT_N };
-#define KB__PATELLA_LEVER_MM 70.0 /* bound of |X - C| for button points */
+ * relative to the femur by at most tibia + Lx * flexion + L * femur_angle
+ * (insert; Lx its distance from the flexion axis) or patella + |a| *
+ * patella_rot + Lx * flexion + L * femur_angle (button point a). Flexion
+ * is split off because it dominates and its lever is the smaller one. */
+enum { KB__DRIFT_TIBIA, KB__DRIFT_FLEXION, KB__DRIFT_FEMUR_ANGLE, KB__DRIFT_PATELLA,
+       KB__DRIFT_PATELLA_ROT, KB__DRIFT_N };
+#define KB__PATELLA_LEVER_MM 70.0      /* bound of |X - C| for button points */
+#define KB__PATELLA_FLEX_LEVER_MM 65.0 /* bound of their distance from the flexion axis */
 
 /* Contact and tissue summary of one evaluation (for the step outputs). */
 typedef struct kb__summary {
@@ -76,16 +80,20 @@ struct kb_model {
     double cand_flex;
     int cand_valid;
     double margin;
-    double *key_insert, *key_patella; /* lazy culling keys (see kb__model_build_candidates) */
-    double *lever_insert;    /* |centroid - C| per insert element, mm */
+    double *key_insert, *key_patella; /* lazy culling: phi at the last evaluation (NAN: none) */
+    double *cull_y_insert, *cull_y_patella; /* its point, femur frame (3 per triangle) */
+    double *cull_g_insert, *cull_g_patella; /* its gradient (3 per triangle) */
+    double *lever_insert;    /* |centroid - C| per insert element (+ tibia slack), mm */
+    double *lever_flex_insert; /* distance from the flexion axis (x through C) (+ slack), mm */
     double *radius_patella;  /* |centroid| per button element (P frame), mm */
-    double lever_max_insert, radius_max_patella;
+    double lever_max_insert, lever_flex_max_insert, radius_max_patella;
     double drift_total[KB__DRIFT_N]; /* accumulated drift since the first build */
 
     /* outputs of the last evaluation with collection on */
     float *p_insert, *p_patella;     /* per contact-surface element */
     float *field_insert, *field_patella; /* per pressure face (same order) */
     kb__summary sum;
+    kb_model_counters counters;
     /* the pose, flexion and clamp state that sum and the pressures belong to */
     int collected_valid, collected_clamped;
     kb_pose collected_pose;

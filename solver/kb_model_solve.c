@@ -46,12 +46,18 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
     m->cand_patella = kb_malloc(sizeof(int) * (np ? np : 1));
     m->key_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
     m->key_patella = kb_malloc(sizeof(double) * (np ? np : 1));
+    m->cull_y_insert = kb_malloc(3 * sizeof(double) * (ni ? ni : 1));
+    m->cull_g_insert = kb_malloc(3 * sizeof(double) * (ni ? ni : 1));
+    m->cull_y_patella = kb_malloc(3 * sizeof(double) * (np ? np : 1));
+    m->cull_g_patella = kb_malloc(3 * sizeof(double) * (np ? np : 1));
     m->lever_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
+    m->lever_flex_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
     m->radius_patella = kb_malloc(sizeof(double) * (np ? np : 1));
     m->p_insert = kb_calloc(ni ? ni : 1, sizeof(float));
     m->p_patella = kb_calloc(np ? np : 1, sizeof(float));
     if (!m->cand_insert || !m->cand_patella || !m->p_insert || !m->p_patella || !m->key_insert ||
-        !m->key_patella || !m->lever_insert || !m->radius_patella) {
+        !m->key_patella || !m->lever_insert || !m->lever_flex_insert || !m->radius_patella || !m->cull_y_insert ||
+        !m->cull_g_insert || !m->cull_y_patella || !m->cull_g_patella) {
         kb_model_destroy(&m);
         KB_FAIL(err, KB_EFAIL, "out of memory");
     }
@@ -62,8 +68,11 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
         double d[3];
         kb__v_sub(d, implant->insert_surface.centroid + 3 * e, C);
         m->lever_insert[e] = kb__v_norm(d) + 20.0;
+        m->lever_flex_insert[e] = sqrt(d[1] * d[1] + d[2] * d[2]) + 20.0;
         if (m->lever_insert[e] > m->lever_max_insert)
             m->lever_max_insert = m->lever_insert[e];
+        if (m->lever_flex_insert[e] > m->lever_flex_max_insert)
+            m->lever_flex_max_insert = m->lever_flex_insert[e];
     }
     for (size_t e = 0; e < np; e++) {
         m->radius_patella[e] = kb__v_norm(implant->patella_surface.centroid + 3 * e);
@@ -74,6 +83,8 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
     return KB_OK;
 }
 
+void kb_model_get_counters(const kb_model *m, kb_model_counters *c) { *c = m->counters; }
+
 void kb_model_destroy(kb_model **pm)
 {
     if (!pm || !*pm)
@@ -83,7 +94,12 @@ void kb_model_destroy(kb_model **pm)
     kb_free(m->cand_patella);
     kb_free(m->key_insert);
     kb_free(m->key_patella);
+    kb_free(m->cull_y_insert);
+    kb_free(m->cull_g_insert);
+    kb_free(m->cull_y_patella);
+    kb_free(m->cull_g_patella);
     kb_free(m->lever_insert);
+    kb_free(m->lever_flex_insert);
     kb_free(m->radius_patella);
     kb_free(m->p_insert);
     kb_free(m->p_patella);
@@ -337,7 +353,8 @@ void kb__pose_drift(const kb_model *m, const kb_pose *p, double d[KB__DRIFT_N])
     for (int i = 0; i < 9; i++)
         dQ += (p->patella_Q[i] - c->patella_Q[i]) * (p->patella_Q[i] - c->patella_Q[i]);
     d[KB__DRIFT_TIBIA] = kb__v_norm(dt);
-    d[KB__DRIFT_FEMUR_ANGLE] = fabs(m->flex - m->cand_flex) + fabs(p->vv - c->vv) + fabs(p->ie - c->ie);
+    d[KB__DRIFT_FLEXION] = fabs(m->flex - m->cand_flex);
+    d[KB__DRIFT_FEMUR_ANGLE] = fabs(p->vv - c->vv) + fabs(p->ie - c->ie);
     d[KB__DRIFT_PATELLA] = kb__v_norm(dc);
     d[KB__DRIFT_PATELLA_ROT] = sqrt(dQ);
 }
@@ -346,8 +363,10 @@ double kb__candidate_drift(const kb_model *m, const kb_pose *p)
 {
     double d[KB__DRIFT_N];
     kb__pose_drift(m, p, d);
-    double ins = d[KB__DRIFT_TIBIA] + m->lever_max_insert * d[KB__DRIFT_FEMUR_ANGLE];
+    double ins = d[KB__DRIFT_TIBIA] + m->lever_flex_max_insert * d[KB__DRIFT_FLEXION] +
+                 m->lever_max_insert * d[KB__DRIFT_FEMUR_ANGLE];
     double pat = m->with_patella ? d[KB__DRIFT_PATELLA] + m->radius_max_patella * d[KB__DRIFT_PATELLA_ROT] +
+                                       KB__PATELLA_FLEX_LEVER_MM * d[KB__DRIFT_FLEXION] +
                                        KB__PATELLA_LEVER_MM * d[KB__DRIFT_FEMUR_ANGLE]
                                  : 0.0;
     return ins > pat ? ins : pat;

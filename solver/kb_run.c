@@ -172,7 +172,9 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     double peak_tf = 0.0, iters = 0.0;
     for (size_t i = 0; i < cycle.n; i++) {
         kb_step_stats st;
+        double ts = kb_now();
         KB_CALL_GOTO(rc, done, kb_model_solve_step(model, (int)i, &st, err));
+        s->solve_s += kb_now() - ts;
         s->steps++;
         if (st.reason != KB_STEP_CONVERGED) {
             s->failed_step = (int)i;
@@ -189,8 +191,11 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         stats_add(&ms, state.M, state.Mref);
         if (opt->moments_Nm)
             memcpy(opt->moments_Nm + 3 * i, state.M, sizeof state.M);
-        if (writer)
+        if (writer) {
+            double tw = kb_now();
             KB_CALL_GOTO(rc, done, kb_state_writer_append(writer, &state, err));
+            s->write_s += kb_now() - tw;
+        }
         char note[48];
         snprintf(note, sizeof note, "%5.1f deg", cycle.flexion_deg[i]);
         kb_progress_update(&bar, i + 1, note);
@@ -198,6 +203,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     kb_progress_end(&bar);
     s->complete = s->failed_step < 0;
     s->mean_iterations = s->converged ? iters / s->converged : 0.0;
+    kb_model_get_counters(model, &s->counters);
     stats_finish(&ms, s);
     s->wall_s = kb_now() - t0;
     if (writer) {

@@ -12,6 +12,7 @@
 
 #include "kb_error.h"
 #include "kb_geometry.h"
+#include "kb_model.h"
 #include "kb_study.h"
 
 /* Results of one cycle, for the summary table, verify and sweeps. */
@@ -32,6 +33,8 @@ typedef struct kb_cycle_summary {
     double max_tibial_rotation_deg, max_tibial_rotation_flexion_deg;
     double moment_rmse_Nm[3], moment_nrmse_pct[3], moment_r[3];
     double max_equilibrium_error_N; /* max |F_tf - FB| over converged steps */
+    double solve_s, write_s;      /* wall time in the solver and in writing the state */
+    kb_model_counters counters;   /* the solver's work (kb_model.h) */
     double mean_iterations;
     int clamped_steps;
 } kb_cycle_summary;
