@@ -53,12 +53,13 @@ int main(int argc, char **argv)
     printf("  best cycle: %.3f s (target <= 1 s), %.0f steps/s\n", best, s.steps / best);
     const kb_model_counters *c = &s.counters;
     printf("  where the time goes (last run): solve %.3f s = residual/Jacobian evaluations %.3f s "
-           "(%ld, %ld with Jacobian, %.0f contact triangles each) + candidate culling %.3f s "
-           "(%ld builds, %.0f triangles each) + Newton bookkeeping and outputs %.3f s\n",
+           "(%ld, %ld with Jacobian; of the %zu PE triangles %.0f evaluated exactly each time, the "
+           "rest skipped by the lazy bound; %ld curvature widenings) + Newton bookkeeping and "
+           "outputs %.3f s\n",
            s.solve_s, c->eval_s, c->evaluations, c->jacobians,
-           c->evaluations ? (double)c->contact_evaluations / (double)c->evaluations : 0.0, c->cull_s,
-           c->culls, c->culls ? (double)c->cull_evaluations / (double)c->culls : 0.0,
-           s.solve_s - c->eval_s - c->cull_s);
+           imp->insert_surface.n + imp->patella_surface.n,
+           c->evaluations ? (double)c->contact_evaluations / (double)c->evaluations : 0.0,
+           c->curvature_widenings, s.solve_s - c->eval_s);
     printf("  peak resident memory: %.1f MB (target <= 300 MB)\n", ru.ru_maxrss / 1024.0);
     kb_implant_destroy(&imp);
     return 0;

@@ -267,13 +267,12 @@ int kb__distance_eval_below(const kb_distance_field *f, const double p[3], doubl
     v4d m0 = l00 + s[1] * (l10 - l00), m1 = l01 + s[1] * (l11 - l01);
     v4d V = m0 + s[2] * (m1 - m0);
     *phi = V[0] + V[1] * ul[0] + V[2] * ul[1] + V[3] * ul[2];
-    if ((!grad && !hess) || *phi >= cutoff) {
-        if (grad)
-            grad[0] = grad[1] = grad[2] = 0;
-        if (hess)
-            memset(hess, 0, 9 * sizeof(double));
-        return 1;
+    if (hess && *phi >= cutoff) {
+        memset(hess, 0, 9 * sizeof(double));
+        hess = NULL;
     }
+    if (!grad && !hess)
+        return 1;
     /* first derivatives of the interpolated quadruple */
     v4d lx0 = d00 + s[1] * (d10 - d00), lx1 = d01 + s[1] * (d11 - d01);
     v4d Vx = s1[0] * (lx0 + s[2] * (lx1 - lx0));
@@ -290,6 +289,7 @@ int kb__distance_eval_below(const kb_distance_field *f, const double p[3], doubl
             grad[a] = gt[a] * f->inv_h;
     if (!hess)
         return 1;
+    (void)cutoff;
     /* second derivatives */
     v4d Vxx = s2[0] * (lx0 + s[2] * (lx1 - lx0));
     v4d Vyy = s2[1] * (ly0 + s[2] * (ly1 - ly0));

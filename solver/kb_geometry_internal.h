@@ -120,9 +120,10 @@ int kb__distance_build(kb__sdf_fn fn, const void *ctx, const double lo[3], const
                        kb_error *err);
 void kb__distance_destroy(kb_distance_field **f);
 
-/* kb_distance_eval that computes grad and hess only where phi < cutoff
- * (elsewhere they are zeroed): the contact loop needs derivatives only for
- * penetrating points. Same return value as kb_distance_eval. */
+/* kb_distance_eval that computes hess only where phi < cutoff (elsewhere it
+ * is zeroed; grad is always computed when asked for): the contact loop needs
+ * second derivatives only for penetrating points. Same return value as
+ * kb_distance_eval. */
 int kb__distance_eval_below(const kb_distance_field *f, const double p[3], double cutoff,
                             double *phi, double grad[3], double hess[9]);
 /* Bytes held by the field. */

@@ -191,16 +191,53 @@ static double ef_pressure(const kb_model *m, double d, double h, double *dp)
 /* One PE contact element of body pe (tibia or patella) at ground point X
  * against the femur. Returns the pressure (0 when not in contact); adds
  * forces; writes the total force on the PE in f_out. */
+/* The lazy contact test of one PE triangle (see the header of add_contacts):
+ * stored[0] = phi0, stored[1..3] = y0, stored[4..6] = g0 of its last exact
+ * evaluation (phi0 NAN: none), stored[7] = its own Hessian bound K (1/mm).
+ * Returns the lower bound of phi at y, or -INF when the stored data cannot
+ * bound it. */
+static double lazy_lower_bound(const double *stored, const double y[3], double *dd)
+{
+    if (isnan(stored[0]))
+        return -INFINITY;
+    double d[3] = {y[0] - stored[1], y[1] - stored[2], y[2] - stored[3]};
+    *dd = kb__v_dot(d, d);
+    if (*dd >= KB__LAZY_REUSE_MM * KB__LAZY_REUSE_MM)
+        return -INFINITY;
+    const double *g = stored + 4;
+    if (g[0] == 0.0 && g[1] == 0.0 && g[2] == 0.0) /* outside the band: 1.1-Lipschitz */
+        return stored[0] - 1.1 * sqrt(*dd);
+    return stored[0] + kb__v_dot(g, d) - 0.5 * stored[7] * *dd;
+}
+
+/* One PE contact element of body pe (tibia or patella) at ground point X
+ * against the femur, with its lazy store (7 doubles). Returns the pressure
+ * (0 when not in contact); adds forces; writes the total force on the PE in
+ * f_out. */
 static double contact_element(kb_model *m, const kin *k, int pe, const double X[3], double area,
-                              double h, const double prev_ref[3], double *R, double *J,
-                              double f_out[3])
+                              double h, double *stored, double *R, double *J, double f_out[3])
 {
     double y[3], d3[3], phi, g[3], H[9];
     kb__v_sub(d3, X, k->C);
     kb__mt_mul_v(y, k->Rf, d3);
     kb__v_add(y, y, k->C);
-    kb__distance_eval_below(m->implant->femur_distance, y, 0.0, &phi, g, J ? H : NULL);
     f_out[0] = f_out[1] = f_out[2] = 0.0;
+    double dd = 0.0, lower = lazy_lower_bound(stored, y, &dd);
+    if (lower > 0.0)
+        return 0.0; /* cannot touch the femur: skipped without evaluating the field */
+    kb__distance_eval_below(m->implant->femur_distance, y, 0.0, &phi, g, J ? H : NULL);
+    m->counters.contact_evaluations++;
+    if (phi < lower - 1e-9 && dd > 0.0) {
+        /* the bound was too optimistic here (the smoothstep interpolant's
+         * Hessian reaches several times the surface curvature near sharper
+         * features): widen this triangle's own bound past what was needed */
+        double needed = 2.0 * (stored[0] + kb__v_dot(stored + 4, (double[3]){y[0] - stored[1], y[1] - stored[2], y[2] - stored[3]}) - phi) / dd;
+        stored[7] = fmax(2.0 * stored[7], 1.5 * needed);
+        m->counters.curvature_widenings++;
+    }
+    stored[0] = phi;
+    memcpy(stored + 1, y, sizeof y);
+    memcpy(stored + 4, g, sizeof g);
     if (phi >= 0.0)
         return 0.0;
     const int n = k->nq;
@@ -246,7 +283,6 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
                 v[i] = (X[i] - k->c[i]) - u[i];
             kb__m_mul(Mprev, QQp, Rp);
         }
-        (void)prev_ref;
         double vm = kb__v_dot(v, mvec);
         for (int i = 0; i < 3; i++)
             vt[i] = v[i] - vm * mvec[i];
@@ -572,16 +608,28 @@ static void add_tendons(kb_model *m, const kin *k, const kb_pose *p, double *R, 
     }
 }
 
+/* Every PE triangle is tested at every evaluation, lazily: it keeps the
+ * femur-frame point y0 where its distance was last evaluated exactly, with
+ * phi0 and the gradient g0 there. At y = y0 + d (|d| < KB__LAZY_REUSE_MM)
+ * its distance is at least phi0 + g0 . d - K |d|^2 / 2, K a bound of the
+ * interpolant's Hessian (1/mm to start, per triangle, widened for that
+ * triangle whenever an exact evaluation contradicts it); where that is
+ * positive the triangle cannot touch the
+ * femur and is skipped with a transform and a dot product. Sliding along the
+ * femur changes phi only to second order, so most triangles are skipped. The
+ * residual is exact: a skipped triangle contributes nothing either way. */
 static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int collect)
 {
     const kb_implant *imp = m->implant;
     const kb_contact_surface *ins = &imp->insert_surface;
     double f[3];
-    for (size_t ci = 0; ci < m->n_cand_insert; ci++) {
-        int e = m->cand_insert[ci];
+    if (!m->cand_valid)
+        kb__model_build_candidates(m, NULL);
+    for (size_t e = 0; e < ins->n; e++) {
         double X[3];
         kb__v_add(X, ins->centroid + 3 * e, k->t);
-        double p = contact_element(m, k, BODY_TIBIA, X, ins->area[e], ins->thickness[e], NULL, R, J, f);
+        double p = contact_element(m, k, BODY_TIBIA, X, ins->area[e], ins->thickness[e],
+                                   m->lazy_insert + KB__LAZY_STRIDE * e, R, J, f);
         if (!collect || p <= 0.0)
             continue;
         m->p_insert[e] = (float)p;
@@ -602,11 +650,11 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
     if (!m->with_patella)
         return;
     const kb_contact_surface *pat = &imp->patella_surface;
-    for (size_t ci = 0; ci < m->n_cand_patella; ci++) {
-        int e = m->cand_patella[ci];
+    for (size_t e = 0; e < pat->n; e++) {
         double X[3];
         patella_point(k, pat->centroid + 3 * e, X);
-        double p = contact_element(m, k, BODY_PATELLA, X, pat->area[e], pat->thickness[e], NULL, R, J, f);
+        double p = contact_element(m, k, BODY_PATELLA, X, pat->area[e], pat->thickness[e],
+                                   m->lazy_patella + KB__LAZY_STRIDE * e, R, J, f);
         if (!collect || p <= 0.0)
             continue;
         m->p_patella[e] = (float)p;
@@ -630,7 +678,6 @@ int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int coll
     m->counters.evaluations++;
     if (J)
         m->counters.jacobians++;
-    m->counters.contact_evaluations += (long)(m->n_cand_insert + m->n_cand_patella);
     m->counters.eval_s += kb_now() - t0;
     return rc;
 }
@@ -701,79 +748,19 @@ static int model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int c
     return 0;
 }
 
-/* Candidate culling is lazy: each triangle keeps the point y0 (femur frame)
- * where its distance was last evaluated, with phi0 and the gradient g0
- * there. Moved to y = y0 + d, its distance is at least
- *   phi0 + g0 . d - K |d|^2 / 2    (K bounds the interpolant's Hessian)
- * or, outside the stored band, band - 1.1 |d|. A triangle that moved less
- * than KB__CULL_REUSE_MM is a candidate when that bound is below the margin
- * and skipped otherwise, without evaluating the field; one that moved more
- * is evaluated again (and its point, distance and gradient stored). Sliding
- * along the femur (the patella in the trochlea, the dishes under the
- * condyles) changes phi only to second order, so most triangles are skipped
- * with a transform and a dot product. */
-#define KB__CULL_CURVATURE 1.0  /* 1/mm: level-set radii >= 1 mm, far below the implant's */
-#define KB__CULL_REUSE_MM 0.5
-
-static size_t cull(kb_model *m, const kin *k, const kb_contact_surface *cs, int patella,
-                   double *phi0, double *y0, double *g0, int *out)
-{
-    size_t nc = 0;
-    const kb_distance_field *field = m->implant->femur_distance;
-    for (size_t e = 0; e < cs->n; e++) {
-        double X[3], d3[3], y[3], phi;
-        if (patella)
-            patella_point(k, cs->centroid + 3 * e, X);
-        else
-            kb__v_add(X, cs->centroid + 3 * e, k->t);
-        kb__v_sub(d3, X, k->C);
-        kb__mt_mul_v(y, k->Rf, d3);
-        kb__v_add(y, y, k->C);
-        double *ye = y0 + 3 * e, *ge = g0 + 3 * e;
-        if (!isnan(phi0[e])) {
-            double d[3] = {y[0] - ye[0], y[1] - ye[1], y[2] - ye[2]};
-            double dd = kb__v_dot(d, d);
-            if (dd < KB__CULL_REUSE_MM * KB__CULL_REUSE_MM) {
-                double lower = (ge[0] == 0.0 && ge[1] == 0.0 && ge[2] == 0.0)
-                                   ? phi0[e] - 1.1 * sqrt(dd)
-                                   : phi0[e] + kb__v_dot(ge, d) - 0.5 * KB__CULL_CURVATURE * dd;
-                /* a candidate by the bound alone: the residual evaluates it exactly */
-                if (lower <= m->margin)
-                    out[nc++] = (int)e;
-                continue;
-            }
-        }
-        kb_distance_eval(field, y, &phi, ge, NULL);
-        m->counters.cull_evaluations++;
-        phi0[e] = phi;
-        kb__v_copy(ye, y);
-        if (phi < m->margin)
-            out[nc++] = (int)e;
-    }
-    return nc;
-}
-
 void kb__model_build_candidates(kb_model *m, const kb_pose *p)
 {
-    double t0 = kb_now();
-    m->counters.culls++;
-    kin k;
-    kin_init(&k, m, p);
-    const kb_implant *imp = m->implant;
-    if (!m->cand_valid) {
-        /* first build of a cycle: evaluate everything */
-        for (size_t e = 0; e < imp->insert_surface.n; e++)
-            m->key_insert[e] = NAN;
-        for (size_t e = 0; e < imp->patella_surface.n; e++)
-            m->key_patella[e] = NAN;
+    (void)p;
+    if (m->cand_valid)
+        return;
+    /* a new cycle: forget every stored evaluation */
+    for (size_t e = 0; e < KB__LAZY_STRIDE * m->implant->insert_surface.n; e += KB__LAZY_STRIDE) {
+        m->lazy_insert[e] = NAN;
+        m->lazy_insert[e + 7] = KB__LAZY_CURVATURE;
     }
-    m->n_cand_insert = cull(m, &k, &imp->insert_surface, 0, m->key_insert, m->cull_y_insert,
-                            m->cull_g_insert, m->cand_insert);
-    m->n_cand_patella = m->with_patella ? cull(m, &k, &imp->patella_surface, 1, m->key_patella,
-                                               m->cull_y_patella, m->cull_g_patella, m->cand_patella)
-                                        : 0;
-    m->cand_pose = *p;
-    m->cand_flex = m->flex;
+    for (size_t e = 0; e < KB__LAZY_STRIDE * m->implant->patella_surface.n; e += KB__LAZY_STRIDE) {
+        m->lazy_patella[e] = NAN;
+        m->lazy_patella[e + 7] = KB__LAZY_CURVATURE;
+    }
     m->cand_valid = 1;
-    m->counters.cull_s += kb_now() - t0;
 }

@@ -104,13 +104,13 @@ double kb_model_residual_norm(const kb_model *m, const double *R);
 void kb_model_destroy(kb_model **m);
 
 /* Work counters since kb_model_create, for benchmarks: residual
- * evaluations (with Jacobian), contact triangles evaluated in them,
- * candidate-list builds and the triangles they evaluated, and the wall
- * time (s) spent in evaluations and in builds. */
+ * evaluations (with Jacobian), PE triangles whose distance was evaluated
+ * exactly in them (the others are skipped by the lazy bound), times the
+ * curvature bound of that test had to be widened, and the wall time (s)
+ * spent in evaluations. */
 typedef struct kb_model_counters {
-    long evaluations, jacobians, contact_evaluations;
-    long culls, cull_evaluations;
-    double eval_s, cull_s;
+    long evaluations, jacobians, contact_evaluations, curvature_widenings;
+    double eval_s;
 } kb_model_counters;
 void kb_model_get_counters(const kb_model *m, kb_model_counters *c);
 

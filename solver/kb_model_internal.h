@@ -5,18 +5,12 @@
 
 #include "kb_model.h"
 
-/* Motion since the last candidate build, split so that per-element bounds
- * can be formed: tibia translation (mm), femur rotation (rad, the sum of
- * the three angle changes), patella translation (mm) and rotation
- * (Frobenius norm of the change of Q). A point at distance L from C moves
- * relative to the femur by at most tibia + Lx * flexion + L * femur_angle
- * (insert; Lx its distance from the flexion axis) or patella + |a| *
- * patella_rot + Lx * flexion + L * femur_angle (button point a). Flexion
- * is split off because it dominates and its lever is the smaller one. */
-enum { KB__DRIFT_TIBIA, KB__DRIFT_FLEXION, KB__DRIFT_FEMUR_ANGLE, KB__DRIFT_PATELLA,
-       KB__DRIFT_PATELLA_ROT, KB__DRIFT_N };
-#define KB__PATELLA_LEVER_MM 70.0      /* bound of |X - C| for button points */
-#define KB__PATELLA_FLEX_LEVER_MM 65.0 /* bound of their distance from the flexion axis */
+/* Lazy contact test (kb_model.c, add_contacts): the reuse radius of a
+ * stored exact evaluation and the initial bound of the interpolant's
+ * Hessian (1/mm). */
+#define KB__LAZY_REUSE_MM 0.5
+#define KB__LAZY_CURVATURE 1.0
+#define KB__LAZY_STRIDE 8 /* doubles per triangle: phi0, y0[3], g0[3], K */
 
 /* Contact and tissue summary of one evaluation (for the step outputs). */
 typedef struct kb__summary {
@@ -73,21 +67,10 @@ struct kb_model {
     double lag_Fr[3];
     double lag_target;
 
-    /* contact candidates */
-    int *cand_insert, *cand_patella;
-    size_t n_cand_insert, n_cand_patella;
-    kb_pose cand_pose;
-    double cand_flex;
+    /* lazy contact test: per PE triangle phi0, y0[3], g0[3] of its last exact
+     * evaluation (phi0 NAN: none) and its Hessian bound K; cand_valid 0 resets them (new cycle) */
+    double *lazy_insert, *lazy_patella; /* KB__LAZY_STRIDE doubles per triangle */
     int cand_valid;
-    double margin;
-    double *key_insert, *key_patella; /* lazy culling: phi at the last evaluation (NAN: none) */
-    double *cull_y_insert, *cull_y_patella; /* its point, femur frame (3 per triangle) */
-    double *cull_g_insert, *cull_g_patella; /* its gradient (3 per triangle) */
-    double *lever_insert;    /* |centroid - C| per insert element (+ tibia slack), mm */
-    double *lever_flex_insert; /* distance from the flexion axis (x through C) (+ slack), mm */
-    double *radius_patella;  /* |centroid| per button element (P frame), mm */
-    double lever_max_insert, lever_flex_max_insert, radius_max_patella;
-    double drift_total[KB__DRIFT_N]; /* accumulated drift since the first build */
 
     /* outputs of the last evaluation with collection on */
     float *p_insert, *p_patella;     /* per contact-surface element */
@@ -105,15 +88,10 @@ struct kb_model {
  * element pressures. Returns 0, or -1 if a value is not finite. */
 int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int collect);
 
-/* Rebuilds the contact candidate lists around pose p (elements within
- * m->margin of the femoral surface). */
+/* Resets the lazy contact stores when m->cand_valid is 0 (a new cycle);
+ * otherwise does nothing. p is unused. */
 void kb__model_build_candidates(kb_model *m, const kb_pose *p);
 
-void kb__pose_drift(const kb_model *m, const kb_pose *p, double d[KB__DRIFT_N]);
-
-/* Upper bound (mm) of the motion of any PE contact point relative to the
- * femur between the pose of the last candidate build and p. */
-double kb__candidate_drift(const kb_model *m, const kb_pose *p);
 
 /* Femur rotation R_f = R_z(ie) R_y(vv) R_x(flex). */
 void kb__femur_rotation(double R[9], double flex, double vv, double ie);

@@ -40,44 +40,14 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
     m->max_iter = study->solver.max_iterations;
     m->max_bisect = study->solver.max_bisections;
     m->lagged = study->solver.load_split == KB_SPLIT_LAGGED && with_patella;
-    m->margin = 0.15;
     size_t ni = implant->insert_surface.n, np = implant->patella_surface.n;
-    m->cand_insert = kb_malloc(sizeof(int) * (ni ? ni : 1));
-    m->cand_patella = kb_malloc(sizeof(int) * (np ? np : 1));
-    m->key_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
-    m->key_patella = kb_malloc(sizeof(double) * (np ? np : 1));
-    m->cull_y_insert = kb_malloc(3 * sizeof(double) * (ni ? ni : 1));
-    m->cull_g_insert = kb_malloc(3 * sizeof(double) * (ni ? ni : 1));
-    m->cull_y_patella = kb_malloc(3 * sizeof(double) * (np ? np : 1));
-    m->cull_g_patella = kb_malloc(3 * sizeof(double) * (np ? np : 1));
-    m->lever_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
-    m->lever_flex_insert = kb_malloc(sizeof(double) * (ni ? ni : 1));
-    m->radius_patella = kb_malloc(sizeof(double) * (np ? np : 1));
     m->p_insert = kb_calloc(ni ? ni : 1, sizeof(float));
     m->p_patella = kb_calloc(np ? np : 1, sizeof(float));
-    if (!m->cand_insert || !m->cand_patella || !m->p_insert || !m->p_patella || !m->key_insert ||
-        !m->key_patella || !m->lever_insert || !m->lever_flex_insert || !m->radius_patella || !m->cull_y_insert ||
-        !m->cull_g_insert || !m->cull_y_patella || !m->cull_g_patella) {
+    m->lazy_insert = kb_malloc(KB__LAZY_STRIDE * sizeof(double) * (ni ? ni : 1));
+    m->lazy_patella = kb_malloc(KB__LAZY_STRIDE * sizeof(double) * (np ? np : 1));
+    if (!m->p_insert || !m->p_patella || !m->lazy_insert || !m->lazy_patella) {
         kb_model_destroy(&m);
         KB_FAIL(err, KB_EFAIL, "out of memory");
-    }
-    /* lever arms for the culling bounds (the tibia translates by up to a few
-     * mm: 20 mm of slack covers it) */
-    const double *C = implant->landmarks.rotation_centre;
-    for (size_t e = 0; e < ni; e++) {
-        double d[3];
-        kb__v_sub(d, implant->insert_surface.centroid + 3 * e, C);
-        m->lever_insert[e] = kb__v_norm(d) + 20.0;
-        m->lever_flex_insert[e] = sqrt(d[1] * d[1] + d[2] * d[2]) + 20.0;
-        if (m->lever_insert[e] > m->lever_max_insert)
-            m->lever_max_insert = m->lever_insert[e];
-        if (m->lever_flex_insert[e] > m->lever_flex_max_insert)
-            m->lever_flex_max_insert = m->lever_flex_insert[e];
-    }
-    for (size_t e = 0; e < np; e++) {
-        m->radius_patella[e] = kb__v_norm(implant->patella_surface.centroid + 3 * e);
-        if (m->radius_patella[e] > m->radius_max_patella)
-            m->radius_max_patella = m->radius_patella[e];
     }
     *out = m;
     return KB_OK;
@@ -90,17 +60,8 @@ void kb_model_destroy(kb_model **pm)
     if (!pm || !*pm)
         return;
     kb_model *m = *pm;
-    kb_free(m->cand_insert);
-    kb_free(m->cand_patella);
-    kb_free(m->key_insert);
-    kb_free(m->key_patella);
-    kb_free(m->cull_y_insert);
-    kb_free(m->cull_g_insert);
-    kb_free(m->cull_y_patella);
-    kb_free(m->cull_g_patella);
-    kb_free(m->lever_insert);
-    kb_free(m->lever_flex_insert);
-    kb_free(m->radius_patella);
+    kb_free(m->lazy_insert);
+    kb_free(m->lazy_patella);
     kb_free(m->p_insert);
     kb_free(m->p_patella);
     kb_free(m);
@@ -342,36 +303,6 @@ static void limit_step(const kb_model *m, double *dq)
         dq[i] *= s;
 }
 
-void kb__pose_drift(const kb_model *m, const kb_pose *p, double d[KB__DRIFT_N])
-{
-    const kb_pose *c = &m->cand_pose;
-    double dt[3], dc[3], dQ = 0.0;
-    for (int i = 0; i < 3; i++) {
-        dt[i] = p->tibia[i] - c->tibia[i];
-        dc[i] = p->patella_c[i] - c->patella_c[i];
-    }
-    for (int i = 0; i < 9; i++)
-        dQ += (p->patella_Q[i] - c->patella_Q[i]) * (p->patella_Q[i] - c->patella_Q[i]);
-    d[KB__DRIFT_TIBIA] = kb__v_norm(dt);
-    d[KB__DRIFT_FLEXION] = fabs(m->flex - m->cand_flex);
-    d[KB__DRIFT_FEMUR_ANGLE] = fabs(p->vv - c->vv) + fabs(p->ie - c->ie);
-    d[KB__DRIFT_PATELLA] = kb__v_norm(dc);
-    d[KB__DRIFT_PATELLA_ROT] = sqrt(dQ);
-}
-
-double kb__candidate_drift(const kb_model *m, const kb_pose *p)
-{
-    double d[KB__DRIFT_N];
-    kb__pose_drift(m, p, d);
-    double ins = d[KB__DRIFT_TIBIA] + m->lever_flex_max_insert * d[KB__DRIFT_FLEXION] +
-                 m->lever_max_insert * d[KB__DRIFT_FEMUR_ANGLE];
-    double pat = m->with_patella ? d[KB__DRIFT_PATELLA] + m->radius_max_patella * d[KB__DRIFT_PATELLA_ROT] +
-                                       KB__PATELLA_FLEX_LEVER_MM * d[KB__DRIFT_FLEXION] +
-                                       KB__PATELLA_LEVER_MM * d[KB__DRIFT_FEMUR_ANGLE]
-                                 : 0.0;
-    return ins > pat ? ins : pat;
-}
-
 /* Newton from m->pose at the prescribed flexion/load already set.
  * ptc > 0 adds pseudo-transient damping. Returns a kb_step_reason. */
 static int newton(kb_model *m, int *iters, double *res, int ptc)
@@ -383,8 +314,6 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
     int have = 0; /* R and J hold the evaluation at m->pose (from the line search) */
     for (int it = 0; it <= max_it; it++) {
         if (!have) {
-            if (!m->cand_valid || kb__candidate_drift(m, &m->pose) > m->margin / 2.0)
-                kb__model_build_candidates(m, &m->pose);
             if (kb__model_eval(m, &m->pose, R, J, 1) != 0)
                 return KB_STEP_DIVERGED;
         }
@@ -392,9 +321,9 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         double nr = kb_model_residual_norm(m, R);
         *res = nr;
         if (getenv("KB_DEBUG_NEWTON"))
-            fprintf(stderr, "  it %d ptc %d |R| %.3e R=[%.2e %.2e %.2e | %.2e %.2e | %.2e %.2e %.2e | %.2e %.2e %.2e | %.2e] ncand %zu %zu\n", it, ptc, nr,
+            fprintf(stderr, "  it %d ptc %d |R| %.3e R=[%.2e %.2e %.2e | %.2e %.2e | %.2e %.2e %.2e | %.2e %.2e %.2e | %.2e] evals %ld\n", it, ptc, nr,
                     R[0], R[1], R[2], R[3], R[4], n > 5 ? R[5] : 0, n > 5 ? R[6] : 0, n > 5 ? R[7] : 0,
-                    n > 5 ? R[8] : 0, n > 5 ? R[9] : 0, n > 5 ? R[10] : 0, n > 5 ? R[11] : 0, m->n_cand_insert, m->n_cand_patella);
+                    n > 5 ? R[8] : 0, n > 5 ? R[9] : 0, n > 5 ? R[10] : 0, n > 5 ? R[11] : 0, m->counters.contact_evaluations);
         if (nr < m->tol)
             return KB_STEP_CONVERGED;
         if (it == max_it)
@@ -420,8 +349,6 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         for (int ls = 0; ls < 14; ls++) {
             trial = m->pose;
             kb_model_pose_add(m, &trial, dq, alpha);
-            if (kb__candidate_drift(m, &trial) > m->margin / 2.0)
-                kb__model_build_candidates(m, &trial);
             if (kb__model_eval(m, &trial, Rt, Jt, 1) == 0) {
                 nt = kb_model_residual_norm(m, Rt);
                 if (nt <= (1.0 - 1e-4 * alpha) * nr || (ptc && nt < 10.0 * nr))
