@@ -28,6 +28,7 @@ typedef struct kin {
     const double *Q;    /* patella orientation */
     double Rp[9];       /* femur rotation at the last converged step (friction) */
     int nq;
+    int c0, c1;         /* Jacobian columns a contact element can touch: [c0, c1) */
 } kin;
 
 typedef double jac3[3][KB_NQ];
@@ -53,6 +54,8 @@ static void kin_init(kin *k, const kb_model *m, const kb_pose *p)
     k->c = p->patella_c;
     k->Q = p->patella_Q;
     k->nq = m->n;
+    k->c0 = 0;
+    k->c1 = m->n;
     if (m->have_prev)
         kb__femur_rotation(k->Rp, m->prev_flex, m->prev.vv, m->prev.ie);
     else
@@ -122,7 +125,7 @@ static void add_point_force(const kin *k, int body, const double X[3], jac3 dXdq
         if (a0 == 0.0 && a1 == 0.0 && a2 == 0.0)
             continue;
         double *row = J + (size_t)r * n;
-        for (int c = 0; c < n; c++)
+        for (int c = k->c0; c < k->c1; c++)
             row[c] += a0 * dfdq[0][c] + a1 * dfdq[1][c] + a2 * dfdq[2][c];
     }
     if (body == BODY_FEMUR) {
@@ -130,7 +133,7 @@ static void add_point_force(const kin *k, int body, const double X[3], jac3 dXdq
         double fw[3];
         kb__v_cross(fw, f, k->w_vv);
         double *row = J + (size_t)KB_Q_FEMUR_VV * n;
-        for (int c = 0; c < n; c++)
+        for (int c = k->c0; c < k->c1; c++)
             row[c] += fw[0] * dXdq[0][c] + fw[1] * dXdq[1][c] + fw[2] * dXdq[2][c];
         double r[3], a[3];
         kb__v_sub(r, X, k->C);
@@ -138,11 +141,11 @@ static void add_point_force(const kin *k, int body, const double X[3], jac3 dXdq
         row[KB_Q_FEMUR_IE] += kb__v_dot(a, f);
         kb__v_cross(fw, f, k->w_ie);
         row = J + (size_t)KB_Q_FEMUR_IE * n;
-        for (int c = 0; c < n; c++)
+        for (int c = k->c0; c < k->c1; c++)
             row[c] += fw[0] * dXdq[0][c] + fw[1] * dXdq[1][c] + fw[2] * dXdq[2][c];
     } else if (body == BODY_PATELLA) {
         /* d((X - c) x f) = (dX - dc) x f = -[f]x (dX - dc) */
-        for (int c = 0; c < n; c++) {
+        for (int c = k->c0; c < k->c1; c++) {
             double v0 = dXdq[0][c], v1 = dXdq[1][c], v2 = dXdq[2][c];
             if (c == KB_Q_PATELLA_X) v0 -= 1.0;
             if (c == KB_Q_PATELLA_Y) v1 -= 1.0;
@@ -164,7 +167,7 @@ static void add_reaction(const kin *k, int body, const double X[3], jac3 dXdq, c
     jac3 mdf;
     if (J)
         for (int i = 0; i < 3; i++)
-            for (int c = 0; c < k->nq; c++)
+            for (int c = k->c0; c < k->c1; c++)
                 mdf[i][c] = -dfdq[i][c];
     add_point_force(k, body, X, dXdq, mf, mdf, R, J);
 }
@@ -240,7 +243,6 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
     memcpy(stored + 4, g, sizeof g);
     if (phi >= 0.0)
         return 0.0;
-    const int n = k->nq;
     double d = -phi, dp;
     double p = ef_pressure(m, d, h, &dp);
     double mvec[3];
@@ -306,7 +308,7 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
             for (int j = 0; j < 3; j++)
                 RHRt[3 * i + j] = RH[3 * i] * k->Rf[3 * j] + RH[3 * i + 1] * k->Rf[3 * j + 1] +
                                   RH[3 * i + 2] * k->Rf[3 * j + 2];
-        for (int c = 0; c < n; c++) {
+        for (int c = k->c0; c < k->c1; c++) {
             double D[3] = {dXA[0][c] - dXB[0][c], dXA[1][c] - dXB[1][c], dXA[2][c] - dXB[2][c]};
             double yy[3], mm[3];
             kb__mt_mul_v(yy, k->Rf, D);
@@ -325,12 +327,12 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
             dm[i][KB_Q_FEMUR_IE] += b[i];
         }
         for (int i = 0; i < 3; i++)
-            for (int c = 0; c < n; c++)
+            for (int c = k->c0; c < k->c1; c++)
                 df[i][c] = area * (dp * dd[c] * mvec[i] + p * dm[i][c]);
         if (fric) {
             /* dv: tibia: -Mprev dy; patella: -[v]x delta - Mprev dy */
             jac3 dv, dvt;
-            for (int c = 0; c < n; c++) {
+            for (int c = k->c0; c < k->c1; c++) {
                 double col[3] = {dy[0][c], dy[1][c], dy[2][c]}, o[3];
                 kb__m_mul_v(o, Mprev, col);
                 for (int i = 0; i < 3; i++)
@@ -347,7 +349,7 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
                 }
             }
             double vm = kb__v_dot(v, mvec);
-            for (int c = 0; c < n; c++) {
+            for (int c = k->c0; c < k->c1; c++) {
                 double dvc[3] = {dv[0][c], dv[1][c], dv[2][c]};
                 double dmc[3] = {dm[0][c], dm[1][c], dm[2][c]};
                 double t1 = kb__v_dot(mvec, dvc) + kb__v_dot(v, dmc);
@@ -355,7 +357,7 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
                     dvt[i][c] = dvc[i] - mvec[i] * t1 - vm * dmc[i];
             }
             double mu = m->friction * area;
-            for (int c = 0; c < n; c++) {
+            for (int c = k->c0; c < k->c1; c++) {
                 double dvc[3] = {dvt[0][c], dvt[1][c], dvt[2][c]};
                 double sd = kb__v_dot(s, dvc);
                 for (int i = 0; i < 3; i++) {
@@ -625,6 +627,14 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
     double f[3];
     if (!m->cand_valid)
         kb__model_build_candidates(m, NULL);
+    /* a tibiofemoral contact moves with t, vv, ie only; a patellofemoral one
+     * with vv, ie and the patella pose: restrict the Jacobian columns */
+    kin kt = *k, kp = *k;
+    kt.c0 = KB_Q_TIBIA_X;
+    kt.c1 = KB_Q_FEMUR_IE + 1;
+    kp.c0 = KB_Q_FEMUR_VV;
+    kp.c1 = k->nq > KB_Q_PATELLA_RZ ? KB_Q_PATELLA_RZ + 1 : k->nq;
+    k = &kt;
     for (size_t e = 0; e < ins->n; e++) {
         double X[3];
         kb__v_add(X, ins->centroid + 3 * e, k->t);
@@ -649,6 +659,7 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
     }
     if (!m->with_patella)
         return;
+    k = &kp;
     const kb_contact_surface *pat = &imp->patella_surface;
     for (size_t e = 0; e < pat->n; e++) {
         double X[3];
