@@ -7,6 +7,8 @@ add_executable(kneebench
   cmd_verify.c
   cmd_loads.c
   cmd_config.c
+  cmd_render.c
+  cmd_report.c
 )
 target_include_directories(kneebench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kneebench PRIVATE
@@ -16,5 +18,7 @@ target_link_libraries(kneebench PRIVATE
   kb_model
   kb_loads
   kb_study
+  kb_render
+  kb_report
 )
 set_target_properties(kneebench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

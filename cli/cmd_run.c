@@ -5,6 +5,7 @@
 #include "kb_cli.h"
 #include "kb_geometry.h"
 #include "kb_log.h"
+#include "kb_render.h"
 #include "kb_run.h"
 #include "kb_study.h"
 
@@ -22,7 +23,8 @@ static const char help[] =
     "                    no-patella model.\n"
     "  -o, --out DIR     parent output directory (default out/<study name>)\n"
     "  -f, --force       replace existing cycle directories\n"
-    "      --no-render   do not render images/videos (rendering is not built yet)\n\n"
+    "      --no-render   do not render videos and key frames into DIR/<cycle>/render/\n"
+    "                    (see kneebench render --help; also study outputs.render: false)\n\n"
     "Examples:\n"
     "  kneebench run                                 # default study, 3 cycles\n"
     "  kneebench run examples/stiff-tendon.yaml --cycle kneebend --force\n"
@@ -121,7 +123,7 @@ int kb_cmd_run(int argc, char **argv, kb_error *err)
         {NULL, 0, NULL, 0},
     };
     const char *cycle = NULL, *out = NULL;
-    int force = 0, opt;
+    int force = 0, no_render = 0, opt;
     optind = 1;
     while ((opt = getopt_long(argc, argv, "c:o:f" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
         int common = kb_cli_common_option(opt);
@@ -135,7 +137,7 @@ int kb_cmd_run(int argc, char **argv, kb_error *err)
         case 'c': cycle = optarg; break;
         case 'o': out = optarg; break;
         case 'f': force = 1; break;
-        case 'R': break;
+        case 'R': no_render = 1; break;
         default: return kb_cli_usage_error(err, "run", "unknown option");
         }
     }
@@ -151,5 +153,22 @@ int kb_cmd_run(int argc, char **argv, kb_error *err)
     int rc = kb__run_study(&study, cycle, out, force, sums, &n, err);
     if (n > 0)
         kb_run_print_summary(sums, n);
+    /* --- render every cycle directory written (render/, issue 4) --- */
+    for (int i = 0; i < n && !no_render && study.outputs.render; i++) {
+        kb_render_desc rd = {.width = study.outputs.video_width, .height = study.outputs.video_height,
+                             .fps = study.outputs.video_fps,
+                             .pressure_scale_MPa = study.outputs.pressure_scale_MPa};
+        kb_render_summary rs;
+        kb_error rerr = {0};
+        int r = kb_render_run(sums[i].dir, &rd, &rs, &rerr);
+        if (r == KB_OK)
+            kb_log_info("%s: rendered %d videos and %d key frames into %s (%.1f s)", sums[i].cycle,
+                        rs.n_videos, rs.n_keyframes, rs.dir, rs.seconds);
+        else if (rc == KB_OK) {
+            rc = r;
+            *err = rerr;
+        } else
+            kb_log_error("%s: %s", sums[i].cycle, rerr.message);
+    }
     return rc;
 }

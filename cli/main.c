@@ -20,8 +20,10 @@ static const command commands[] = {
     {"config", kb_cmd_config, "print or check study files (config --defaults prints every key)"},
     {"loads", kb_cmd_loads, "synthesize, convert and check load cycles"},
     {"geometry", kb_cmd_geometry, "build the implant and export its meshes (STL/OBJ/PLY)"},
-    {"run", kb_cmd_run, "solve load cycles and write the per-step state (in progress: see docs/model.md)"},
+    {"run", kb_cmd_run, "solve load cycles, write the per-step state and render it"},
     {"verify", kb_cmd_verify, "run the model's verification checks and print the table"},
+    {"render", kb_cmd_render, "render a run's state: pressure maps, patella tracking, H.264 videos, key frames"},
+    {"report", kb_cmd_report, "write the validation report of a run or a job: report.html, assets/, report.pdf"},
     {NULL, NULL, NULL},
 };
 

@@ -92,7 +92,9 @@ typedef enum kb_cv_anchor {
 
 /* Draws UTF-8 text, anti-aliased, height_px the font height in pixels.
  * rotate_90 = 1 draws it turned 90 degrees counter-clockwise (y-axis
- * labels), anchored the same way on the rotated box. */
+ * labels), anchored the same way on the rotated box: LEFT/CENTER/RIGHT
+ * refer to that box's x extent, TOP/MIDDLE to its y extent, and the
+ * BASELINE anchors to its bottom edge (where the text starts). */
 int kb_cv_text(kb_cv_image *img, kb_cv_font *font, const char *utf8, double x, double y,
                int height_px, kb_rgb colour, kb_cv_anchor anchor, int rotate_90, kb_error *err);
 
@@ -112,7 +114,8 @@ void kb_cv_polyline(kb_cv_image *img, const double *xy, size_t n, kb_rgb colour,
                     double dash_px);
 /* Filled polygon (n >= 3), alpha in [0, 1] blends it over the image. */
 void kb_cv_polygon_fill(kb_cv_image *img, const double *xy, size_t n, kb_rgb colour, double alpha);
-/* Axis-aligned rectangle, filled (thickness <= 0) or outlined. */
+/* Axis-aligned rectangle, filled (thickness <= 0: the whole pixels of
+ * [x0, x1) x [y0, y1), so that adjacent rectangles tile) or outlined. */
 void kb_cv_rect(kb_cv_image *img, double x0, double y0, double x1, double y1, kb_rgb colour,
                 double thickness);
 /* Circle, filled (thickness <= 0) or outlined. */

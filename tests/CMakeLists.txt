@@ -47,4 +47,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/report/tests.cmake OPTIONAL)
 
 # --- cli (end-to-end through build/kneebench) ---
 add_test(NAME test_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
-set_tests_properties(test_cli PROPERTIES TIMEOUT 180)
+set_tests_properties(test_cli PROPERTIES TIMEOUT 300)
+# the README's main command end to end (solve, verify, render, report)
+add_test(NAME test_default_job COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_default_job.sh $<TARGET_FILE:kneebench>)
+set_tests_properties(test_default_job PROPERTIES TIMEOUT 900)

@@ -1,0 +1,133 @@
+/* cmd_render.c - `kneebench render`: images and videos of a run directory. */
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kb_cli.h"
+#include "kb_log.h"
+#include "kb_render.h"
+
+static const char help[] =
+    "Usage: kneebench render RUN_DIR [--views LIST] [--size WxH] [--every N] [--fps F]\n"
+    "                        [--pressure-scale MPa] [--stride K] [--font FILE]\n\n"
+    "Renders the state of one solved cycle (RUN_DIR holds state.h5, e.g. out/default/kneebend)\n"
+    "off-screen (OSMesa, no display needed) into RUN_DIR/render/: one H.264 video per view\n"
+    "(<view>.mp4; VP8 <view>.webm if H.264 is unavailable), PNG key frames at the peak\n"
+    "patellofemoral force, the peak tibiofemoral force and the maximum flexion\n"
+    "(keyframe_<view>_<tag>.png), and manifest.csv listing every file. An earlier render/\n"
+    "is replaced only when the new one is complete. An incomplete run (INCOMPLETE file,\n"
+    "fewer steps than planned) renders the steps present and says so on every frame.\n\n"
+    "Views:\n"
+    "  insert    insert surface from above, contact pressure (MPa), centre-of-pressure paths\n"
+    "  patella   patellar button surface seen from the femur, contact pressure (MPa)\n"
+    "  tracking  femoral component and patella from anterior and along the femoral axis\n"
+    "            (skyline), with the patella's path\n"
+    "  overview  oblique 3D view; tendons and collateral ligaments coloured by force (N)\n"
+    "  A no-patella model (walking, stairs) has no patella or tracking view.\n\n"
+    "Options:\n"
+    "      --views LIST         comma-separated views (default all: insert,patella,tracking,overview)\n"
+    "      --size WxH           frame size in pixels, even numbers (default 1280x720)\n"
+    "      --every N            also a key frame every N steps (keyframe_<view>_step<NNNN>.png)\n"
+    "      --fps F              video frame rate in frames per second (default 30)\n"
+    "      --pressure-scale MPa top of the pressure colour bar (default: the run's peak pressure)\n"
+    "      --stride K           one video frame every K steps (default: automatic, at most 151\n"
+    "                           frames per video, i.e. every 4th step of a 600-step cycle;\n"
+    "                           1 = every step, about 4x the time)\n"
+    "      --font FILE          TrueType font for the labels (default DejaVu Sans)\n\n"
+    "Examples:\n"
+    "  kneebench render out/default/kneebend\n"
+    "  kneebench render out/default/kneebend --views insert,patella --size 1920x1080\n"
+    "  kneebench render out/default/kneebend --every 50 --pressure-scale 30\n\n"
+    "Environment: GALLIUM_DRIVER must be unset, llvmpipe or softpipe.\n";
+
+static int parse_int(const char *s, const char *opt, int *out, kb_error *err)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (errno || end == s || *end || v < 0 || v > 1000000)
+        return kb_cli_usage_error(err, "render", "%s '%s': expected a whole number >= 0", opt, s);
+    *out = (int)v;
+    return KB_OK;
+}
+
+static int parse_double(const char *s, const char *opt, double *out, kb_error *err)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (errno || end == s || *end || !(v >= 0))
+        return kb_cli_usage_error(err, "render", "%s '%s': expected a number >= 0", opt, s);
+    *out = v;
+    return KB_OK;
+}
+
+int kb_cmd_render(int argc, char **argv, kb_error *err)
+{
+    static const struct option longopts[] = {
+        {"views", required_argument, NULL, 'V'},
+        {"size", required_argument, NULL, 'S'},
+        {"every", required_argument, NULL, 'E'},
+        {"fps", required_argument, NULL, 'F'},
+        {"pressure-scale", required_argument, NULL, 'P'},
+        {"stride", required_argument, NULL, 'K'},
+        {"font", required_argument, NULL, 'T'},
+        KB_CLI_COMMON_LONGOPTS,
+        {NULL, 0, NULL, 0},
+    };
+    kb_render_desc d;
+    memset(&d, 0, sizeof d);
+    int opt;
+    optind = 1;
+    while ((opt = getopt_long(argc, argv, KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
+        int common = kb_cli_common_option(opt);
+        if (common == KB_CLI_HELP) {
+            kb_cli_print_help(help);
+            return KB_OK;
+        }
+        if (common == KB_CLI_HANDLED)
+            continue;
+        switch (opt) {
+        case 'V': KB_CALL(kb_render_parse_views(optarg, &d.views, err)); break;
+        case 'S': {
+            int w = 0, h = 0;
+            char x = 0, extra = 0;
+            if (sscanf(optarg, "%d%c%d%c", &w, &x, &h, &extra) != 3 || (x != 'x' && x != 'X') || w <= 0 || h <= 0)
+                return kb_cli_usage_error(err, "render", "--size '%s': expected WxH in pixels, e.g. 1280x720", optarg);
+            d.width = w;
+            d.height = h;
+            break;
+        }
+        case 'E': KB_CALL(parse_int(optarg, "--every", &d.every, err)); break;
+        case 'F':
+            KB_CALL(parse_double(optarg, "--fps", &d.fps, err));
+            if (d.fps <= 0)
+                return kb_cli_usage_error(err, "render", "--fps '%s': expected frames per second > 0", optarg);
+            break;
+        case 'P':
+            KB_CALL(parse_double(optarg, "--pressure-scale", &d.pressure_scale_MPa, err));
+            if (d.pressure_scale_MPa <= 0)
+                return kb_cli_usage_error(err, "render", "--pressure-scale '%s': expected MPa > 0", optarg);
+            break;
+        case 'K':
+            KB_CALL(parse_int(optarg, "--stride", &d.stride, err));
+            if (d.stride < 1)
+                return kb_cli_usage_error(err, "render", "--stride '%s': expected a step count >= 1", optarg);
+            break;
+        case 'T': d.font_path = optarg; break;
+        default: return kb_cli_usage_error(err, "render", "unknown option");
+        }
+    }
+    if (argc - optind != 1)
+        return kb_cli_usage_error(err, "render", "expected one RUN_DIR, got %d", argc - optind);
+    kb_render_summary sum;
+    KB_CALL(kb_render_run(argv[optind], &d, &sum, err));
+    printf("%s: %d video%s (%s, %d frames each), %d key frames, %d of %d steps%s, %.1f s "
+           "(%.0f frames/s), pressure scale %.3g MPa\n",
+           sum.dir, sum.n_videos, sum.n_videos == 1 ? "" : "s", sum.codec[0] ? sum.codec : "-",
+           sum.frames_per_view, sum.n_keyframes, sum.steps_available, sum.steps_planned,
+           sum.complete ? "" : " (INCOMPLETE run)", sum.seconds, sum.frames_per_second,
+           sum.pressure_scale_MPa);
+    return KB_OK;
+}

@@ -1,0 +1,203 @@
+/* kb_render_internal.h - what the files of render/ share (not a public API).
+ *
+ *   kb_render.c          renderer lifecycle, step cache, colour scales, key steps
+ *   kb_render_run.c      a whole run directory: job loop, encoder threads, manifest
+ *   kb_render_mesh.c     display meshes (vertex-clustering decimation, crease normals)
+ *   kb_render_scene.c    cameras, panels, landmarks, projection
+ *   kb_render_gl.c       OSMesa context, shaders, MSAA framebuffer, drawing, read-back
+ *   kb_render_compose.c  a frame from the static layer, the per-step 3D pixels, overlays
+ *   kb_render_overlay.c  text, colour bars, paths (through kb_cv.h)
+ *
+ * How a frame is made ("draw only what changes"):
+ *   insert, patella  the camera and the body are fixed, only the pressure
+ *                    changes. Once: GL draws the lit body with 4x MSAA (the
+ *                    base image) and a face-id pass at 2x2 supersampling;
+ *                    per step the pixels covered by pressure faces are
+ *                    recoloured on the CPU from the 4 face ids of each pixel
+ *                    (no GL work per frame).
+ *   tracking         the camera is fixed in the femur frame, so the femur is
+ *                    drawn once (base image and a depth texture); per step GL
+ *                    draws only the patella, in its screen rectangle, with
+ *                    4x MSAA, tested against the femur's depth, and it is
+ *                    blended over the base image (premultiplied alpha).
+ *   overview         everything moves: GL draws the panel every step (4x MSAA).
+ * Static overlays (titles, colour bar, legends, labels, footer, marks) are
+ * drawn once into the base image; per step only the step lines, the paths
+ * and the 3D pixels are drawn.
+ *   kb_render_colormap.c colormaps, view names, environment check
+ */
+#ifndef KB_RENDER_INTERNAL_H
+#define KB_RENDER_INTERNAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "kb_cv.h"
+#include "kb_render.h"
+#include "kb_state.h"
+
+/* ------------------------------------------------------------ display meshes */
+/* Unindexed triangles (3 corners each) with per-corner normals, body frame, mm. */
+typedef struct kb__dmesh {
+    size_t n_triangles;
+    float *positions; /* n_triangles * 9 */
+    float *normals;   /* n_triangles * 9 */
+} kb__dmesh;
+
+/* Builds a display mesh of m. With target_triangles == 0 (or not smaller
+ * than the mesh) every triangle is kept, the n_first triangles listed in
+ * first (e.g. the pressure faces, in field order) come first so that
+ * gl_PrimitiveID indexes the pressure field; otherwise the mesh is decimated
+ * by vertex clustering to about target_triangles (first is ignored).
+ * Normals are averaged over faces within 50 degrees (creases stay sharp). */
+int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first,
+                    size_t target_triangles, kb__dmesh *out, kb_error *err);
+
+/* A unit cylinder along z (radius 1, z in [0, 1]) with radial normals. */
+int kb__dmesh_cylinder(int segments, kb__dmesh *out, kb_error *err);
+
+void kb__dmesh_free(kb__dmesh *m);
+
+/* ------------------------------------------------------------ matrices (column-major 4x4) */
+void kb__mat4_identity(double m[16]);
+void kb__mat4_mul(const double a[16], const double b[16], double out[16]);
+/* The pose x_T = R x + t (R row-major) as a 4x4 matrix, and its inverse. */
+void kb__mat4_pose(const double R[9], const double t[3], double out[16]);
+void kb__mat4_pose_inverse(const double R[9], const double t[3], double out[16]);
+void kb__mat4_apply(const double m[16], const double p[3], double out[3]);
+
+/* ------------------------------------------------------------ cameras */
+typedef struct kb__camera {
+    int frame;              /* the body frame the camera is fixed in (KB_BODY_*) */
+    double view[16], proj[16], view_proj[16];
+    int x, y, w, h;         /* panel in pixels, top-left origin */
+    double mm_per_px;       /* orthographic cameras: scale; 0 for perspective */
+    char title[64];         /* panel label ("" = none) */
+} kb__camera;
+
+/* Attachment points of the tendons and ligaments (mm, the frame in the name). */
+typedef struct kb__landmarks {
+    double mcl_femur_F[3], lcl_femur_F[3];
+    double mcl_tibia_T[3], lcl_tibia_T[3];
+    double tubercle_T[3];
+    double quadriceps_origin_F[3];
+    double pt_patella_P[3], qt_patella_P[3];
+} kb__landmarks;
+
+/* ------------------------------------------------------------ GL state (kb_render_gl.c) */
+typedef struct kb__gl_mesh {
+    unsigned vao, vbo;
+    int n_vertices;
+} kb__gl_mesh;
+
+enum {
+    KB__MESH_INSERT_FULL = 0, /* pressure faces first (face-id pass) */
+    KB__MESH_PATELLA_FULL,
+    KB__MESH_FEMUR_FULL,      /* tracking: drawn once */
+    KB__MESH_FEMUR,           /* decimated (overview, every step) */
+    KB__MESH_INSERT,
+    KB__MESH_PATELLA,
+    KB__MESH_TUBE,
+    KB__MESH_COUNT
+};
+
+typedef struct kb__gl kb__gl;
+
+/* What the GL thread produces for one frame of a view: up to two rectangles
+ * of RGBA pixels (bottom-up rows, one after the other in rgba). Pressure
+ * views have none. */
+typedef struct kb__frame_data {
+    int n_rects;
+    int rect[2][4];  /* x, y (top-left origin), w, h */
+    int premultiplied; /* 1: blend over the base image (tracking), 0: opaque copy */
+    uint8_t *rgba;   /* capacity width * height * 4 */
+} kb__frame_data;
+
+/* The precomputed layer of a view. */
+typedef struct kb__static_view {
+    kb_cv_image *base;       /* full frame: background, static 3D, static overlays */
+    size_t n_active;         /* pressure views: pixels covered by a pressure face */
+    int32_t *active_pixel;   /* y * width + x */
+    int32_t *active_face;    /* 4 per active pixel (2x2 samples), -1 = not a pressure face */
+    uint8_t *active_shade;   /* 4 per active pixel: 255 * (0.7 + 0.3 n_z) */
+} kb__static_view;
+
+/* ------------------------------------------------------------ the renderer */
+struct kb_renderer {
+    kb_render_desc desc;            /* resolved: no zero defaults left */
+    int width, height;
+    char run_dir[4096];
+    kb_state_reader *reader;
+    const kb_run_info *info;
+    int n_steps;                    /* rows available */
+    int complete;
+    kb_step_state *steps;           /* n_steps, pressure pointers into the arrays below */
+    float *insert_pressure;         /* n_steps * n_insert_faces */
+    float *patella_pressure;        /* n_steps * n_patella_faces */
+    unsigned views;
+    double pressure_scale_MPa, peak_pressure_MPa, force_scale_N;
+    int step_peak_pf, step_peak_tf, step_max_flexion;
+    kb__landmarks lm;
+    double box_lo[KB_BODY_COUNT][3], box_hi[KB_BODY_COUNT][3]; /* mesh boxes, body frames */
+    double patella_centre_P[3];
+    double patella_radius_mm;
+    kb__camera cam[KB_VIEW_COUNT][2];
+    int n_panels[KB_VIEW_COUNT];
+    int bar_x, bar_y, bar_w, bar_h; /* the colour bar's rectangle (pixels) */
+    double text_px;                 /* base text height (pixels) */
+    kb__gl *gl;
+    kb__static_view stat[KB_VIEW_COUNT];
+    kb_cv_font *font;               /* for kb_renderer_draw in the caller's thread */
+    uint8_t *rgba;                  /* width * height * 4 read-back buffer */
+};
+
+/* Body-to-camera-frame matrix of body at step for camera cam. */
+void kb__body_to_camera(const kb_renderer *r, const kb__camera *cam, int body, int step,
+                        double out[16]);
+/* Projects a point in camera-frame coordinates to pixels (top-left origin). */
+void kb__project(const kb__camera *cam, const double p_cam[3], double *px, double *py);
+
+/* Landmarks: the parametric defaults of docs/geometry.md, overridden by
+ * non-zero design.landmarks values found in the study text. */
+void kb__landmarks_from_study(const char *study_text, kb__landmarks *lm);
+
+/* Tissue line i (0 patellar tendon, 1 quadriceps, shortened to 60 mm,
+ * 2 MCL, 3 LCL) at step: end points in T (mm). */
+void kb__tissue_line(const kb_renderer *r, int i, int step, double a[3], double b[3]);
+
+/* Sets up every camera of the renderer's views (needs steps and meshes). */
+void kb__scene_setup(kb_renderer *r);
+
+/* GL: creates the context, uploads the meshes and builds the static layer
+ * of every view (r->stat: base images without overlays, id tables). */
+int kb__gl_create(kb_renderer *r, kb_error *err);
+/* Draws what changes in view at step into fd (fd->rgba has room for a frame). */
+int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_error *err);
+void kb__gl_destroy(kb__gl **gl);
+void kb__static_free(kb__static_view *s);
+
+/* A frame: the base image, the step's 3D pixels (fd; pressure views recolour
+ * their active pixels), the step's overlays. Reads r only, so worker
+ * threads may call it concurrently, each with its own font and image. */
+int kb__compose(const kb_renderer *r, int view, int step, const kb__frame_data *fd,
+                kb_cv_font *font, kb_cv_image *img, kb_error *err);
+
+/* Overlays: the parts that never change (into the base image, once) and the
+ * parts of one step. */
+int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_image *img,
+                       kb_error *err);
+int kb__overlay_step(const kb_renderer *r, int view, int step, kb_cv_font *font,
+                     kb_cv_image *img, kb_error *err);
+
+/* Colours shared by GL and overlays. */
+extern const kb_rgb kb__background;
+extern const kb_rgb kb__cop_colour[3]; /* medial, lateral, patellofemoral */
+
+/* Colormap tables (256 x RGB) for the GL colormap textures. */
+const unsigned char (*kb__render_viridis(void))[3];
+const unsigned char (*kb__render_plasma(void))[3];
+
+/* Force of tissue line i at a step: 0 patellar tendon, 1 quadriceps, 2 MCL, 3 LCL. */
+double kb__tissue_force(const kb_step_state *s, int i);
+
+#endif

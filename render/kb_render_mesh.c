@@ -1,0 +1,276 @@
+/* kb_render_mesh.c - display meshes: decimation by vertex clustering and
+ * unindexed triangles with crease-aware normals. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kb_render_internal.h"
+#include "kb_util.h"
+
+#define CREASE_COS 0.6427876 /* cos 50 deg */
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+void kb__dmesh_free(kb__dmesh *m)
+{
+    if (!m)
+        return;
+    kb_free(m->positions);
+    kb_free(m->normals);
+    memset(m, 0, sizeof *m);
+}
+
+typedef struct keyed {
+    int64_t key;
+    int32_t index;
+} keyed;
+
+static int cmp_keyed(const void *a, const void *b)
+{
+    const keyed *x = a, *y = b;
+    if (x->key != y->key)
+        return x->key < y->key ? -1 : 1;
+    return x->index - y->index;
+}
+
+/* Clusters the vertices on a grid of cell size `cell`: cluster[i] is the
+ * cluster of vertex i, *n_clusters their count. keys is scratch (nv). */
+static void cluster_vertices(const double *v, size_t nv, const double lo[3], double cell,
+                             keyed *keys, int32_t *cluster, size_t *n_clusters)
+{
+    int64_t g = (int64_t)1 << 20;
+    for (size_t i = 0; i < nv; i++) {
+        int64_t ix = (int64_t)floor((v[3 * i] - lo[0]) / cell);
+        int64_t iy = (int64_t)floor((v[3 * i + 1] - lo[1]) / cell);
+        int64_t iz = (int64_t)floor((v[3 * i + 2] - lo[2]) / cell);
+        keys[i].key = ix + g * (iy + g * iz);
+        keys[i].index = (int32_t)i;
+    }
+    qsort(keys, nv, sizeof *keys, cmp_keyed);
+    size_t c = 0;
+    for (size_t i = 0; i < nv; i++) {
+        if (i > 0 && keys[i].key != keys[i - 1].key)
+            c++;
+        cluster[keys[i].index] = (int32_t)c;
+    }
+    *n_clusters = nv ? c + 1 : 0;
+}
+
+static size_t count_kept(const int32_t *t, size_t nt, const int32_t *cluster)
+{
+    size_t k = 0;
+    for (size_t f = 0; f < nt; f++) {
+        int32_t a = cluster[t[3 * f]], b = cluster[t[3 * f + 1]], c = cluster[t[3 * f + 2]];
+        if (a != b && b != c && a != c)
+            k++;
+    }
+    return k;
+}
+
+/* Unindexed output with crease normals from an indexed mesh (v: nv x 3,
+ * t: the nt triangles to emit, in order). */
+static int emit(const double *v, size_t nv, const int32_t *t, size_t nt, kb__dmesh *out,
+                kb_error *err)
+{
+    double *fn = kb_malloc(sizeof(double) * 3 * (nt ? nt : 1));
+    int32_t *start = kb_calloc(nv + 1, sizeof(int32_t));
+    int32_t *adj = kb_malloc(sizeof(int32_t) * 3 * (nt ? nt : 1));
+    int32_t *fill = kb_calloc(nv + 1, sizeof(int32_t));
+    out->positions = kb_malloc(sizeof(float) * 9 * (nt ? nt : 1));
+    out->normals = kb_malloc(sizeof(float) * 9 * (nt ? nt : 1));
+    out->n_triangles = nt;
+    if (!fn || !start || !adj || !fill || !out->positions || !out->normals) {
+        kb_free(fn);
+        kb_free(start);
+        kb_free(adj);
+        kb_free(fill);
+        kb__dmesh_free(out);
+        KB_FAIL(err, KB_EFAIL, "display mesh: out of memory (%zu triangles)", nt);
+    }
+    for (size_t f = 0; f < nt; f++) {
+        const double *a = v + 3 * t[3 * f], *b = v + 3 * t[3 * f + 1], *c = v + 3 * t[3 * f + 2];
+        double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        double e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        fn[3 * f] = e1[1] * e2[2] - e1[2] * e2[1];
+        fn[3 * f + 1] = e1[2] * e2[0] - e1[0] * e2[2];
+        fn[3 * f + 2] = e1[0] * e2[1] - e1[1] * e2[0];
+        for (int k = 0; k < 3; k++)
+            start[t[3 * f + k] + 1]++;
+    }
+    for (size_t i = 0; i < nv; i++)
+        start[i + 1] += start[i];
+    for (size_t f = 0; f < nt; f++)
+        for (int k = 0; k < 3; k++) {
+            int32_t vi = t[3 * f + k];
+            adj[start[vi] + fill[vi]++] = (int32_t)f;
+        }
+    for (size_t f = 0; f < nt; f++) {
+        double lf = sqrt(fn[3 * f] * fn[3 * f] + fn[3 * f + 1] * fn[3 * f + 1] + fn[3 * f + 2] * fn[3 * f + 2]);
+        for (int k = 0; k < 3; k++) {
+            int32_t vi = t[3 * f + k];
+            double n[3] = {0, 0, 0};
+            for (int32_t j = start[vi]; j < start[vi + 1]; j++) {
+                const double *g = fn + 3 * adj[j];
+                double lg = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+                double d = fn[3 * f] * g[0] + fn[3 * f + 1] * g[1] + fn[3 * f + 2] * g[2];
+                if (adj[j] == (int32_t)f || (lf > 0 && lg > 0 && d > CREASE_COS * lf * lg)) {
+                    n[0] += g[0];
+                    n[1] += g[1];
+                    n[2] += g[2];
+                }
+            }
+            double ln = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+            if (!(ln > 0)) {
+                n[0] = 0;
+                n[1] = 0;
+                n[2] = 1;
+                ln = 1;
+            }
+            for (int d = 0; d < 3; d++) {
+                out->positions[9 * f + 3 * k + d] = (float)v[3 * vi + d];
+                out->normals[9 * f + 3 * k + d] = (float)(n[d] / ln);
+            }
+        }
+    }
+    kb_free(fn);
+    kb_free(start);
+    kb_free(adj);
+    kb_free(fill);
+    return KB_OK;
+}
+
+int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first,
+                    size_t target_triangles, kb__dmesh *out, kb_error *err)
+{
+    memset(out, 0, sizeof *out);
+    size_t nv = m->n_vertices, nt = m->n_triangles;
+    for (size_t f = 0; f < 3 * nt; f++)
+        KB_CHECK(err, m->triangles[f] >= 0 && (size_t)m->triangles[f] < nv, KB_EINPUT,
+                 "state mesh: triangle %zu refers to vertex %d of %zu", f / 3, (int)m->triangles[f], nv);
+    if (target_triangles == 0 || target_triangles >= nt) {
+        /* full mesh, the listed faces first in their order */
+        int32_t *order = kb_malloc(sizeof(int32_t) * 3 * (nt ? nt : 1));
+        unsigned char *used = kb_calloc(nt ? nt : 1, 1);
+        if (!order || !used) {
+            kb_free(order);
+            kb_free(used);
+            KB_FAIL(err, KB_EFAIL, "display mesh: out of memory");
+        }
+        size_t k = 0;
+        for (size_t i = 0; i < n_first; i++) {
+            int32_t f = first[i];
+            if (f < 0 || (size_t)f >= nt || used[f]) {
+                kb_free(order);
+                kb_free(used);
+                KB_FAIL(err, KB_EINPUT, "state mesh: pressure face %zu is triangle %d (of %zu, or repeated)",
+                        i, (int)f, nt);
+            }
+            used[f] = 1;
+            memcpy(order + 3 * k++, m->triangles + 3 * f, 3 * sizeof(int32_t));
+        }
+        for (size_t f = 0; f < nt; f++)
+            if (!used[f])
+                memcpy(order + 3 * k++, m->triangles + 3 * f, 3 * sizeof(int32_t));
+        int rc = emit(m->vertices, nv, order, nt, out, err);
+        kb_free(order);
+        kb_free(used);
+        return rc;
+    }
+    /* Vertex clustering: bisect the cell size until about target triangles survive. */
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (size_t i = 0; i < nv; i++)
+        for (int d = 0; d < 3; d++) {
+            lo[d] = fmin(lo[d], m->vertices[3 * i + d]);
+            hi[d] = fmax(hi[d], m->vertices[3 * i + d]);
+        }
+    double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
+    keyed *keys = kb_malloc(sizeof(keyed) * nv);
+    int32_t *cluster = kb_malloc(sizeof(int32_t) * nv);
+    if (!keys || !cluster) {
+        kb_free(keys);
+        kb_free(cluster);
+        KB_FAIL(err, KB_EFAIL, "display mesh: out of memory");
+    }
+    double c_lo = diag * 1e-4, c_hi = diag * 0.2, cell = c_hi;
+    size_t n_clusters = 0;
+    for (int it = 0; it < 24; it++) {
+        cell = sqrt(c_lo * c_hi);
+        cluster_vertices(m->vertices, nv, lo, cell, keys, cluster, &n_clusters);
+        size_t kept = count_kept(m->triangles, nt, cluster);
+        if (kept > target_triangles)
+            c_lo = cell;
+        else
+            c_hi = cell;
+        if (c_hi / c_lo < 1.02)
+            break;
+    }
+    cell = c_hi;
+    cluster_vertices(m->vertices, nv, lo, cell, keys, cluster, &n_clusters);
+    double *cv = kb_calloc(3 * (n_clusters ? n_clusters : 1), sizeof(double));
+    int *cn = kb_calloc(n_clusters ? n_clusters : 1, sizeof(int));
+    int32_t *ct = kb_malloc(sizeof(int32_t) * 3 * (nt ? nt : 1));
+    if (!cv || !cn || !ct) {
+        kb_free(keys);
+        kb_free(cluster);
+        kb_free(cv);
+        kb_free(cn);
+        kb_free(ct);
+        KB_FAIL(err, KB_EFAIL, "display mesh: out of memory");
+    }
+    for (size_t i = 0; i < nv; i++) {
+        for (int d = 0; d < 3; d++)
+            cv[3 * cluster[i] + d] += m->vertices[3 * i + d];
+        cn[cluster[i]]++;
+    }
+    for (size_t c = 0; c < n_clusters; c++)
+        for (int d = 0; d < 3; d++)
+            cv[3 * c + d] /= cn[c] ? cn[c] : 1;
+    size_t k = 0;
+    for (size_t f = 0; f < nt; f++) {
+        int32_t a = cluster[m->triangles[3 * f]], b = cluster[m->triangles[3 * f + 1]],
+                c = cluster[m->triangles[3 * f + 2]];
+        if (a != b && b != c && a != c) {
+            ct[3 * k] = a;
+            ct[3 * k + 1] = b;
+            ct[3 * k + 2] = c;
+            k++;
+        }
+    }
+    int rc = emit(cv, n_clusters, ct, k, out, err);
+    kb_free(keys);
+    kb_free(cluster);
+    kb_free(cv);
+    kb_free(cn);
+    kb_free(ct);
+    return rc;
+}
+
+int kb__dmesh_cylinder(int segments, kb__dmesh *out, kb_error *err)
+{
+    memset(out, 0, sizeof *out);
+    size_t nt = 2 * (size_t)segments;
+    out->positions = kb_malloc(sizeof(float) * 9 * nt);
+    out->normals = kb_malloc(sizeof(float) * 9 * nt);
+    if (!out->positions || !out->normals) {
+        kb__dmesh_free(out);
+        KB_FAIL(err, KB_EFAIL, "tube mesh: out of memory");
+    }
+    out->n_triangles = nt;
+    float *p = out->positions, *n = out->normals;
+    for (int i = 0; i < segments; i++) {
+        double a0 = 2 * M_PI * i / segments, a1 = 2 * M_PI * (i + 1) / segments;
+        float c0 = (float)cos(a0), s0 = (float)sin(a0), c1 = (float)cos(a1), s1 = (float)sin(a1);
+        float quad[6][3] = {{c0, s0, 0}, {c1, s1, 0}, {c1, s1, 1}, {c0, s0, 0}, {c1, s1, 1}, {c0, s0, 1}};
+        for (int k = 0; k < 6; k++) {
+            *p++ = quad[k][0];
+            *p++ = quad[k][1];
+            *p++ = quad[k][2];
+            *n++ = quad[k][0];
+            *n++ = quad[k][1];
+            *n++ = 0;
+        }
+    }
+    return KB_OK;
+}

@@ -1,0 +1,370 @@
+/* kb_report_internal.h - the parts of report/ shared between its files and
+ * its tests: a byte buffer, nice axis ticks, the template engine, the plot
+ * engine, and the report's data model (runs, metrics, summary rows). None of
+ * it is public API; names carry the kb__ prefix. */
+#ifndef KB_REPORT_INTERNAL_H
+#define KB_REPORT_INTERNAL_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+#include "kb_cv.h"
+#include "kb_report.h"
+#include "kb_state.h"
+
+/* ------------------------------------------------------------ buffer */
+
+/* A growable NUL-terminated byte buffer (zero value = empty). An allocation
+ * failure makes the buffer sticky-failed: later appends do nothing and
+ * failed stays 1, so a writer checks once at the end. */
+typedef struct kb__buf {
+    char *data;
+    size_t len, cap;
+    int failed;
+} kb__buf;
+
+void kb__buf_append(kb__buf *b, const char *s, size_t n);
+void kb__buf_puts(kb__buf *b, const char *s);
+void kb__buf_printf(kb__buf *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+void kb__buf_free(kb__buf *b);
+
+/* Appends s with the five HTML special characters escaped
+ * (& < > " ' -> &amp; &lt; &gt; &quot; &#39;). */
+void kb__html_escape(kb__buf *b, const char *s);
+
+/* ------------------------------------------------------------ ticks */
+
+#define KB__TICKS_MAX 24
+
+/* Axis ticks: n values v[0..n) from lo to hi (the axis limits, which the
+ * ticks include at both ends for a linear axis), spaced by step; decimals is
+ * how many digits after the point print every tick exactly. For a log axis
+ * (log = 1) the values are powers of ten and step is the decade factor. */
+typedef struct kb__ticks {
+    double lo, hi, step;
+    int n, decimals, log;
+    double v[KB__TICKS_MAX];
+} kb__ticks;
+
+/* Linear ticks at 1, 2, 5 x 10^k covering [data_lo, data_hi] with about
+ * target (2..10) intervals. Equal limits widen to a unit-sized interval
+ * around the value; non-finite limits give 0..1. Never fails. */
+void kb__nice_ticks(double data_lo, double data_hi, int target, kb__ticks *t);
+
+/* Logarithmic ticks at whole decades covering [data_lo, data_hi] (both > 0;
+ * non-positive or non-finite limits give 1e-3..1). At most KB__TICKS_MAX
+ * decades: wider ranges keep every second or third decade. */
+void kb__log_ticks(double data_lo, double data_hi, kb__ticks *t);
+
+/* Prints tick value v with the ticks' decimals ("20", "0.5", "-2.5", "1e-06"
+ * for log axes); a value within 1e-9 step of zero prints "0". */
+void kb__format_tick(const kb__ticks *t, double v, char *buf, size_t size);
+
+/* ------------------------------------------------------------ templates */
+
+/* A template context: a dictionary of named values and named sections, each
+ * section a list of child contexts. Lookup of a name walks from the current
+ * context up through its parents (mustache semantics), so a section item
+ * sees the names of the enclosing contexts.
+ *
+ * Template syntax (templates/report.html):
+ *   {{name}}            the value, HTML-escaped;
+ *   {{#name}}...{{/name}} repeated once per item of section name (0 times
+ *                       for an empty section);
+ *   {{^name}}...{{/name}} rendered once if section name is empty;
+ *   {{! comment }}      dropped.
+ * Every referenced name must be defined (value or section, possibly empty):
+ * an unknown name, an unclosed or mismatched section is an error naming the
+ * template and its line. Setters copy their strings; an allocation failure
+ * is remembered by the root context and reported by kb__tpl_render. */
+typedef struct kb__tpl kb__tpl;
+
+/* A new empty root context (KB_EFAIL when out of memory). */
+int kb__tpl_create(kb__tpl **out, kb_error *err);
+/* Releases a root context and everything below it; NULL-safe, sets NULL. */
+void kb__tpl_destroy(kb__tpl **c);
+/* Sets (or replaces) value name (NULL value = ""); _setf formats it. */
+void kb__tpl_set(kb__tpl *c, const char *name, const char *value);
+void kb__tpl_setf(kb__tpl *c, const char *name, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+/* Declares section name (empty until items are added); idempotent. */
+void kb__tpl_section(kb__tpl *c, const char *name);
+/* Appends a new empty item to section name (declaring it) and returns it
+ * (owned by c), or NULL when out of memory (then recorded). */
+kb__tpl *kb__tpl_add(kb__tpl *c, const char *name);
+/* A boolean section: one empty item when on, none otherwise. */
+void kb__tpl_flag(kb__tpl *c, const char *name, int on);
+
+/* Renders template text (len bytes, NUL-terminated; tpl_name for messages) with context c,
+ * appending to out. KB_EINPUT for template errors, KB_EFAIL when out of
+ * memory. */
+int kb__tpl_render(const char *text, size_t len, const char *tpl_name, const kb__tpl *c,
+                   kb__buf *out, kb_error *err);
+
+/* The template files built into the library from templates/ (NUL-terminated). */
+extern const char kb__builtin_report_html[];
+extern const char kb__builtin_report_css[];
+
+/* ------------------------------------------------------------ plots */
+
+#define KB__PLOT_MAX_SERIES 8
+#define KB__PLOT_MAX_BANDS 2
+#define KB__PLOT_MAX_PANELS 6
+
+/* One line of a panel: n points (x[i], y[i]); a NaN point breaks the line.
+ * style: 0 solid, 1 dashed, 2 markers only (dots). */
+typedef struct kb__series {
+    const double *x, *y;
+    int n;
+    int colour;          /* index into the palette (0..7) */
+    int style;
+    const char *label;   /* legend text; NULL = not in the legend */
+} kb__series;
+
+/* A shaded horizontal band y0..y1 with a legend label (e.g. an in-vivo range). */
+typedef struct kb__band {
+    double y0, y1;
+    const char *label;
+} kb__band;
+
+/* One axes box. x_lo/x_hi with fix_x = 1 fix the x range (before ticks);
+ * log_y = 1 uses a logarithmic y axis (non-positive values are dropped).
+ * note: a line of text under the title (e.g. metrics), may be NULL. */
+typedef struct kb__panel {
+    const char *title, *note, *xlabel, *ylabel;
+    kb__series series[KB__PLOT_MAX_SERIES];
+    int n_series;
+    kb__band bands[KB__PLOT_MAX_BANDS];
+    int n_bands;
+    int fix_x, log_y, zero_y;   /* zero_y: the y range includes 0 */
+    double x_lo, x_hi;
+} kb__panel;
+
+/* A figure: panels in a grid of cols columns, drawn at 2x and downsampled to
+ * width x height pixels. banner (may be NULL) is printed in red in the top
+ * right corner (the SYNTHETIC mark). */
+typedef struct kb__figure {
+    const kb__panel *panels;
+    int n_panels, cols;
+    int width, height;
+    const char *banner;
+} kb__figure;
+
+/* Drawing resources shared by all figures (one font). */
+typedef struct kb__plotter {
+    kb_cv_font *font;
+} kb__plotter;
+
+/* Loads the font (NULL = DejaVu Sans); KB_EINPUT if it is missing. */
+int kb__plotter_open(kb__plotter *p, const char *font_path, kb_error *err);
+/* Releases the font; safe on a zeroed or closed plotter. */
+void kb__plotter_close(kb__plotter *p);
+
+/* Draws the figure into a new image (caller destroys). */
+int kb__plot_draw(kb__plotter *p, const kb__figure *f, kb_cv_image **out, kb_error *err);
+
+/* Draws the figure and writes it as PNG to path. */
+int kb__plot_write(kb__plotter *p, const kb__figure *f, const char *path, kb_error *err);
+
+/* The palette (colour-blind safe, Okabe-Ito order). */
+kb_rgb kb__palette(int i);
+
+/* ------------------------------------------------------------ data model */
+
+/* One rendered file listed in render/manifest.csv. */
+typedef struct kb__media {
+    int is_video;
+    char view[32], tag[32];
+    int step;
+    double flexion_deg;
+    char src[KB_REPORT_PATH_MAX + 64];   /* path to the file in the run directory */
+    char rel[256];                        /* path in the report: assets/<run>/<file> */
+    char mime[16];                        /* video/mp4, video/webm, image/png */
+} kb__media;
+
+/* What a run's rows say, computed once when the run is added. Flexion
+ * values are deg, forces N, lengths mm. NaN = not available. */
+typedef struct kb__metrics {
+    int n;                                  /* converged rows used */
+    double rmse[3], nrmse[3], r[3];         /* moments sim vs reference, Nm, %, 1 */
+    double peak_pf_N, peak_pf_flexion;
+    double peak_tf_N, peak_tf_flexion, medial_share_at_peak_tf; /* share in % */
+    double max_ap_mm, max_ap_flexion;       /* max of medial and lateral AP */
+    double max_ap_medial_mm, max_ap_lateral_mm;
+    double max_tib_rot_deg, max_tib_rot_flexion;  /* signed, largest |.| */
+    double max_flexion, min_flexion;
+    int i_max_flexion;                      /* row of the maximum flexion */
+    double ml_cross_flexion;                /* first medial = lateral on the way up */
+    double peak_spin_deg, peak_tilt_deg, peak_shift_mm;  /* |.| peaks, way up */
+    double mean_iterations;
+    int max_iterations;
+    double max_residual;
+    int reason_count[5];                    /* index reason + 3 (-3..1) */
+    double max_area[3], max_pmax[3];
+    double max_tendon_N, max_quadriceps_N, max_mcl_N, max_lcl_N;
+} kb__metrics;
+
+typedef struct kb__run {
+    char dir[KB_REPORT_PATH_MAX];
+    char id[64];                 /* file-name-safe label, unique in the report */
+    char *program_version, *git_revision, *study_name, *study_text, *cycle, *load_source;
+    uint64_t load_hash, study_hash;
+    int synthetic, with_patella, n_steps, rows, complete, has_incomplete_file;
+    double body_weight_N, wall_time_s;
+    char incomplete_note[512];
+    kb_step_state *steps;        /* rows entries, field pointers NULL */
+    int manifest_present;
+    kb__media *media;
+    int n_media;
+    kb__metrics m;
+} kb__run;
+
+/* Reads a run (state, INCOMPLETE, manifest) into a new kb__run, computing
+ * its metrics. KB_EINPUT for a bad state or manifest (file and line). */
+int kb__run_load(const char *dir, kb__run **out, kb_error *err);
+/* Releases a run; accepts NULL and sets *run to NULL. */
+void kb__run_free(kb__run **run);
+
+/* Computes the metrics of rows 0..n of a run (used by kb__run_load and tests). */
+void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m);
+
+/* Moment statistics of n pairs (population formulas, as the solver's
+ * summary): RMSE, RMSE as % of the reference range, Pearson r. NaN when
+ * undefined (n < 2, zero range or variance). */
+void kb__moment_stats(const double *sim, const double *ref, int n, int stride, double *rmse,
+                      double *nrmse_pct, double *r);
+
+/* One row of the verification table. */
+typedef struct kb__verify_row {
+    char check[160], measured[64], tolerance[64];
+    int judged, passed;
+} kb__verify_row;
+
+/* Reads verify.csv into a new array (caller kb_free's it). KB_EINPUT with
+ * file and line for a bad header or row. */
+int kb__verify_read(const char *path, kb__verify_row **rows, int *n, kb_error *err);
+
+/* One study parameter as printed: dotted key path, value, unit. */
+typedef struct kb__param {
+    char key[160], value[256], unit[16];
+} kb__param;
+
+/* Flattens a study's YAML text into parameters (units from the key names).
+ * KB_EINPUT for YAML that does not parse. */
+int kb__params_parse(const char *yaml, kb__param **params, int *n, kb_error *err);
+
+/* Summary rows: a key result against a literature target. */
+enum { KB__MARK_NA = -1, KB__MARK_WARN = 0, KB__MARK_PASS = 1 };
+
+typedef struct kb__target {
+    char quantity[96], cycle[48], value[96], target[96], criterion[96], source[128], note[96];
+    int mark;
+} kb__target;
+
+/* Appends the summary rows of one run to rows (capacity cap); returns how
+ * many were added. */
+int kb__targets_for_run(const kb__run *run, kb__target *rows, int cap);
+
+/* "PASS", "WARN" or "n/a". */
+const char *kb__mark_name(int mark);
+
+/* The report handle. */
+struct kb_report {
+    char template_dir[KB_REPORT_PATH_MAX];
+    char font_dir[KB_REPORT_PATH_MAX];
+    char *command_line;
+    long long creation_time;
+    int no_pdf;
+    kb_report_timing *timings;
+    int n_timings;
+    kb__run *runs[KB_REPORT_MAX_RUNS];
+    int n_runs;
+    int verify_present;
+    char verify_path[KB_REPORT_PATH_MAX];
+    kb__verify_row *verify;
+    int n_verify;
+    double load_s;                 /* time spent reading runs (s) */
+};
+
+/* One figure as written for a run: assets-relative path and caption. */
+typedef struct kb__plot_file {
+    char rel[256];
+    char caption[256];
+    int width, height;
+} kb__plot_file;
+
+#define KB__MAX_PLOTS 8
+
+/* What the writers share: every string both the HTML and the PDF print. */
+typedef struct kb__doc {
+    const kb_report *r;
+    char created[32];              /* "2024-01-01 00:00 UTC" */
+    int any_synthetic, any_incomplete, all_synthetic;
+    kb__target *targets;
+    int n_targets;
+    kb__plot_file plots[KB_REPORT_MAX_RUNS][KB__MAX_PLOTS];
+    int n_plots[KB_REPORT_MAX_RUNS];
+    kb__param *params[KB_REPORT_MAX_RUNS];   /* per run (runs sharing a study share rows) */
+    int n_params[KB_REPORT_MAX_RUNS];
+    int study_of[KB_REPORT_MAX_RUNS];        /* index of the first run with the same study */
+    char font_regular[KB_REPORT_PATH_MAX + 32], font_bold[KB_REPORT_PATH_MAX + 32];
+} kb__doc;
+
+/* Draws every plot of every run into dir/assets/<run id>/. */
+int kb__figures_write(kb__doc *d, const char *assets_dir, kb_error *err);
+
+/* Fills the template and writes dir/report.html and dir/assets/report.css. */
+int kb__html_write(const kb__doc *d, const char *dir, kb_error *err);
+
+/* Writes dir/report.pdf (reads the plots and key frames from dir/assets/);
+ * *pages receives the page count. */
+int kb__pdf_write(const kb__doc *d, const char *dir, int *pages, kb_error *err);
+
+/* Shared wording. The banner follows a "SYNTHETIC LOADS:" lead-in. */
+extern const char kb__synthetic_banner[];
+const char *kb__report_title(const kb__doc *d);
+const char *kb__metrics_title(const kb__doc *d);
+/* Section titles, in order (HTML and PDF). */
+enum { KB__SEC_SUMMARY, KB__SEC_MODEL, KB__SEC_LOADS, KB__SEC_RESULTS, KB__SEC_METRICS,
+       KB__SEC_VERIFY, KB__SEC_SOLVER, KB__SEC_REPRO, KB__SEC_COUNT };
+const char *kb__section_title(const kb__doc *d, int section);
+/* "187 of 601 steps converged (steps 0..186); stopped: <note>" or "" when complete. */
+void kb__run_status(const kb__run *run, char *buf, size_t size);
+/* Formats a double with decimals, "n/a" for NaN. */
+void kb__fmt(char *buf, size_t size, double v, int decimals, const char *unit);
+/* Titles of a render view ("insert contact pressure") and a key-frame tag
+ * ("peak PF force"); unknown words are returned as they are. */
+const char *kb__view_title(const char *view);
+const char *kb__tag_title(const char *tag);
+
+
+/* A name and a value as printed (key results of a run, timings). */
+typedef struct kb__kv {
+    char name[96], value[256];
+} kb__kv;
+
+/* Key results of one run, in print order; returns the count (<= cap). */
+int kb__run_key_values(const kb__run *run, kb__kv *kv, int cap);
+/* "600 converged, 1 max-iterations". */
+void kb__run_reasons(const kb__run *run, char *buf, size_t size);
+/* "SYNTHETIC stand-in" or "measured". */
+const char *kb__load_kind(const kb__run *run);
+/* "model with patella" / "no-patella model". */
+const char *kb__model_kind(const kb__run *run);
+/* The command that solves this run again. */
+void kb__run_rerun(const kb__run *run, char *buf, size_t size);
+/* "0.0 .. 98.0 deg". */
+void kb__flexion_range(const kb__run *run, char *buf, size_t size);
+/* Paragraphs both writers print. */
+const char *kb__summary_intro(const kb__doc *d);
+const char *kb__metrics_intro(const kb__doc *d);
+extern const char kb__not_rendered[];
+extern const char kb__verify_missing[];
+/* Comma-separated distinct study names (studies = 1) or the cycles of the runs. */
+void kb__run_list(const kb_report *r, int studies, char *buf, size_t size);
+/* "12 PASS, 3 WARN, 2 n/a". */
+void kb__mark_counts(const kb__doc *d, char *buf, size_t size);
+/* "3 of 4 judged checks passed; 1 reported only". */
+void kb__verify_summary(const kb_report *r, char *buf, size_t size);
+
+#endif

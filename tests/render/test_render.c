@@ -1,0 +1,727 @@
+/* test_render.c - the off-screen renderer: pixels of known states (colormap
+ * colour of a known pressure, the colour bar, the background, a patella
+ * moved by a known amount), videos checked with ffprobe, the manifest,
+ * incomplete and no-patella runs, and failures (missing or corrupt state,
+ * bad GALLIUM_DRIVER, missing font) that leave nothing behind.
+ *
+ * The fixtures are written with kb_state_writer_*: a flat 40 x 40 mm insert
+ * grid at z = 0 (normal +z), a box for the femur, a box for the patella
+ * (its -y face carries pressure), identity femur pose, the patella moving
+ * 4 mm laterally (+x) per step. */
+#define _XOPEN_SOURCE 700
+#include "kb_test.h"
+
+#include <dirent.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "kb_cv.h"
+#include "kb_render.h"
+#include "kb_render_internal.h"
+#include "kb_state.h"
+#include "kb_util.h"
+
+static const char *kneebench_exe = NULL;
+static char root[512];
+
+/* ------------------------------------------------------------ fixtures */
+enum { GRID = 16, N_INSERT_TRI = 2 * GRID * GRID };
+enum { PRESSURE_UNIFORM = 0, PRESSURE_MEDIAL = 1 };
+
+typedef struct fixture_opts {
+    int steps;          /* rows written */
+    int planned;        /* n_steps planned (rows - 1 when complete) */
+    int finish;         /* 1: writer finished (complete) */
+    int with_patella;
+    int pressure;       /* PRESSURE_UNIFORM or PRESSURE_MEDIAL */
+    double p_MPa;       /* insert pressure */
+} fixture_opts;
+
+static double insert_v[(GRID + 1) * (GRID + 1) * 3];
+static int32_t insert_tri[N_INSERT_TRI * 3];
+static int32_t insert_faces[N_INSERT_TRI];
+
+static void build_insert(void)
+{
+    for (int j = 0; j <= GRID; j++)
+        for (int i = 0; i <= GRID; i++) {
+            double *v = insert_v + 3 * (j * (GRID + 1) + i);
+            v[0] = -20 + 40.0 * i / GRID;
+            v[1] = -20 + 40.0 * j / GRID;
+            v[2] = 0;
+        }
+    int t = 0;
+    for (int j = 0; j < GRID; j++)
+        for (int i = 0; i < GRID; i++) {
+            int a = j * (GRID + 1) + i, b = a + 1, c = a + GRID + 1, d = c + 1;
+            int32_t *f = insert_tri + 6 * t++;
+            f[0] = a, f[1] = b, f[2] = d; /* counter-clockwise from above */
+            f[3] = a, f[4] = d, f[5] = c;
+        }
+    /* pressure faces in reverse triangle order: the field order is not the mesh order */
+    for (int k = 0; k < N_INSERT_TRI; k++)
+        insert_faces[k] = N_INSERT_TRI - 1 - k;
+}
+
+/* A box [lo, hi] as 12 outward triangles; vertex k has bit 0 = x, 1 = y, 2 = z. */
+static const int32_t box_tri[36] = {0, 2, 3, 0, 3, 1, 4, 5, 7, 4, 7, 6, 0, 1, 5, 0, 5, 4,
+                                    2, 6, 7, 2, 7, 3, 0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5};
+static void box(double lo[3], double hi[3], double v[24])
+{
+    for (int k = 0; k < 8; k++) {
+        v[3 * k] = k & 1 ? hi[0] : lo[0];
+        v[3 * k + 1] = k & 2 ? hi[1] : lo[1];
+        v[3 * k + 2] = k & 4 ? hi[2] : lo[2];
+    }
+}
+static double femur_v[24], patella_v[24];
+static const int32_t patella_faces[2] = {4, 5}; /* the y = lo (-y facing) pair: 0,1,5 / 0,5,4 */
+
+static double patella_x(int step) { return 4.0 * step; }
+
+static int write_fixture(const char *dir, const fixture_opts *o)
+{
+    kb_error err = {0};
+    build_insert();
+    box((double[3]){-25, -15, 2}, (double[3]){25, 15, 40}, femur_v);
+    box((double[3]){-8, -8, -8}, (double[3]){8, 0, 8}, patella_v);
+    kb_remove_tree(dir, &err);
+    if (kb_mkdir_p(dir, &err))
+        return 1;
+    kb_run_info in = {0};
+    in.program_version = "0.1.0-test";
+    in.git_revision = "test";
+    in.study_name = "render fixture";
+    in.study_text = "name: render fixture\n";
+    in.cycle_name = "fixture";
+    in.load_source = "built-in synthetic";
+    in.synthetic = 1;
+    in.with_patella = o->with_patella;
+    in.body_weight_N = 700;
+    in.n_steps = o->planned;
+    in.mesh[KB_BODY_FEMUR] = (kb_state_mesh){8, 12, femur_v, box_tri};
+    in.mesh[KB_BODY_INSERT] = (kb_state_mesh){(GRID + 1) * (GRID + 1), N_INSERT_TRI, insert_v, insert_tri};
+    in.n_insert_faces = N_INSERT_TRI;
+    in.insert_faces = insert_faces;
+    if (o->with_patella) {
+        in.mesh[KB_BODY_PATELLA] = (kb_state_mesh){8, 12, patella_v, box_tri};
+        in.n_patella_faces = 2;
+        in.patella_faces = patella_faces;
+    }
+    kb_state_writer *w = NULL;
+    if (kb_state_writer_create(dir, &in, &w, &err)) {
+        print_error("%s\n", err.message);
+        return 1;
+    }
+    static float ip[N_INSERT_TRI], pp[2];
+    for (int s = 0; s < o->steps; s++) {
+        kb_step_state st;
+        memset(&st, 0, sizeof st);
+        st.step = s;
+        st.reason = KB_STEP_CONVERGED;
+        st.time_s = 0.1 * s;
+        st.cycle_pct = 100.0 * s / (o->planned > 0 ? o->planned : 1);
+        st.flexion_deg = s == 5 ? 60 : 10.0 * s;
+        for (int k = 0; k < 9; k += 4) {
+            st.femur_R[k] = 1;
+            st.patella_R[k] = 1;
+        }
+        st.patella_t[0] = patella_x(s);
+        st.patella_t[1] = 30;
+        st.patella_t[2] = 20;
+        st.F_tf[2] = s == 2 ? -3000 : -1000 - 100 * s;
+        st.F_pf[1] = s == 3 ? 2500 : 500;
+        st.F_patellar_tendon = 400 + 10 * s;
+        st.F_quadriceps = 600;
+        st.F_mcl = 100;
+        st.F_lcl = 50;
+        for (int c = 0; c < 3; c++)
+            st.area_mm2[c] = 50;
+        st.cop_mm[0][0] = -10;
+        st.cop_mm[1][0] = 10;
+        st.p_max_MPa[0] = st.p_max_MPa[1] = o->p_MPa;
+        for (int k = 0; k < N_INSERT_TRI; k++) {
+            /* field k is triangle N-1-k; triangle t's cell column decides medial (x < 0) */
+            int t = N_INSERT_TRI - 1 - k, cell = t / 2, col = cell % GRID;
+            ip[k] = o->pressure == PRESSURE_UNIFORM || col < GRID / 2 ? (float)o->p_MPa : 0.0f;
+        }
+        pp[0] = pp[1] = 5.0f;
+        st.insert_pressure_MPa = ip;
+        st.patella_pressure_MPa = o->with_patella ? pp : NULL;
+        if (kb_state_writer_append(w, &st, &err)) {
+            print_error("%s\n", err.message);
+            return 1;
+        }
+    }
+    int rc = 0;
+    if (o->finish && kb_state_writer_finish(w, 1, 1.0, &err)) {
+        print_error("%s\n", err.message);
+        rc = 1;
+    }
+    kb_state_writer_destroy(&w);
+    return rc;
+}
+
+static void fixture_path(char *buf, size_t n, const char *name)
+{
+    snprintf(buf, n, "%s/%s", root, name);
+}
+
+/* Entries of dir whose names start with prefix. */
+static int count_entries(const char *dir, const char *prefix)
+{
+    DIR *d = opendir(dir);
+    if (!d)
+        return -1;
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(d)))
+        if (!strncmp(e->d_name, prefix, strlen(prefix)))
+            n++;
+    closedir(d);
+    return n;
+}
+
+static int near_rgb(kb_rgb a, kb_rgb b, int tol)
+{
+    return abs(a.r - b.r) <= tol && abs(a.g - b.g) <= tol && abs(a.b - b.b) <= tol;
+}
+
+#define ASSERT_RGB(got, want, tol)                                                              \
+    do {                                                                                        \
+        kb_rgb g_ = (got), w_ = (want);                                                         \
+        if (!near_rgb(g_, w_, (tol))) {                                                         \
+            print_error("%s = (%d, %d, %d), expected %s = (%d, %d, %d) +- %d\n", #got, g_.r, g_.g, \
+                        g_.b, #want, w_.r, w_.g, w_.b, (tol));                                  \
+            fail();                                                                             \
+        }                                                                                       \
+    } while (0)
+
+static int setup(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    snprintf(root, sizeof root, "%s/test_render.%ld", KB_BINARY_DIR, (long)getpid());
+    kb_remove_tree(root, &err);
+    if (kb_mkdir_p(root, &err))
+        return 1;
+    unsetenv("GALLIUM_DRIVER");
+    char dir[600];
+    fixture_path(dir, sizeof dir, "uniform");
+    fixture_opts u = {6, 5, 1, 1, PRESSURE_UNIFORM, 10};
+    if (write_fixture(dir, &u))
+        return 1;
+    fixture_path(dir, sizeof dir, "medial");
+    fixture_opts m = {6, 5, 1, 1, PRESSURE_MEDIAL, 10};
+    if (write_fixture(dir, &m))
+        return 1;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    if (!getenv("KB_KEEP_TEST_OUTPUT"))
+        kb_remove_tree(root, &err);
+    return 0;
+}
+
+/* ------------------------------------------------------------ pixels */
+
+static void test_uniform_pressure_colour(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "uniform");
+    long live = kb_alloc_live();
+    kb_render_desc d = {.width = 640, .height = 360, .pressure_scale_MPa = 20};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    assert_int_equal(kb_renderer_steps(r), 6);
+    KB_ASSERT_NEAR(kb_renderer_pressure_scale(r), 20, 0);
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_INSERT, 1, img, &err), &err);
+    double px, py;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 1, (double[3]){0, 0, 0}, &px, &py, &err), &err);
+    /* the insert centre is mid-panel: 10 MPa of 20 is the colormap's middle */
+    kb_rgb want = kb_render_colormap(0.5), got = kb_cv_image_pixel(img, (int)px, (int)py);
+    ASSERT_RGB(got, want, 1);
+    assert_true(near_rgb(want, (kb_rgb){33, 145, 140}, 3)); /* viridis(0.5) */
+    /* 5 mm off the centre too (a whole neighbourhood, not one lucky pixel) */
+    for (int dy = -20; dy <= 20; dy += 10)
+        for (int dx = -20; dx <= 20; dx += 10)
+            ASSERT_RGB(kb_cv_image_pixel(img, (int)px + dx, (int)py + dy), want, 1);
+    /* the corner of the panel is background */
+    const kb__camera *cam = &r->cam[KB_VIEW_INSERT][0];
+    ASSERT_RGB(kb_cv_image_pixel(img, cam->x + 3, cam->y + cam->h - 3), kb__background, 0);
+    ASSERT_RGB(kb_cv_image_pixel(img, cam->x + 3, cam->y + 3), kb__background, 0);
+    /* outside the insert, between it and the panel edge: background */
+    double ex, ey;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 1, (double[3]){-24, 10, 0}, &ex, &ey, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)ex, (int)ey), kb__background, 0);
+    /* the colour bar: viridis from 0 at the bottom to 1 at the top */
+    int bx = r->bar_x + r->bar_w / 2;
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + 2), kb_render_colormap(1), 6);
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + r->bar_h - 3), kb_render_colormap(0), 6);
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + r->bar_h / 2), kb_render_colormap(0.5), 6);
+    /* a run without a scale uses its peak (10 MPa here): the centre is viridis(1) */
+    kb_renderer_destroy(&r);
+    assert_null(r);
+    d.pressure_scale_MPa = 0;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    KB_ASSERT_NEAR(kb_renderer_pressure_scale(r), 10, 1e-6);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_INSERT, 1, img, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, (int)py), kb_render_colormap(1), 1);
+    kb_renderer_destroy(&r);
+    kb_cv_image_destroy(&img);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+/* Only the medial half of the insert carries pressure: the face order of
+ * the field (reversed on purpose) must land on the right triangles. */
+static void test_pressure_on_the_right_faces(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "medial");
+    kb_render_desc d = {.width = 640, .height = 360, .pressure_scale_MPa = 10};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_INSERT, 0, img, &err), &err);
+    double mx, my, lx, ly;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 0, (double[3]){-12, 12, 0}, &mx, &my, &err), &err);
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 0, (double[3]){12, 12, 0}, &lx, &ly, &err), &err);
+    /* medial (left of the image: lateral is right) */
+    assert_true(mx < lx);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)mx, (int)my), kb_render_colormap(1), 1);
+    /* lateral: the lit polyethylene of the base image, not a colormap colour */
+    kb_rgb lat = kb_cv_image_pixel(img, (int)lx, (int)ly);
+    ASSERT_RGB(lat, kb_cv_image_pixel(r->stat[KB_VIEW_INSERT].base, (int)lx, (int)ly), 0);
+    assert_true(lat.r > 150 && abs(lat.r - lat.g) < 20 && abs(lat.g - lat.b) < 30);
+    kb_renderer_destroy(&r);
+    kb_cv_image_destroy(&img);
+}
+
+/* Coverage-weighted centroid of a tracking sprite (premultiplied RGBA). */
+static void sprite_centroid(const kb__frame_data *fd, int k, double *cx, double *cy)
+{
+    size_t off = 0;
+    for (int i = 0; i < k; i++)
+        off += (size_t)fd->rect[i][2] * fd->rect[i][3] * 4;
+    const int *rc = fd->rect[k];
+    double sw = 0, sx = 0, sy = 0;
+    for (int y = 0; y < rc[3]; y++)
+        for (int x = 0; x < rc[2]; x++) {
+            double a = fd->rgba[off + 4 * ((size_t)y * rc[2] + x) + 3] / 255.0;
+            sw += a;
+            sx += a * (rc[0] + x + 0.5);
+            sy += a * (rc[1] + (rc[3] - 1 - y) + 0.5); /* rows are bottom-up */
+        }
+    *cx = sw > 0 ? sx / sw : -1;
+    *cy = sw > 0 ? sy / sw : -1;
+}
+
+static void test_patella_moves(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "uniform");
+    kb_render_desc d = {.width = 640, .height = 360};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    const kb__camera *ant = &r->cam[KB_VIEW_TRACKING][0], *sky = &r->cam[KB_VIEW_TRACKING][1];
+    assert_true(ant->mm_per_px > 0);
+    kb__frame_data fd = {0};
+    fd.rgba = kb_malloc((size_t)640 * 360 * 4);
+    double c0[2][2], c5[2][2];
+    KB_ASSERT_OK(kb__gl_frame(r, KB_VIEW_TRACKING, 0, &fd, &err), &err);
+    assert_int_equal(fd.n_rects, 2);
+    sprite_centroid(&fd, 0, &c0[0][0], &c0[0][1]);
+    sprite_centroid(&fd, 1, &c0[1][0], &c0[1][1]);
+    KB_ASSERT_OK(kb__gl_frame(r, KB_VIEW_TRACKING, 5, &fd, &err), &err);
+    assert_int_equal(fd.n_rects, 2);
+    sprite_centroid(&fd, 0, &c5[0][0], &c5[0][1]);
+    sprite_centroid(&fd, 1, &c5[1][0], &c5[1][1]);
+    /* 20 mm lateral: in both panels lateral is the viewer's left, the height stays */
+    double shift_px = (patella_x(5) - patella_x(0)) / ant->mm_per_px;
+    KB_ASSERT_NEAR(c5[0][0] - c0[0][0], -shift_px, 1.0);
+    KB_ASSERT_NEAR(c5[0][1] - c0[0][1], 0, 0.5);
+    KB_ASSERT_NEAR(c5[1][0] - c0[1][0], -(patella_x(5) - patella_x(0)) / sky->mm_per_px, 1.0);
+    KB_ASSERT_NEAR(c5[1][1] - c0[1][1], 0, 0.5);
+    /* the image agrees with the projection of the patella's box centre */
+    double p0x, p0y, p5x, p5y, centre[3] = {0, -4, 0};
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_TRACKING, 0, KB_BODY_PATELLA, 0, centre, &p0x, &p0y, &err), &err);
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_TRACKING, 0, KB_BODY_PATELLA, 5, centre, &p5x, &p5y, &err), &err);
+    KB_ASSERT_NEAR(c0[0][0], p0x, 1.0);
+    KB_ASSERT_NEAR(c5[0][0], p5x, 1.0);
+    KB_ASSERT_NEAR(c5[0][1], p5y, 1.0);
+    /* in the composed frame the patella is at its new place and gone from the old one
+       (looked at off the path line, which joins the two centres) */
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_TRACKING, 5, img, &err), &err);
+    kb_cv_image *base = r->stat[KB_VIEW_TRACKING].base;
+    int off = (int)(4 / ant->mm_per_px);
+    kb_rgb at_new = kb_cv_image_pixel(img, (int)p5x, (int)p5y - off);
+    kb_rgb at_old = kb_cv_image_pixel(img, (int)p0x, (int)p0y - off);
+    assert_false(near_rgb(at_new, kb_cv_image_pixel(base, (int)p5x, (int)p5y - off), 10));
+    ASSERT_RGB(at_old, kb_cv_image_pixel(base, (int)p0x, (int)p0y - off), 0);
+    kb_free(fd.rgba);
+    kb_cv_image_destroy(&img);
+    kb_renderer_destroy(&r);
+}
+
+static void test_every_view_draws(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "uniform");
+    kb_render_desc d = {.width = 320, .height = 240};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    assert_int_equal(kb_renderer_views(r), KB_VIEW_ALL);
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(320, 240, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    for (int v = 0; v < KB_VIEW_COUNT; v++) {
+        KB_ASSERT_OK(kb_renderer_draw(r, v, 3, img, &err), &err);
+        /* something other than background in the middle of the first panel */
+        const kb__camera *c = &r->cam[v][0];
+        int other = 0;
+        for (int y = c->y; y < c->y + c->h; y += 4)
+            for (int x = c->x; x < c->x + c->w; x += 4)
+                other += !near_rgb(kb_cv_image_pixel(img, x, y), kb__background, 8);
+        assert_true(other > 20);
+    }
+    /* wrong sizes, steps, views */
+    kb_cv_image *small = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(100, 100, (kb_rgb){0, 0, 0}, &small, &err), &err);
+    KB_ASSERT_STATUS(kb_renderer_draw(r, KB_VIEW_INSERT, 0, small, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "100x100");
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_renderer_draw(r, KB_VIEW_INSERT, 6, img, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "0..5");
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_renderer_draw(r, 7, 0, img, &err), KB_EINPUT, &err);
+    kb_cv_image_destroy(&small);
+    kb_cv_image_destroy(&img);
+    kb_renderer_destroy(&r);
+}
+
+/* ------------------------------------------------------------ whole runs */
+
+static int probe(const char *path, char *codec, int *w, int *h, int *frames)
+{
+    char cmd[1200];
+    snprintf(cmd, sizeof cmd,
+             "ffprobe -v error -count_frames -select_streams v:0 -show_entries "
+             "stream=codec_name,width,height,nb_read_frames -of csv=p=0 '%s'",
+             path);
+    FILE *p = popen(cmd, "r");
+    if (!p)
+        return -1;
+    char line[256] = "";
+    char *got = fgets(line, sizeof line, p);
+    int st = pclose(p);
+    if (!got || st != 0)
+        return -1;
+    char *c = strtok(line, ",");
+    snprintf(codec, 16, "%s", c ? c : "");
+    *w = atoi(strtok(NULL, ","));
+    *h = atoi(strtok(NULL, ","));
+    *frames = atoi(strtok(NULL, ","));
+    return 0;
+}
+
+static void test_videos_and_manifest(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600], path[800];
+    fixture_path(dir, sizeof dir, "uniform");
+    kb_render_desc d = {.width = 320, .height = 240, .fps = 10, .stride = 1, .every = 2, .quiet_progress = 1};
+    kb_render_summary sum;
+    KB_ASSERT_OK(kb_render_run(dir, &d, &sum, &err), &err);
+    assert_int_equal(sum.n_videos, 4);
+    assert_int_equal(sum.frames_per_view, 6);
+    assert_int_equal(sum.complete, 1);
+    assert_int_equal(sum.steps_available, 6);
+    assert_string_equal(sum.codec, "h264");
+    /* 3 tags (peak_pf at 3, peak_tf at 2, max_flexion at 5) + every 2 (0, 2, 4), 4 views */
+    assert_int_equal(sum.n_keyframes, 4 * 6);
+    const char *views[] = {"insert", "patella", "tracking", "overview"};
+    for (int v = 0; v < 4; v++) {
+        snprintf(path, sizeof path, "%s/render/%s.mp4", dir, views[v]);
+        char codec[16];
+        int w, h, n;
+        assert_int_equal(probe(path, codec, &w, &h, &n), 0);
+        assert_string_equal(codec, "h264");
+        assert_int_equal(w, 320);
+        assert_int_equal(h, 240);
+        assert_int_equal(n, 6);
+        const char *tags[] = {"peak_pf", "peak_tf", "max_flexion", "step0000", "step0002", "step0004"};
+        for (int t = 0; t < 6; t++) {
+            snprintf(path, sizeof path, "%s/render/keyframe_%s_%s.png", dir, views[v], tags[t]);
+            assert_int_equal(kb_path_exists(path), 1);
+        }
+    }
+    /* the key frame of the peak tf force shows step 2 (its image differs from step 3's) */
+    kb_cv_image *a = NULL, *b = NULL;
+    snprintf(path, sizeof path, "%s/render/keyframe_tracking_peak_tf.png", dir);
+    KB_ASSERT_OK(kb_cv_image_read(path, &a, &err), &err);
+    snprintf(path, sizeof path, "%s/render/keyframe_tracking_step0002.png", dir);
+    KB_ASSERT_OK(kb_cv_image_read(path, &b, &err), &err);
+    for (int y = 0; y < 240; y += 3)
+        for (int x = 0; x < 320; x += 3)
+            ASSERT_RGB(kb_cv_image_pixel(a, x, y), kb_cv_image_pixel(b, x, y), 0);
+    kb_cv_image_destroy(&a);
+    kb_cv_image_destroy(&b);
+
+    /* manifest: header, every file listed once, paths relative to the run dir */
+    snprintf(path, sizeof path, "%s/render/manifest.csv", dir);
+    char *text = NULL;
+    KB_ASSERT_OK(kb_read_file(path, &text, NULL, &err), &err);
+    assert_int_equal(strncmp(text, "kind,view,tag,step,flexion_deg,path\n", 36), 0);
+    KB_ASSERT_CONTAINS(text, "video,insert,,,,render/insert.mp4\n");
+    KB_ASSERT_CONTAINS(text, "keyframe,patella,peak_pf,3,30,render/keyframe_patella_peak_pf.png\n");
+    KB_ASSERT_CONTAINS(text, "keyframe,overview,max_flexion,5,60,render/keyframe_overview_max_flexion.png\n");
+    int lines = 0;
+    for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
+        if (lines++ == 0)
+            continue;
+        const char *rel = strrchr(line, ',') + 1;
+        snprintf(path, sizeof path, "%s/%s", dir, rel);
+        if (!kb_path_exists(path)) {
+            print_error("manifest lists %s, which does not exist\n", rel);
+            fail();
+        }
+    }
+    assert_int_equal(lines, 1 + 4 + 24);
+    kb_free(text);
+    snprintf(path, sizeof path, "%s/render", dir);
+    assert_int_equal(count_entries(path, "."), 2); /* only . and .. : no temporaries */
+    assert_int_equal(count_entries(dir, "render.tmp"), 0);
+
+    /* rendering again replaces render/ as a whole */
+    d.every = 0;
+    d.views = KB_VIEW_BIT(KB_VIEW_INSERT);
+    KB_ASSERT_OK(kb_render_run(dir, &d, &sum, &err), &err);
+    snprintf(path, sizeof path, "%s/render/patella.mp4", dir);
+    assert_int_equal(kb_path_exists(path), 0);
+    snprintf(path, sizeof path, "%s/render/insert.mp4", dir);
+    assert_int_equal(kb_path_exists(path), 1);
+}
+
+static void test_incomplete_and_no_patella(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600], path[800];
+    /* the writer destroyed after 4 of 11 planned rows: complete = 0 */
+    fixture_path(dir, sizeof dir, "incomplete");
+    fixture_opts inc = {4, 10, 0, 1, PRESSURE_UNIFORM, 8};
+    assert_int_equal(write_fixture(dir, &inc), 0);
+    kb_render_desc d = {.width = 320, .height = 240, .stride = 1, .quiet_progress = 1};
+    kb_render_summary sum;
+    KB_ASSERT_OK(kb_render_run(dir, &d, &sum, &err), &err);
+    assert_int_equal(sum.complete, 0);
+    assert_int_equal(sum.steps_available, 4);
+    assert_int_equal(sum.steps_planned, 11);
+    assert_int_equal(sum.frames_per_view, 4);
+    char codec[16];
+    int w, h, n;
+    snprintf(path, sizeof path, "%s/render/overview.mp4", dir);
+    assert_int_equal(probe(path, codec, &w, &h, &n), 0);
+    assert_int_equal(n, 4);
+    /* the automatic stride follows the planned cycle: 10 steps stay under 301 frames */
+    d.stride = 0;
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    assert_int_equal(r->desc.stride, 1);
+    kb_renderer_destroy(&r);
+
+    /* no patella: insert and overview only */
+    fixture_path(dir, sizeof dir, "nopatella");
+    fixture_opts np = {3, 2, 1, 0, PRESSURE_UNIFORM, 8};
+    assert_int_equal(write_fixture(dir, &np), 0);
+    KB_ASSERT_OK(kb_render_run(dir, &d, &sum, &err), &err);
+    assert_int_equal(sum.views, KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_OVERVIEW));
+    assert_int_equal(sum.n_videos, 2);
+    snprintf(path, sizeof path, "%s/render/patella.mp4", dir);
+    assert_int_equal(kb_path_exists(path), 0);
+    snprintf(path, sizeof path, "%s/render/tracking.mp4", dir);
+    assert_int_equal(kb_path_exists(path), 0);
+    snprintf(path, sizeof path, "%s/render/keyframe_insert_peak_pf.png", dir);
+    assert_int_equal(kb_path_exists(path), 0); /* no patellofemoral force to peak */
+    d.views = KB_VIEW_BIT(KB_VIEW_PATELLA) | KB_VIEW_BIT(KB_VIEW_TRACKING);
+    KB_ASSERT_STATUS(kb_render_run(dir, &d, &sum, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "no patella");
+}
+
+/* ------------------------------------------------------------ failures */
+
+/* After a failed render: no render/ (or the earlier one untouched), no temporaries. */
+static void assert_nothing_left(const char *dir, int had_render)
+{
+    char path[800];
+    snprintf(path, sizeof path, "%s/render", dir);
+    if (had_render) {
+        snprintf(path, sizeof path, "%s/render/marker", dir);
+        assert_int_equal(kb_path_exists(path), 1);
+    } else {
+        assert_int_equal(kb_path_exists(path), 0);
+    }
+    assert_int_equal(count_entries(dir, "render.tmp"), 0);
+    assert_int_equal(count_entries(dir, "render.old"), 0);
+}
+
+static void test_failures(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600], path[800];
+    kb_render_desc d = {.width = 320, .height = 240, .quiet_progress = 1};
+
+    /* missing state */
+    fixture_path(dir, sizeof dir, "missing");
+    KB_ASSERT_STATUS(kb_render_run(dir, &d, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "missing");
+    assert_int_equal(kb_path_exists(dir), 0);
+
+    /* corrupt state */
+    fixture_path(dir, sizeof dir, "corrupt");
+    KB_ASSERT_OK(kb_mkdir_p(dir, &err), &err);
+    snprintf(path, sizeof path, "%s/state.h5", dir);
+    KB_ASSERT_OK(kb_write_file(path, "this is not an HDF5 file\n", 25, &err), &err);
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_render_run(dir, &d, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "state.h5");
+    assert_nothing_left(dir, 0);
+
+    /* a good state with an earlier render/ that must survive every failure below */
+    fixture_path(dir, sizeof dir, "medial");
+    snprintf(path, sizeof path, "%s/render", dir);
+    KB_ASSERT_OK(kb_mkdir_p(path, &err), &err);
+    snprintf(path, sizeof path, "%s/render/marker", dir);
+    KB_ASSERT_OK(kb_write_file(path, "old", 3, &err), &err);
+
+    /* bad GALLIUM_DRIVER: refused before OSMesa is touched */
+    setenv("GALLIUM_DRIVER", "zink", 1);
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_render_run(dir, &d, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "GALLIUM_DRIVER=zink");
+    KB_ASSERT_CONTAINS(err.message, "llvmpipe");
+    assert_nothing_left(dir, 1);
+    setenv("GALLIUM_DRIVER", "softpipe", 1);
+    KB_ASSERT_OK(kb_render_check_environment(&err), &err);
+    setenv("GALLIUM_DRIVER", "llvmpipe", 1);
+    KB_ASSERT_OK(kb_render_check_environment(&err), &err);
+    unsetenv("GALLIUM_DRIVER");
+
+    /* missing font */
+    d.font_path = "/no/such/font.ttf";
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_render_run(dir, &d, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "/no/such/font.ttf");
+    assert_nothing_left(dir, 1);
+    d.font_path = NULL;
+
+    /* bad options */
+    kb_render_desc bad = d;
+    bad.width = 321;
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_render_run(dir, &bad, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "321x240");
+    bad = d;
+    bad.fps = -1;
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_render_run(dir, &bad, NULL, &err), KB_EINPUT, &err);
+    assert_nothing_left(dir, 1);
+
+    /* view names */
+    unsigned mask = 0;
+    KB_ASSERT_OK(kb_render_parse_views("insert,patella,overview", &mask, &err), &err);
+    assert_int_equal(mask, KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_PATELLA) | KB_VIEW_BIT(KB_VIEW_OVERVIEW));
+    KB_ASSERT_OK(kb_render_parse_views("all", &mask, &err), &err);
+    assert_int_equal(mask, KB_VIEW_ALL);
+    KB_ASSERT_STATUS(kb_render_parse_views("insert,knee", &mask, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "'knee'");
+}
+
+/* The command line: exit codes and messages. */
+static int run_cli(const char *args, const char *env, char *out, size_t n)
+{
+    char cmd[2000];
+    snprintf(cmd, sizeof cmd, "%s '%s' %s 2>&1", env ? env : "", kneebench_exe, args);
+    FILE *p = popen(cmd, "r");
+    if (!p)
+        return -1;
+    size_t k = fread(out, 1, n - 1, p);
+    out[k] = '\0';
+    int st = pclose(p);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+static void test_command_line(void **state)
+{
+    (void)state;
+    if (!kneebench_exe) {
+        skip();
+        return;
+    }
+    char dir[600], args[1200], out[8192];
+    fixture_path(dir, sizeof dir, "nopatella");
+    snprintf(args, sizeof args, "render '%s' --size 320x240 --views insert --every 1 --fps 12 --pressure-scale 20", dir);
+    int rc = run_cli(args, NULL, out, sizeof out);
+    if (rc != 0)
+        print_error("%s\n", out);
+    assert_int_equal(rc, 0);
+    KB_ASSERT_CONTAINS(out, "1 video (h264, 3 frames each)");
+
+    rc = run_cli(args, "GALLIUM_DRIVER=zink", out, sizeof out);
+    assert_int_equal(rc, 2);
+    KB_ASSERT_CONTAINS(out, "GALLIUM_DRIVER=zink");
+
+    snprintf(args, sizeof args, "render '%s/missing-run'", root);
+    assert_int_equal(run_cli(args, NULL, out, sizeof out), 2);
+    KB_ASSERT_CONTAINS(out, "missing-run");
+
+    snprintf(args, sizeof args, "render '%s' --size 3x", dir);
+    assert_int_equal(run_cli(args, NULL, out, sizeof out), 2);
+    KB_ASSERT_CONTAINS(out, "--size");
+    snprintf(args, sizeof args, "render '%s' --views knee", dir);
+    assert_int_equal(run_cli(args, NULL, out, sizeof out), 2);
+    KB_ASSERT_CONTAINS(out, "knee");
+    snprintf(args, sizeof args, "render '%s' --font /no/such.ttf", dir);
+    assert_int_equal(run_cli(args, NULL, out, sizeof out), 2);
+    KB_ASSERT_CONTAINS(out, "/no/such.ttf");
+    assert_int_equal(run_cli("render --help", NULL, out, sizeof out), 0);
+    KB_ASSERT_CONTAINS(out, "--pressure-scale MPa");
+    KB_ASSERT_CONTAINS(out, "frames per second");
+}
+
+int main(int argc, char **argv)
+{
+    if (argc > 1)
+        kneebench_exe = argv[1];
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_uniform_pressure_colour),
+        cmocka_unit_test(test_pressure_on_the_right_faces),
+        cmocka_unit_test(test_patella_moves),
+        cmocka_unit_test(test_every_view_draws),
+        cmocka_unit_test(test_videos_and_manifest),
+        cmocka_unit_test(test_incomplete_and_no_patella),
+        cmocka_unit_test(test_failures),
+        cmocka_unit_test(test_command_line),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}

@@ -1,0 +1,533 @@
+/* test_report.c - report/ units: nice ticks, the template engine, moment
+ * statistics, the study parameter table, verify.csv and manifest parsing,
+ * the plot engine's pixels, and the summary marks. */
+#define _POSIX_C_SOURCE 200809L
+#include "kb_test.h"
+
+#include <stdlib.h>
+#include <unistd.h>
+
+#include "kb_report_internal.h"
+#include "kb_util.h"
+#include "report_fixture.h"
+
+/* ------------------------------------------------------------ ticks */
+
+static void assert_ticks(double lo, double hi, int target, double t0, double step, int n)
+{
+    kb__ticks t;
+    kb__nice_ticks(lo, hi, target, &t);
+    KB_ASSERT_NEAR(t.v[0], t0, 1e-12 * fabs(step));
+    KB_ASSERT_NEAR(t.step, step, 1e-12 * step);
+    assert_int_equal(t.n, n);
+    KB_ASSERT_NEAR(t.lo, t.v[0], 0);
+    KB_ASSERT_NEAR(t.hi, t.v[t.n - 1], 0);
+    /* the ticks cover the data and are round: every tick is a whole multiple of step */
+    assert_true(t.lo <= lo && t.hi >= hi);
+    for (int i = 0; i < t.n; i++)
+        KB_ASSERT_NEAR(t.v[i] / t.step, round(t.v[i] / t.step), 1e-9);
+}
+
+static void test_nice_ticks(void **state)
+{
+    (void)state;
+    assert_ticks(0, 98, 5, 0, 20, 6);          /* flexion: 0 20 40 60 80 100 */
+    assert_ticks(0, 100, 5, 0, 20, 6);         /* cycle % */
+    assert_ticks(-1.3, 2.7, 5, -2, 1, 6);      /* moments */
+    assert_ticks(0, 3395, 5, 0, 500, 8);       /* forces: 0 .. 3500 */
+    assert_ticks(2563, 3650, 5, 2400, 200, 8); /* a band: 2400 .. 3800 */
+    assert_ticks(0.27, 0.75, 5, 0.2, 0.1, 7);  /* patellar shift, mm */
+    assert_ticks(-12, -3.6, 5, -12, 2, 6);     /* all negative */
+    assert_ticks(0, 186, 6, 0, 50, 5);         /* steps: 0 .. 200 */
+    kb__ticks t;
+    char s[32];
+    kb__nice_ticks(0.27, 0.75, 5, &t);
+    assert_int_equal(t.decimals, 1);
+    kb__format_tick(&t, t.v[1], s, sizeof s);
+    assert_string_equal(s, "0.3");
+    kb__nice_ticks(-0.5, 0.5, 4, &t);
+    for (int i = 0; i < t.n; i++) { /* exact zero, never "-0" */
+        kb__format_tick(&t, t.v[i], s, sizeof s);
+        assert_true(strcmp(s, "-0") && strcmp(s, "-0.0"));
+    }
+    /* a constant widens around its value; non-finite limits give 0..1 */
+    kb__nice_ticks(5, 5, 5, &t);
+    assert_true(t.lo < 5 && t.hi > 5 && t.n >= 2);
+    kb__nice_ticks(0, 0, 5, &t);
+    assert_true(t.lo < 0 && t.hi > 0);
+    kb__nice_ticks(NAN, INFINITY, 5, &t);
+    KB_ASSERT_NEAR(t.lo, 0, 0);
+    KB_ASSERT_NEAR(t.hi, 1, 0);
+    /* reversed limits are sorted */
+    kb__nice_ticks(98, 0, 5, &t);
+    KB_ASSERT_NEAR(t.lo, 0, 0);
+    KB_ASSERT_NEAR(t.hi, 100, 0);
+}
+
+static void test_log_ticks(void **state)
+{
+    (void)state;
+    kb__ticks t;
+    char s[32];
+    kb__log_ticks(2.7e-6, 0.1, &t);
+    assert_int_equal(t.log, 1);
+    KB_ASSERT_REL(t.lo, 1e-6, 1e-12);
+    KB_ASSERT_REL(t.hi, 0.1, 1e-12);
+    assert_int_equal(t.n, 6);
+    kb__format_tick(&t, t.v[0], s, sizeof s);
+    assert_string_equal(s, "1e-6");
+    kb__format_tick(&t, t.v[5], s, sizeof s);
+    assert_string_equal(s, "0.1");
+    kb__log_ticks(1e-12, 1e12, &t); /* 24 decades: every third */
+    assert_true(t.n <= 10);
+    KB_ASSERT_REL(t.step, 1e3, 1e-12);
+    kb__log_ticks(-1, 0, &t); /* nothing positive */
+    KB_ASSERT_REL(t.lo, 1e-3, 1e-12);
+}
+
+/* ------------------------------------------------------------ templates */
+
+static int render(const char *tpl, const kb__tpl *c, kb__buf *out, kb_error *err)
+{
+    return kb__tpl_render(tpl, strlen(tpl), "test.html", c, out, err);
+}
+
+static void test_template(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    kb_error err = {0};
+    kb__tpl *c = NULL;
+    KB_ASSERT_OK(kb__tpl_create(&c, &err), &err);
+    kb__tpl_set(c, "title", "M & L <forces> \"q\" 'a'");
+    kb__tpl_setf(c, "n", "%d", 3);
+    kb__tpl_flag(c, "yes", 1);
+    kb__tpl_flag(c, "no", 0);
+    for (int i = 0; i < 3; i++) {
+        kb__tpl *row = kb__tpl_add(c, "rows");
+        kb__tpl_setf(row, "i", "%d", i);
+        kb__tpl_section(row, "cells");
+        for (int k = 0; k <= i; k++)
+            kb__tpl_setf(kb__tpl_add(row, "cells"), "v", "%d%d", i, k);
+    }
+    kb__tpl_section(c, "empty");
+    kb__buf out = {0};
+    KB_ASSERT_OK(render("<h1>{{title}}</h1>{{! a comment }}[{{#rows}}{{i}}:{{#cells}}{{v}}/{{n}} {{/cells}};"
+                        "{{/rows}}]{{#yes}}Y{{/yes}}{{#no}}N{{/no}}{{^no}}not-no{{/no}}"
+                        "{{^empty}}E{{/empty}}{{#empty}}X{{/empty}}{{ title }}",
+                        c, &out, &err),
+                 &err);
+    assert_string_equal(out.data,
+                        "<h1>M &amp; L &lt;forces&gt; &quot;q&quot; &#39;a&#39;</h1>"
+                        "[0:00/3 ;1:10/3 11/3 ;2:20/3 21/3 22/3 ;]Ynot-noE"
+                        "M &amp; L &lt;forces&gt; &quot;q&quot; &#39;a&#39;");
+    kb__buf_free(&out);
+
+    /* errors name the template, the line and the name */
+    static const struct {
+        const char *tpl, *message;
+    } bad[] = {
+        {"a\nb {{missing}}", "test.html:2: unknown name 'missing'"},
+        {"x\n{{#rows}}\n{{i}}", "test.html:2: section '{{#rows}}' is never closed"},
+        {"{{#rows}}{{/yes}}", "test.html:1: '{{/yes}}' closes section 'rows' opened on line 1"},
+        {"{{/rows}}", "'{{/rows}}' without an open section"},
+        {"\n\n{{bad name}}", "test.html:3: bad tag '{{bad name}}'"},
+        {"{{title", "test.html:1: '{{' without a closing '}}'"},
+        {"{{rows}}", "test.html:1: 'rows' is a section"},
+        {"{{#title}}x{{/title}}", "test.html:1: 'title' is a value, not a section"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        kb_error e = {0};
+        kb__buf b = {0};
+        KB_ASSERT_STATUS(render(bad[i].tpl, c, &b, &e), KB_EINPUT, &e);
+        KB_ASSERT_CONTAINS(e.message, bad[i].message);
+        kb__buf_free(&b);
+    }
+    kb__tpl_destroy(&c);
+    assert_null(c);
+    kb__tpl_destroy(&c); /* NULL-safe */
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+/* The built-in report template parses and every name it uses exists: a
+ * context with no runs renders it (done by the report tests); here only the
+ * syntax is checked, with a context that defines nothing (first unknown name). */
+static void test_builtin_template_syntax(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb__tpl *c = NULL;
+    KB_ASSERT_OK(kb__tpl_create(&c, &err), &err);
+    kb__buf out = {0};
+    int rc = render(kb__builtin_report_html, c, &out, &err);
+    assert_int_equal(rc, KB_EINPUT);
+    KB_ASSERT_CONTAINS(err.message, "unknown name"); /* not a syntax error */
+    assert_null(strstr(kb__builtin_report_html, "http://"));
+    assert_null(strstr(kb__builtin_report_html, "https://"));
+    assert_null(strstr(kb__builtin_report_css, "url("));
+    assert_null(strstr(kb__builtin_report_css, "@import"));
+    kb__buf_free(&out);
+    kb__tpl_destroy(&c);
+}
+
+/* ------------------------------------------------------------ statistics */
+
+static void test_moment_stats(void **state)
+{
+    (void)state;
+    double sim[5], ref[5], rmse, nrmse, r;
+    for (int i = 0; i < 5; i++) {
+        ref[i] = 2.0 * i - 3.0; /* range 8 */
+        sim[i] = ref[i] + 0.5;
+    }
+    kb__moment_stats(sim, ref, 5, 1, &rmse, &nrmse, &r);
+    KB_ASSERT_NEAR(rmse, 0.5, 1e-12);
+    KB_ASSERT_NEAR(nrmse, 100.0 * 0.5 / 8.0, 1e-10);
+    KB_ASSERT_NEAR(r, 1.0, 1e-12);
+    for (int i = 0; i < 5; i++)
+        sim[i] = -ref[i];
+    kb__moment_stats(sim, ref, 5, 1, &rmse, &nrmse, &r);
+    KB_ASSERT_NEAR(r, -1.0, 1e-12);
+    /* by hand: sim (1, 2, 4), ref (1, 3, 2): differences 0, -1, 2, so RMSE = sqrt(5/3);
+     * cov = 15/3 - (7/3) 2 = 1/3, var sim = 21/3 - 49/9 = 14/9, var ref = 14/3 - 4 = 2/3 */
+    double a[3] = {1, 2, 4}, b[3] = {1, 3, 2};
+    kb__moment_stats(a, b, 3, 1, &rmse, &nrmse, &r);
+    KB_ASSERT_NEAR(rmse, sqrt(5.0 / 3.0), 1e-12);
+    KB_ASSERT_NEAR(nrmse, 100.0 * sqrt(5.0 / 3.0) / 2.0, 1e-10);
+    KB_ASSERT_NEAR(r, (1.0 / 3.0) / sqrt(14.0 / 9.0 * 2.0 / 3.0), 1e-12);
+    /* undefined cases are NaN: one sample, a constant reference */
+    kb__moment_stats(a, b, 1, 1, &rmse, &nrmse, &r);
+    assert_true(isnan(rmse) && isnan(nrmse) && isnan(r));
+    double k3[3] = {2, 2, 2};
+    kb__moment_stats(a, k3, 3, 1, &rmse, &nrmse, &r);
+    assert_true(isfinite(rmse) && isnan(nrmse) && isnan(r));
+}
+
+static void test_metrics(void **state)
+{
+    (void)state;
+    enum { N = 41 };
+    kb_step_state rows[N];
+    memset(rows, 0, sizeof rows);
+    for (int i = 0; i < N; i++) {
+        double f = i <= 20 ? 5.0 * i : 5.0 * (40 - i); /* 0 -> 100 -> 0 deg */
+        rows[i].reason = 1;
+        rows[i].flexion_deg = f;
+        rows[i].F_tf_medial[2] = -(1000 - 5 * f);  /* medial = lateral at 50 deg */
+        rows[i].F_tf_lateral[2] = -(500 + 5 * f);
+        rows[i].F_tf[2] = rows[i].F_tf_medial[2] + rows[i].F_tf_lateral[2];
+        rows[i].F_pf[1] = 30.0 * f;
+        rows[i].femoral_rotation_deg = i == 30 ? -9.0 : 2.0; /* tibial rotation +9 */
+        rows[i].patella_spin_deg = i < 20 ? -0.05 * f : 0.0; /* way up only */
+        rows[i].iterations = i % 3;
+        rows[i].residual = 0.01 * i;
+    }
+    rows[N - 1].reason = KB_STEP_MAX_ITERATIONS; /* not counted */
+    kb__metrics m;
+    kb__metrics_compute(rows, N, &m);
+    assert_int_equal(m.n, N - 1);
+    KB_ASSERT_NEAR(m.peak_pf_N, 3000.0, 1e-9);
+    KB_ASSERT_NEAR(m.peak_pf_flexion, 100.0, 1e-12);
+    KB_ASSERT_NEAR(m.ml_cross_flexion, 50.0, 1e-9);
+    KB_ASSERT_NEAR(m.max_tib_rot_deg, 9.0, 1e-12);
+    KB_ASSERT_NEAR(m.peak_spin_deg, 0.05 * 95.0, 1e-12);
+    assert_int_equal(m.i_max_flexion, 20);
+    assert_int_equal(m.reason_count[KB_STEP_CONVERGED + 3], N - 1);
+    assert_int_equal(m.reason_count[KB_STEP_MAX_ITERATIONS + 3], 1);
+    KB_ASSERT_NEAR(m.max_residual, 0.4, 1e-12);
+    /* medial share at the peak total force (both 1500 N everywhere): 1000 - 5f vs 500 + 5f */
+    KB_ASSERT_NEAR(m.medial_share_at_peak_tf, 100.0 * 1000.0 / 1500.0, 1e-9);
+}
+
+/* ------------------------------------------------------------ parameters */
+
+static void test_params(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    kb_error err = {0};
+    static const char yaml[] =
+        "name: \"default\"\n"
+        "design:\n"
+        "  parametric:\n"
+        "    distal_radius_mm: 35\n"
+        "    articular_density_per_mm2: 3\n"
+        "  femur:\n"
+        "    file: \"\"\n"
+        "    translation_mm: [0, 0, 1.5]\n"
+        "soft_tissue:\n"
+        "  patellar_tendon_stiffness_N_per_mm: 500\n"
+        "  collateral_medial_share: 0.55\n"
+        "loads:\n"
+        "  cycles:\n"
+        "    - cycle: kneebend\n"
+        "      body_weight_N: 0\n"
+        "    - cycle: sitdown\n"
+        "  steps: 600\n"
+        "materials:\n"
+        "  pe_youngs_modulus_MPa: 600\n"
+        "  contact_law: linear\n"
+        "outputs:\n"
+        "  video_fps: 30\n";
+    kb__param *p = NULL;
+    int n = 0;
+    KB_ASSERT_OK(kb__params_parse(yaml, &p, &n, &err), &err);
+    static const char *const expect[][3] = {
+        {"name", "default", ""},
+        {"design.parametric.distal_radius_mm", "35", "mm"},
+        {"design.parametric.articular_density_per_mm2", "3", "1/mm²"},
+        {"design.femur.file", "\"\"", ""},
+        {"design.femur.translation_mm", "[0, 0, 1.5]", "mm"},
+        {"soft_tissue.patellar_tendon_stiffness_N_per_mm", "500", "N/mm"},
+        {"soft_tissue.collateral_medial_share", "0.55", "1"},
+        {"loads.cycles[0].cycle", "kneebend", ""},
+        {"loads.cycles[0].body_weight_N", "0", "N"},
+        {"loads.cycles[1].cycle", "sitdown", ""},
+        {"loads.steps", "600", "count"},
+        {"materials.pe_youngs_modulus_MPa", "600", "MPa"},
+        {"materials.contact_law", "linear", ""},
+        {"outputs.video_fps", "30", "1/s"},
+    };
+    assert_int_equal(n, (int)(sizeof expect / sizeof expect[0]));
+    for (int i = 0; i < n; i++) {
+        assert_string_equal(p[i].key, expect[i][0]);
+        assert_string_equal(p[i].value, expect[i][1]);
+        assert_string_equal(p[i].unit, expect[i][2]);
+    }
+    kb_free(p);
+    KB_ASSERT_STATUS(kb__params_parse("a: [1, 2\nb: 3\n", &p, &n, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "study text in the state, line");
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+/* ------------------------------------------------------------ input files */
+
+static char tmp_root[256];
+
+static void tmp_path(char *buf, size_t size, const char *name)
+{
+    snprintf(buf, size, "%s/%s", tmp_root, name);
+}
+
+static void write_text(const char *path, const char *text)
+{
+    kb_error err = {0};
+    KB_ASSERT_OK(kb_write_file(path, text, strlen(text), &err), &err);
+}
+
+static void test_verify_csv(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char path[512];
+    kb__verify_row *rows = NULL;
+    int n = 0;
+    KB_ASSERT_OK(fixture_write_verify(tmp_root, &err), &err);
+    tmp_path(path, sizeof path, "verify.csv");
+    KB_ASSERT_OK(kb__verify_read(path, &rows, &n, &err), &err);
+    assert_int_equal(n, 4);
+    assert_string_equal(rows[1].check, "Jacobian vs finite differences, max rel. error");
+    assert_string_equal(rows[1].measured, "2.1e-06");
+    assert_int_equal(rows[2].judged, 1);
+    assert_int_equal(rows[2].passed, 0);
+    assert_int_equal(rows[3].judged, 0);
+    kb_free(rows);
+
+    tmp_path(path, sizeof path, "bad_verify.csv");
+    write_text(path, "check,measured,tolerance,judged,passed\nok,1,1,1,1\nbroken,1,1,yes,1\n");
+    KB_ASSERT_STATUS(kb__verify_read(path, &rows, &n, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "bad_verify.csv:3: expected 5 fields");
+    kb_error_clear(&err);
+    write_text(path, "check;measured\n");
+    KB_ASSERT_STATUS(kb__verify_read(path, &rows, &n, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "bad_verify.csv:1: header must be");
+    kb_error_clear(&err);
+    tmp_path(path, sizeof path, "absent.csv");
+    KB_ASSERT_STATUS(kb__verify_read(path, &rows, &n, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "absent.csv: cannot open");
+}
+
+static void test_run_and_manifest(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    kb_error err = {0};
+    char dir[512], path[600];
+    tmp_path(dir, sizeof dir, "run_manifest");
+    fixture_desc fd = {.render = 1, .n_videos = 1};
+    KB_ASSERT_OK(fixture_write_run(dir, &fd, &err), &err);
+    kb__run *run = NULL;
+    KB_ASSERT_OK(kb__run_load(dir, &run, &err), &err);
+    assert_int_equal(run->rows, 61);
+    assert_int_equal(run->complete, 1);
+    assert_int_equal(run->manifest_present, 1);
+    assert_int_equal(run->n_media, 4); /* one video, three key frames */
+    assert_int_equal(run->media[0].is_video, 1);
+    assert_string_equal(run->media[0].mime, "video/mp4");
+    assert_string_equal(run->media[0].rel, "assets/run_manifest/insert.mp4");
+    assert_string_equal(run->media[1].tag, "peak_pf");
+    KB_ASSERT_NEAR(run->media[1].flexion_deg, 98.0, 1e-12);
+    KB_ASSERT_NEAR(run->m.peak_pf_N, 2701.0, 1e-9);
+    KB_ASSERT_NEAR(run->m.rmse[0], 0.5, 1e-9);
+    KB_ASSERT_NEAR(run->m.rmse[1], 0.25, 1e-9);
+    KB_ASSERT_NEAR(run->m.rmse[2], 1.0, 1e-9);
+    KB_ASSERT_NEAR(run->m.r[0], 1.0, 1e-9);
+    KB_ASSERT_NEAR(run->m.ml_cross_flexion, 49.0, 0.05);
+    kb__run_free(&run);
+    assert_null(run);
+
+    static const struct {
+        const char *text, *message;
+    } bad[] = {
+        {"kind,view,path\n", "manifest.csv:1: header must be 'kind,view,tag,step,flexion_deg,path'"},
+        {"kind,view,tag,step,flexion_deg,path\nmovie,insert,,,,render/insert.mp4\n",
+         "manifest.csv:2: kind 'movie': expected video or keyframe"},
+        {"kind,view,tag,step,flexion_deg,path\nvideo,insert,,,,../outside.mp4\n",
+         "manifest.csv:2: path '../outside.mp4': expected a path inside the run directory"},
+        {"kind,view,tag,step,flexion_deg,path\nkeyframe,insert,peak_pf,x,1,render/a.png\n",
+         "manifest.csv:2: step 'x': expected a step number"},
+        {"kind,view,tag,step,flexion_deg,path\nkeyframe,insert,peak_pf,3,1,render/gone.png\n",
+         "render/gone.png is listed but does not exist"},
+    };
+    snprintf(path, sizeof path, "%s/render/manifest.csv", dir);
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        kb_error e = {0};
+        write_text(path, bad[i].text);
+        KB_ASSERT_STATUS(kb__run_load(dir, &run, &e), KB_EINPUT, &e);
+        KB_ASSERT_CONTAINS(e.message, bad[i].message);
+        assert_null(run);
+    }
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+/* ------------------------------------------------------------ summary marks */
+
+static void test_targets(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[512];
+    tmp_path(dir, sizeof dir, "run_targets");
+    fixture_desc fd = {0};
+    KB_ASSERT_OK(fixture_write_run(dir, &fd, &err), &err);
+    kb__run *run = NULL;
+    KB_ASSERT_OK(kb__run_load(dir, &run, &err), &err);
+    kb__target t[32];
+    int n = kb__targets_for_run(run, t, 32);
+    assert_true(n >= 10);
+    /* peak PF 2701 N / 981 N = 2.75 BW: inside 2.6-3.7 */
+    assert_string_equal(t[0].quantity, "Peak patellofemoral force");
+    KB_ASSERT_CONTAINS(t[0].value, "2701 N = 2.75 BW at 98.0 deg");
+    assert_int_equal(t[0].mark, KB__MARK_PASS);
+    KB_ASSERT_CONTAINS(t[0].source, "Trepczynski");
+    /* medial share at the peak: 1400 / 3200 = 44 %: inside 34-50 */
+    assert_string_equal(t[2].quantity, "Medial share of the TF force at its peak");
+    KB_ASSERT_CONTAINS(t[2].value, "44 %");
+    assert_int_equal(t[2].mark, KB__MARK_PASS);
+    /* at 90 deg the lateral side dominates in the paper and here (medial 1380 < lateral 1700) */
+    assert_int_equal(t[5].mark, KB__MARK_PASS);
+    /* the crossing at 49 deg is more than 15 deg from 75: WARN */
+    assert_string_equal(t[6].quantity, "Flexion where medial = lateral TF force");
+    assert_int_equal(t[6].mark, KB__MARK_WARN);
+    kb__run_free(&run);
+
+    /* an incomplete run: no PASS, every computed value says it is partial */
+    tmp_path(dir, sizeof dir, "run_targets_incomplete");
+    fixture_desc fi = {.rows = 20};
+    KB_ASSERT_OK(fixture_write_run(dir, &fi, &err), &err);
+    KB_ASSERT_OK(kb__run_load(dir, &run, &err), &err);
+    n = kb__targets_for_run(run, t, 32);
+    for (int i = 0; i < n; i++) {
+        assert_int_not_equal(t[i].mark, KB__MARK_PASS);
+        if (t[i].mark == KB__MARK_WARN && strcmp(t[i].value, "n/a"))
+            KB_ASSERT_CONTAINS(t[i].note, "incomplete run: steps 0..19 only");
+    }
+    char st[256];
+    kb__run_status(run, st, sizeof st);
+    KB_ASSERT_CONTAINS(st, "INCOMPLETE: 20 of 61 steps converged (steps 0..19)");
+    KB_ASSERT_CONTAINS(st, "step 20 did not converge");
+    kb__run_free(&run);
+}
+
+/* ------------------------------------------------------------ plots */
+
+static void test_plot_pixels(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    kb_error err = {0};
+    kb__plotter pl;
+    KB_ASSERT_OK(kb__plotter_open(&pl, NULL, &err), &err);
+    double x[2] = {0, 100}, y[2] = {0, 4};
+    kb__panel p;
+    memset(&p, 0, sizeof p);
+    p.title = "a line";
+    p.xlabel = "cycle (%)";
+    p.ylabel = "force (N)";
+    p.fix_x = 1;
+    p.x_hi = 100;
+    p.series[0] = (kb__series){x, y, 2, 0, 0, "line"};
+    p.n_series = 1;
+    p.bands[0] = (kb__band){2, 3, "band"};
+    p.n_bands = 1;
+    kb__figure f = {&p, 1, 1, 600, 400, "SYNTHETIC"};
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb__plot_draw(&pl, &f, &img, &err), &err);
+    assert_int_equal(kb_cv_image_width(img), 600);
+    assert_int_equal(kb_cv_image_height(img), 400);
+    /* find the series colour (palette 0) somewhere in the middle column, and
+     * the band's tint above it; the corners stay white */
+    kb_rgb blue = kb__palette(0);
+    int found_line = 0, found_band = 0;
+    for (int yy = 0; yy < 400; yy++) {
+        kb_rgb c = kb_cv_image_pixel(img, 300, yy);
+        if (abs(c.r - blue.r) < 40 && abs(c.g - blue.g) < 40 && abs(c.b - blue.b) < 40)
+            found_line = 1;
+        if (c.g > c.r + 20 && c.g > 200 && c.b > 200 && c.r < 235)
+            found_band = 1;
+    }
+    assert_true(found_line);
+    assert_true(found_band);
+    kb_rgb corner = kb_cv_image_pixel(img, 2, 398);
+    assert_true(corner.r == 255 && corner.g == 255 && corner.b == 255);
+    /* the banner is red ink in the top right */
+    int red = 0;
+    for (int yy = 0; yy < 20; yy++)
+        for (int xx = 500; xx < 600; xx++) {
+            kb_rgb c = kb_cv_image_pixel(img, xx, yy);
+            red |= c.r > 150 && c.g < 100 && c.b < 100;
+        }
+    assert_true(red);
+    kb_cv_image_destroy(&img);
+    kb__figure bad = {&p, 0, 1, 600, 400, NULL};
+    KB_ASSERT_STATUS(kb__plot_draw(&pl, &bad, &img, &err), KB_EINPUT, &err);
+    kb__plotter_close(&pl);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+int main(void)
+{
+    snprintf(tmp_root, sizeof tmp_root, "%s/tests/report/unit-%ld", KB_BINARY_DIR, (long)getpid());
+    kb_error err = {0};
+    if (kb_mkdir_p(tmp_root, &err)) {
+        fprintf(stderr, "%s\n", err.message);
+        return 1;
+    }
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_nice_ticks),
+        cmocka_unit_test(test_log_ticks),
+        cmocka_unit_test(test_template),
+        cmocka_unit_test(test_builtin_template_syntax),
+        cmocka_unit_test(test_moment_stats),
+        cmocka_unit_test(test_metrics),
+        cmocka_unit_test(test_params),
+        cmocka_unit_test(test_verify_csv),
+        cmocka_unit_test(test_run_and_manifest),
+        cmocka_unit_test(test_targets),
+        cmocka_unit_test(test_plot_pixels),
+    };
+    int failed = cmocka_run_group_tests(tests, NULL, NULL);
+    if (!failed)
+        kb_remove_tree(tmp_root, NULL);
+    return failed;
+}
