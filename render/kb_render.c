@@ -72,7 +72,7 @@ static double norm3(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] +
 static void scales_and_key_steps(kb_renderer *r)
 {
     const kb_run_info *info = r->info;
-    double peak = 0, fmax_ = 0, best_pf = -1, best_tf = -1, best_flex = -INFINITY;
+    double peak = 0, peak_pat = 0, fmax_ = 0, best_pf = -1, best_tf = -1, best_flex = -INFINITY;
     size_t ni = info->n_insert_faces, np = info->n_patella_faces;
     for (int i = 0; i < r->n_steps; i++) {
         const kb_step_state *s = &r->steps[i];
@@ -80,8 +80,8 @@ static void scales_and_key_steps(kb_renderer *r)
             if (r->insert_pressure[(size_t)i * ni + k] > peak)
                 peak = r->insert_pressure[(size_t)i * ni + k];
         for (size_t k = 0; k < np; k++)
-            if (r->patella_pressure[(size_t)i * np + k] > peak)
-                peak = r->patella_pressure[(size_t)i * np + k];
+            if (r->patella_pressure[(size_t)i * np + k] > peak_pat)
+                peak_pat = r->patella_pressure[(size_t)i * np + k];
         for (int t = info->with_patella ? 0 : 2; t < 4; t++)
             fmax_ = fmax(fmax_, kb__tissue_force(s, t));
         double pf = norm3(s->F_pf), tf = norm3(s->F_tf);
@@ -98,10 +98,17 @@ static void scales_and_key_steps(kb_renderer *r)
             r->step_max_flexion = i;
         }
     }
+    /* One fixed scale per run and surface: the insert's and the button's
+     * peaks differ several-fold (a dome on the trochlea against conforming
+     * dishes), and one shared scale left the insert maps dark. */
     r->peak_pressure_MPa = peak;
+    r->peak_patella_MPa = peak_pat;
     r->pressure_scale_MPa = r->desc.pressure_scale_MPa > 0 ? r->desc.pressure_scale_MPa
                             : peak > 0                     ? peak
                                                            : 1.0;
+    r->patella_scale_MPa = r->desc.pressure_scale_MPa > 0 ? r->desc.pressure_scale_MPa
+                           : peak_pat > 0                 ? peak_pat
+                                                          : 1.0;
     r->force_scale_N = fmax_ > 1 ? fmax_ : 1.0;
 }
 

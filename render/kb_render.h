@@ -86,7 +86,8 @@ typedef struct kb_render_desc {
     unsigned views;             /* KB_VIEW_BIT mask; 0 = every view the run has */
     int every;                  /* also a key frame every N steps (0 = none) */
     int stride;                 /* one video frame every stride steps; 0 = 1 (every step) */
-    double pressure_scale_MPa;  /* top of the colour bar; 0 = peak pressure of the run */
+    double pressure_scale_MPa;  /* top of the colour bars; 0 = the run's peak pressure on each
+                                   surface (insert and button get their own scale) */
     const char *font_path;      /* NULL = KB_CV_DEFAULT_FONT */
     int samples;                /* MSAA samples: 0 = 4, 1 = none; at most 8 */
     int no_video;               /* 1: key frames and manifest only */
@@ -102,7 +103,8 @@ typedef struct kb_render_summary {
     int n_videos, n_keyframes;
     int frames_per_view;        /* video frames of each video */
     int stride;                 /* video frame every stride steps (resolved) */
-    double pressure_scale_MPa;  /* colour bar top used */
+    double pressure_scale_MPa;  /* colour bar top used for the insert */
+    double patella_scale_MPa;   /* and for the patellar button */
     double force_scale_N;       /* tube colour top used */
     double seconds;             /* wall time of rendering + encoding */
     double frames_per_second;   /* all views' frames / seconds */

@@ -17,7 +17,7 @@ static void recolour(const kb_renderer *r, int view, int step, kb_cv_image *img)
     if (!p)
         return;
     const unsigned char(*cmap)[3] = kb__render_viridis();
-    const double k = 255.0 / r->pressure_scale_MPa;
+    const double k = 255.0 / (view == KB_VIEW_INSERT ? r->pressure_scale_MPa : r->patella_scale_MPa);
     const int W = r->width;
     for (size_t i = 0; i < sv->n_active; i++) {
         const int32_t *face = sv->active_face + 4 * i;

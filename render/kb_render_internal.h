@@ -135,7 +135,8 @@ struct kb_renderer {
     float *insert_pressure;         /* n_steps * n_insert_faces */
     float *patella_pressure;        /* n_steps * n_patella_faces */
     unsigned views;
-    double pressure_scale_MPa, peak_pressure_MPa, force_scale_N;
+    double pressure_scale_MPa, peak_pressure_MPa, force_scale_N; /* insert (and tubes) */
+    double patella_scale_MPa, peak_patella_MPa;  /* the button has its own scale */
     int step_peak_pf, step_peak_tf, step_max_flexion;
     kb__landmarks lm;
     double box_lo[KB_BODY_COUNT][3], box_hi[KB_BODY_COUNT][3]; /* mesh boxes, body frames */

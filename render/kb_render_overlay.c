@@ -184,6 +184,7 @@ int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_i
 
     const kb__camera *cam = &r->cam[view][0];
     int sat = r->peak_pressure_MPa > r->pressure_scale_MPa * (1 + 1e-9);
+    int sat_pat = r->peak_patella_MPa > r->patella_scale_MPa * (1 + 1e-9);
     double adv = 0, lx = cam->x + 0.5 * ts, ly = cam->y + cam->h + 0.75 * ts;
     switch (view) {
     case KB_VIEW_INSERT:
@@ -196,7 +197,7 @@ int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_i
         legend_item(&c, lx + adv, ly, kb__cop_colour[1], "lateral centre of pressure", &adv);
         break;
     case KB_VIEW_PATELLA:
-        colour_bar(&c, kb_render_colormap, r->pressure_scale_MPa, "contact pressure", "MPa", sat);
+        colour_bar(&c, kb_render_colormap, r->patella_scale_MPa, "contact pressure", "MPa", sat_pat);
         text(&c, "medial", cam->x + 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey, KB_CV_LEFT_MIDDLE);
         text(&c, "lateral", cam->x + cam->w - 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey,
              KB_CV_RIGHT_MIDDLE);

@@ -265,6 +265,7 @@ int kb_render_run(const char *run_dir, const kb_render_desc *desc, kb_render_sum
     sum->complete = r->complete;
     sum->views = r->views;
     sum->pressure_scale_MPa = r->pressure_scale_MPa;
+    sum->patella_scale_MPa = r->patella_scale_MPa;
     sum->force_scale_N = r->force_scale_N;
     sum->stride = r->desc.stride;
     if (!r->complete || r->n_steps < info->n_steps + 1)
