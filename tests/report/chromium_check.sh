@@ -76,12 +76,25 @@ esac
 awk -v probe="$probe" '{print} /<head>/ && !done {print probe; done=1}' "$report" > "$copy"
 
 log="$profile/stderr.txt"
-dom=$(timeout 90 "$browser" --headless --no-sandbox --disable-gpu --disable-background-networking \
-  --disable-component-update --disable-sync --no-first-run --user-data-dir="$profile/user" \
-  --autoplay-policy=no-user-gesture-required --enable-logging=stderr --v=0 \
-  --virtual-time-budget=15000 --dump-dom "file://$copy" 2>"$log")
-rc=$?
-title=$(printf '%s' "$dom" | sed -n 's:.*<title>\(.*\)</title>.*:\1:p' | head -1)
+# One page load with a virtual time budget (ms). A loaded machine can run out
+# of budget before the first video frame decodes: that gives no verdict at
+# all (neither KB-OK nor KB-FAIL), and only then is the check repeated once
+# with a larger budget. A KB-FAIL is never retried.
+load_page() {
+  rm -rf "$profile/user"
+  dom=$(timeout 120 "$browser" --headless --no-sandbox --disable-gpu --disable-background-networking \
+    --disable-component-update --disable-sync --no-first-run --user-data-dir="$profile/user" \
+    --autoplay-policy=no-user-gesture-required --enable-logging=stderr --v=0 \
+    --virtual-time-budget="$1" --dump-dom "file://$copy" 2>"$log")
+  rc=$?
+  title=$(printf '%s' "$dom" | sed -n 's:.*<title>\(.*\)</title>.*:\1:p' | head -1)
+}
+load_page 15000
+case "$title" in
+KB-OK*|KB-FAIL*) ;;
+*) echo "no verdict within the first time budget (a loaded machine?): retrying once with more time"
+   load_page 45000 ;;
+esac
 console=$(grep -a 'CONSOLE' "$log" || true)
 
 if [ $rc -ne 0 ]; then

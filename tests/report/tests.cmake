@@ -18,12 +18,12 @@ set_tests_properties(test_report_site PROPERTIES FIXTURES_SETUP report_site TIME
 add_test(NAME test_report_chromium_load
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/report/chromium_check.sh ${KB_REPORT_SITE}/job/report.html load)
 set_tests_properties(test_report_chromium_load PROPERTIES
-  FIXTURES_REQUIRED report_site SKIP_RETURN_CODE 77 TIMEOUT 120)
+  FIXTURES_REQUIRED report_site SKIP_RETURN_CODE 77 TIMEOUT 240 RUN_SERIAL TRUE)
 foreach(video 0 1 2)
   add_test(NAME test_report_chromium_video_${video}
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/report/chromium_check.sh ${KB_REPORT_SITE}/job/report.html video ${video})
   set_tests_properties(test_report_chromium_video_${video} PROPERTIES
-    FIXTURES_REQUIRED report_site SKIP_RETURN_CODE 77 TIMEOUT 120)
+    FIXTURES_REQUIRED report_site SKIP_RETURN_CODE 77 TIMEOUT 240 RUN_SERIAL TRUE)
 endforeach()
 
 # `kneebench report` end to end
