@@ -156,13 +156,20 @@ void kb_model_pose_add(const kb_model *m, kb_pose *p, const double *dq, double s
     p->quadriceps_N += s * dq[KB_Q_QUADRICEPS];
 }
 
+/* Weight of residual row i in the norm: moments (N mm) count per
+ * MOMENT_SCALE_MM of lever, forces as they are. */
+static double residual_scale(int i)
+{
+    int moment = i == KB_Q_FEMUR_VV || i == KB_Q_FEMUR_IE || i == KB_Q_PATELLA_RX ||
+                 i == KB_Q_PATELLA_RY || i == KB_Q_PATELLA_RZ;
+    return moment ? 1.0 / MOMENT_SCALE_MM : 1.0;
+}
+
 double kb_model_residual_norm(const kb_model *m, const double *R)
 {
     double s = 0.0;
     for (int i = 0; i < m->n; i++) {
-        int moment = i == KB_Q_FEMUR_VV || i == KB_Q_FEMUR_IE || i == KB_Q_PATELLA_RX ||
-                     i == KB_Q_PATELLA_RY || i == KB_Q_PATELLA_RZ;
-        double v = moment ? R[i] / MOMENT_SCALE_MM : R[i];
+        double v = R[i] * residual_scale(i);
         s += v * v;
     }
     return sqrt(s);
@@ -255,11 +262,8 @@ static int lm_step(const kb_model *m, const double *J, const double *R, double *
 {
     const int n = m->n;
     double w[KB_NQ], A[KB_NQ * KB_NQ], g[KB_NQ];
-    for (int i = 0; i < n; i++) {
-        int moment = i == KB_Q_FEMUR_VV || i == KB_Q_FEMUR_IE || i == KB_Q_PATELLA_RX ||
-                     i == KB_Q_PATELLA_RY || i == KB_Q_PATELLA_RZ;
-        w[i] = moment ? 1.0 / (MOMENT_SCALE_MM * MOMENT_SCALE_MM) : 1.0;
-    }
+    for (int i = 0; i < n; i++)
+        w[i] = residual_scale(i) * residual_scale(i);
     double JtJ[KB_NQ * KB_NQ];
     for (int a = 0; a < n; a++) {
         g[a] = 0.0;
@@ -287,18 +291,7 @@ static int lm_step(const kb_model *m, const double *J, const double *R, double *
 /* Limits a Newton step to a trust box (mm, rad, N). */
 static void limit_step(const kb_model *m, double *dq)
 {
-    double s = 1.0;
-    for (int i = 0; i < m->n; i++) {
-        double lim;
-        if (i <= KB_Q_TIBIA_Z || (i >= KB_Q_PATELLA_X && i <= KB_Q_PATELLA_Z))
-            lim = 1.0;
-        else if (i == KB_Q_QUADRICEPS)
-            lim = fmax(500.0, 0.5 * fabs(m->pose.quadriceps_N));
-        else
-            lim = 0.05;
-        if (fabs(dq[i]) * s > lim)
-            s = lim / fabs(dq[i]);
-    }
+    double s = step_scale(m, dq);
     for (int i = 0; i < m->n; i++)
         dq[i] *= s;
 }
