@@ -73,6 +73,11 @@ static void print_main_help(void)
            kb_version());
     for (const command *c = commands; c->name; c++)
         printf("  %-10s %s\n", c->name, c->summary);
+    printf("\nWithout a command, kneebench runs the default job: the knee bend, sit down and\n"
+           "stand up cycles of the built-in study are solved (two at a time), checked with\n"
+           "'verify --quick', rendered and reported in out/default/ (report.html, report.pdf);\n"
+           "an earlier out/default is replaced only when every cycle is solved. Its only\n"
+           "option: 'kneebench --no-render' skips the videos.\n");
     printf("\nRun 'kneebench COMMAND --help' for the options of one command.\n"
            "\nGlobal options:\n"
            "  -h, --help     show this help\n"
