@@ -9,6 +9,7 @@ add_executable(kneebench
   cmd_config.c
   cmd_render.c
   cmd_report.c
+  cmd_sweep.c
 )
 target_include_directories(kneebench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kneebench PRIVATE
@@ -20,5 +21,6 @@ target_link_libraries(kneebench PRIVATE
   kb_study
   kb_render
   kb_report
+  kb_sweep
 )
 set_target_properties(kneebench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

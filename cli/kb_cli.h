@@ -49,6 +49,7 @@ int kb_cmd_run(int argc, char **argv, kb_error *err);
 int kb_cmd_verify(int argc, char **argv, kb_error *err);
 int kb_cmd_render(int argc, char **argv, kb_error *err);
 int kb_cmd_report(int argc, char **argv, kb_error *err);
+int kb_cmd_sweep(int argc, char **argv, kb_error *err);
 int kb_cmd_default(int argc, char **argv, kb_error *err);
 
 /* Solves the cycles of a study (cycle: NULL = the study's, "all", or one

@@ -24,6 +24,7 @@ static const command commands[] = {
     {"verify", kb_cmd_verify, "run the model's verification checks and print the table"},
     {"render", kb_cmd_render, "render a run's state: pressure maps, patella tracking, H.264 videos, key frames"},
     {"report", kb_cmd_report, "write the validation report of a run or a job: report.html, assets/, report.pdf"},
+    {"sweep", kb_cmd_sweep, "run a parameter study (grid or Latin hypercube) in parallel: summary.csv and the study report"},
     {NULL, NULL, NULL},
 };
 

@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(cmake g++ make pkg-config
   libsuitesparse-dev libopenblas0-pthread
   libosmesa6-dev libpng-dev libassimp-dev libopencv-dev fonts-dejavu-core
-  libcairo2-dev libhdf5-dev libcyaml-dev libyaml-dev libcmocka-dev
+  libcairo2-dev libhdf5-dev libcyaml-dev libyaml-dev libcmocka-dev libopenmpi-dev openmpi-bin
   libzip-dev libxml2-dev libxlsxwriter-dev
   ffmpeg poppler-utils hdf5-tools chromium)
 

@@ -490,6 +490,23 @@ static int check_value(checker *c, const char *path, int key_line)
     return rc;
 }
 
+/* Skips the node whose start event comes next (the `sweep:` section, which
+ * solver/kb_sweep.c reads). */
+static int skip_node(checker *c)
+{
+    int depth = 0;
+    do {
+        yaml_event_t ev;
+        KB_CALL(next_event(c, &ev));
+        if (ev.type == YAML_MAPPING_START_EVENT || ev.type == YAML_SEQUENCE_START_EVENT)
+            depth++;
+        else if (ev.type == YAML_MAPPING_END_EVENT || ev.type == YAML_SEQUENCE_END_EVENT)
+            depth--;
+        yaml_event_delete(&ev);
+    } while (depth > 0);
+    return KB_OK;
+}
+
 /* Checks the keys of a mapping whose start event was just read. */
 static int check_mapping(checker *c, const char *prefix)
 {
@@ -513,6 +530,10 @@ static int check_mapping(checker *c, const char *prefix)
         yaml_event_delete(&ev);
         KB_CHECK(c->err, n > 0 && (size_t)n < sizeof path, KB_EINPUT, "%s:%d: key too long",
                  c->file, line);
+        if (!prefix[0] && strcmp(path, "sweep") == 0) { /* a parameter study (kb_sweep.h) */
+            KB_CALL(skip_node(c));
+            continue;
+        }
         if (!find_field(path) && !is_section(path)) {
             allowed_keys(prefix, allowed, sizeof allowed);
             if (prefix[0])

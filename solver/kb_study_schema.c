@@ -349,6 +349,7 @@ static const cyaml_schema_field_t study_fields[] = {
     CYAML_FIELD_MAPPING("loads", OPT, kb_study, loads, loads_fields),
     CYAML_FIELD_MAPPING("solver", OPT, kb_study, solver, solver_fields),
     CYAML_FIELD_MAPPING("outputs", OPT, kb_study, outputs, outputs_fields),
+    CYAML_FIELD_IGNORE("sweep", OPT), /* read by kb_sweep.c */
     CYAML_FIELD_END};
 
 const cyaml_schema_value_t kb__study_cyaml_schema = {

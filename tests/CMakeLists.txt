@@ -35,6 +35,7 @@ kb_add_test(test_model SOURCES solver/test_model.c LIBS kb_model TIMEOUT 300)
 
 # --- fe (tests/solver/fe.cmake, owned by the deformable insert) ---
 include(${CMAKE_CURRENT_SOURCE_DIR}/solver/fe.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/solver/sweep.cmake OPTIONAL)
 
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)

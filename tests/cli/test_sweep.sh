@@ -1,0 +1,147 @@
+#!/usr/bin/env bash
+# End-to-end checks of `kneebench sweep` on a small study: 2 tendon
+# stiffnesses x 3 patella heights (one of them out of range) on a 60-step
+# knee bend. summary.csv rows and columns, the invalid members failing alone
+# with file:line, summary numbers equal to the members' state (through
+# timeseries.csv, written from the same rows), resume skipping completed
+# members, resume after the sweep was killed mid-way, --member I.
+# With a third argument `mpi`: the MPI path with 2 ranks gives the summary
+# of --jobs 2 (exit 77 = skipped when mpirun or the MPI build is absent).
+# Usage: test_sweep.sh KNEEBENCH SOURCE_DIR [mpi]
+set -u
+kb="$1"; src="$2"; mode="${3:-}"
+work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+pass=0; fail=0
+check() { # name, condition (command string)
+  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
+}
+cat > "$work/s.yaml" <<'EOF'
+name: tiny
+loads:
+  steps: 60
+  cycles:
+    - cycle: kneebend
+sweep:
+  grid:
+    soft_tissue.patellar_tendon_stiffness_N_per_mm: [500, 1000]
+    soft_tissue.patella_height_offset_mm:
+      - -4
+      - 4
+      - 30
+EOF
+# the columns without wall_s (the only one that differs between runs)
+strip_wall() { python3 - "$1" <<'EOF'
+import csv, sys
+rows = list(csv.reader(open(sys.argv[1])))
+k = rows[0].index('wall_s')
+for r in rows:
+    print(','.join(c for i, c in enumerate(r) if i != k))
+EOF
+}
+
+if [ "$mode" = mpi ]; then
+  command -v mpirun > /dev/null || { echo "SKIP: mpirun not found"; exit 77; }
+  "$kb" sweep --help | grep -q 'Built with MPI' || { echo "SKIP: kneebench built without MPI"; exit 77; }
+  "$kb" sweep "$work/s.yaml" --jobs 2 --out "$work/ref" --no-report > /dev/null 2>&1
+  OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 \
+    mpirun --allow-run-as-root --oversubscribe -n 2 "$kb" sweep "$work/s.yaml" --jobs 1 \
+    --out "$work/mpi" --no-report > "$work/o" 2>&1; rc=$?
+  check "mpirun -n 2 sweep exits 2 (two invalid members) (rc $rc)" "[ $rc -eq 2 ]"
+  check "rank 0 wrote summary.csv" "[ -s $work/mpi/summary.csv ]"
+  check "the ranks ran the members: member i on rank i % 2" \
+    "[ -s $work/mpi/member-000/kneebend/state.h5 ] && [ -s $work/mpi/member-003/kneebend/state.h5 ]"
+  check "MPI summary equals the --jobs 2 summary" \
+    "[ \"\$(strip_wall $work/mpi/summary.csv)\" = \"\$(strip_wall $work/ref/summary.csv)\" ]"
+  echo "$pass passed, $fail failed"; [ $fail -eq 0 ]; exit
+fi
+
+"$kb" sweep --help > "$work/h" 2>&1; check "sweep --help" "[ $? -eq 0 ] && grep -q Usage $work/h"
+"$kb" sweep "$work/s.yaml" --jobs 0 > /dev/null 2> "$work/e"; rc=$?
+check "--jobs 0 is a usage error" "[ $rc -eq 2 ] && grep -q -- '--jobs' $work/e"
+"$kb" sweep "$work/s.yaml" --member 6 --out "$work/x" > /dev/null 2> "$work/e"; rc=$?
+check "--member out of range is a usage error" "[ $rc -eq 2 ] && grep -q 'members 0..5' $work/e"
+printf 'sweep:\n  grid:\n    materials.frction: [1]\n' > "$work/bad.yaml"
+"$kb" sweep "$work/bad.yaml" --out "$work/x" > /dev/null 2> "$work/e"; rc=$?
+check "bad key path exits 2 with file:line" "[ $rc -eq 2 ] && grep -q 'bad.yaml:3' $work/e && grep -q 'materials.frction' $work/e"
+"$kb" config --check "$work/s.yaml" > /dev/null 2>&1; check "config --check accepts a sweep file" "[ $? -eq 0 ]"
+
+# 1. the sweep: four members solve, two have an invalid value
+"$kb" sweep "$work/s.yaml" --jobs 2 --out "$work/out" > "$work/o" 2> "$work/e"; rc=$?
+check "sweep with invalid members exits 2 (rc $rc)" "[ $rc -eq 2 ]"
+sum="$work/out/summary.csv"
+check "summary.csv written" "[ -s $sum ]"
+check "summary.csv: header + 6 rows" "[ \$(wc -l < $sum) -eq 7 ]"
+hdr=$(head -1 "$sum")
+missing=""
+for col in member status soft_tissue.patellar_tendon_stiffness_N_per_mm soft_tissue.patella_height_offset_mm \
+  peak_patella_flexion_deg peak_patella_spin_deg peak_patella_tilt_deg peak_patella_shift_mm peak_pf_N \
+  medial_share_at_peak_tf_pct max_ap_medial_mm max_ap_lateral_mm max_tibial_rotation_deg \
+  moment_nrmse_x_pct moment_nrmse_y_pct moment_nrmse_z_pct steps_converged steps wall_s reason; do
+  case ",$hdr," in *",$col,"*) ;; *) missing="$missing $col";; esac
+done
+check "summary.csv has every column (missing:$missing)" "[ -z '$missing' ]"
+check "summary.csv starts with member,status then the swept keys" \
+  "head -1 $sum | grep -q '^member,status,soft_tissue.patellar_tendon_stiffness_N_per_mm,soft_tissue.patella_height_offset_mm,'"
+check "4 members ok" "[ \$(grep -c '^[0-9]*,ok,' $sum) -eq 4 ]"
+check "2 members invalid, with file:line and the value" \
+  "[ \$(grep -c '^[0-9]*,invalid,' $sum) -eq 2 ] && grep '^2,invalid,' $sum | grep -q 's.yaml:12' && grep '^5,invalid,' $sum | grep -q 'value 30'"
+check "members 2 and 5 are the invalid ones" "grep -q '^2,invalid,500,30' $sum && grep -q '^5,invalid,1000,30' $sum"
+check "every member has member.txt; solved ones their run directory" \
+  "[ -s $work/out/member-002/member.txt ] && [ -s $work/out/member-000/kneebend/state.h5 ] && [ -s $work/out/member-004/kneebend/timeseries.csv ]"
+check "progress bar with members done and failed" "grep -q 'sweep members' $work/e && grep -q 'failed' $work/e"
+
+# 2. summary numbers equal the members' state (timeseries.csv has the same rows)
+python3 - "$sum" "$work/out" > "$work/cmp" 2>&1 <<'EOF'
+import csv, sys
+rows = {r['member']: r for r in csv.DictReader(open(sys.argv[1]))}
+bad = 0
+for m in ('0', '1', '3', '4'):
+    ts = [l for l in open('%s/member-%03d/kneebend/timeseries.csv' % (sys.argv[2], int(m))) if not l.startswith('#')]
+    t = list(csv.DictReader(ts))
+    conv = [r for r in t if r['converged'] in ('1', 'true')]
+    imax = max(range(len(conv)), key=lambda i: float(conv[i]['flexion_deg']))
+    down = conv[:imax + 1]
+    for col in ('patella_flexion_deg', 'patella_spin_deg', 'patella_tilt_deg', 'patella_shift_mm'):
+        v = max((float(r[col]) for r in down), key=abs)
+        s = float(rows[m]['peak_' + col])
+        if abs(v - s) > 1e-5 * max(1.0, abs(v)):
+            print('member', m, col, 'state', v, 'summary', s); bad += 1
+    pf = max(float(r['F_pf_N']) for r in conv)
+    if abs(pf - float(rows[m]['peak_pf_N'])) > 1e-5 * pf:
+        print('member', m, 'peak_pf_N state', pf, 'summary', rows[m]['peak_pf_N']); bad += 1
+    if int(rows[m]['steps_converged']) != len(conv):
+        print('member', m, 'steps_converged', rows[m]['steps_converged'], 'rows', len(conv)); bad += 1
+print('mismatches', bad)
+EOF
+check "summary rows equal the numbers in the members' state ($(tail -1 $work/cmp))" "grep -q 'mismatches 0' $work/cmp"
+
+# 3. resume: nothing to run, nothing rewritten
+t0=$(stat -c '%i-%Y' "$work/out/member-000/member.txt")
+strip_wall "$sum" > "$work/sum1"
+sleep 1
+"$kb" sweep "$work/s.yaml" --jobs 2 --out "$work/out" > "$work/o2" 2> "$work/e2"; rc=$?
+check "re-run exits 2 again (the invalid members)" "[ $rc -eq 2 ]"
+check "re-run skips the 4 completed members" "grep -q '0 to solve here, 4 already complete, 2 invalid' $work/e2"
+check "completed members are not rewritten" "[ \"\$(stat -c %i-%Y $work/out/member-000/member.txt)\" = '$t0' ]"
+check "the summary is the same" "[ \"\$(strip_wall $sum)\" = \"\$(cat $work/sum1)\" ]"
+cp "$sum" "$work/sum_first.csv"
+
+# 4. --member I with --force re-runs only that member
+"$kb" sweep "$work/s.yaml" --member 3 --force --out "$work/out" > "$work/o3" 2>&1; rc=$?
+check "--member 3 --force exits 0 and says ok" "[ $rc -eq 0 ] && grep -q 'member 3: ok' $work/o3"
+check "--member 2 (invalid) exits 2" "\"$kb\" sweep $work/s.yaml --member 2 --out $work/out > /dev/null 2>&1; [ \$? -eq 2 ]"
+
+# 5. killed mid-way, then resumed: the same summary
+setsid "$kb" sweep "$work/s.yaml" --jobs 1 --out "$work/k" --no-report > /dev/null 2>&1 &
+pid=$!
+for i in $(seq 1 600); do [ -s "$work/k/member-000/member.txt" ] && break; sleep 0.1; done
+kill -TERM -- -"$pid" 2> /dev/null; wait "$pid" 2> /dev/null
+check "the killed sweep left no summary" "[ ! -e $work/k/summary.csv ]"
+done_before=$(ls "$work"/k/member-*/member.txt 2>/dev/null | wc -l)
+"$kb" sweep "$work/s.yaml" --jobs 2 --out "$work/k" --no-report > /dev/null 2> "$work/e4"; rc=$?
+check "resume after kill exits 2 (rc $rc)" "[ $rc -eq 2 ]"
+check "resume after kill skipped what was complete ($done_before member.txt)" "grep -q 'already complete' $work/e4 && ! grep -q ' 0 already complete' $work/e4 && ! grep -q ' 4 to solve here' $work/e4"
+check "resumed summary equals the uninterrupted one" "[ \"\$(strip_wall $work/k/summary.csv)\" = \"\$(strip_wall $work/sum_first.csv)\" ]"
+
+echo "$pass passed, $fail failed"
+[ $fail -eq 0 ]
