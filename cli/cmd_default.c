@@ -95,7 +95,7 @@ static void run_child(const task *t, const kb_study *study, const kb_implant *im
     task_result res;
     memset(&res, 0, sizeof res);
     if (t->is_verify) {
-        kb_verify_options vo = {.quick = 1, .kneebend = t->kneebend};
+        kb_verify_options vo = {.quick = 1, .kneebend = t->kneebend, .implant = imp};
         kb_verify_report rep;
         res.status = kb_verify_run(study, &vo, &rep, &res.err);
         if (res.status == KB_OK) {

@@ -451,12 +451,16 @@ int kb_verify_run(const kb_study *study, const kb_verify_options *opt, kb_verify
 {
     memset(rep, 0, sizeof *rep);
     KB_CALL(check_ef_sphere(study, rep, err));
-    kb_implant *imp = NULL;
-    KB_CALL(kb_implant_create(study, &imp, err));
+    kb_implant *own = NULL;
+    const kb_implant *imp = opt ? opt->implant : NULL;
+    if (!imp) {
+        KB_CALL(kb_implant_create(study, &own, err));
+        imp = own;
+    }
     int rc = check_jacobian(study, imp, rep, err);
     if (rc == KB_OK)
         rc = check_runs(study, imp, opt && opt->quick, opt ? opt->kneebend : NULL, rep, err);
-    kb_implant_destroy(&imp);
+    kb_implant_destroy(&own);
     KB_CALL(rc);
     KB_CALL(check_symmetry(study, rep, err));
     rep->all_passed = 1;

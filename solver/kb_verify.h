@@ -11,6 +11,7 @@
 #include <stdio.h>
 
 #include "kb_error.h"
+#include "kb_geometry.h"
 #include "kb_study.h"
 
 #define KB_VERIFY_MAX 16
@@ -33,11 +34,13 @@ typedef struct kb_verify_report {
  * kneebend (optional): the summary of a knee bend of this study solved
  * already (e.g. by the default job): the convergence and equilibrium checks
  * use it instead of solving again, and the lagged-split comparison (a
- * second solve, reported only) is left out. */
+ * second solve, reported only) is left out. implant (optional): the
+ * study's implant, built already (it is only read). */
 struct kb_cycle_summary;
 typedef struct kb_verify_options {
     int quick;
     const struct kb_cycle_summary *kneebend;
+    const kb_implant *implant;   /* optional: the study's implant built already */
 } kb_verify_options;
 
 /* Runs every check on the study's design (the synthetic knee bend is the
