@@ -1,4 +1,5 @@
-/* cmd_report.c - `kneebench report DIR`: the validation report of a run or a job. */
+/* cmd_report.c - `kneebench report DIR`: the validation report of a run or a
+ * job, or the study report of a sweep directory (one with summary.csv). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -6,6 +7,8 @@
 #include "kb_cli.h"
 #include "kb_log.h"
 #include "kb_report.h"
+#include "kb_report_study.h"
+#include "kb_util.h"
 
 static const char help[] =
     "Usage: kneebench report DIR [--out OUTDIR] [--no-pdf] [--templates TDIR] [--date EPOCH]\n\n"
@@ -17,6 +20,11 @@ static const char help[] =
     "'kneebench run') or a job directory holding several of them, e.g. out/default\n"
     "with kneebend/, sitdown/ and standup/; a job's verify.csv (from 'kneebench verify\n"
     "--out DIR') fills the verification section.\n\n"
+    "A sweep directory (it holds summary.csv, written by 'kneebench sweep') gets the\n"
+    "study report instead, always written into DIR: DIR/study.html, DIR/study_assets/\n"
+    "and DIR/study.pdf (bar charts of the patellar kinematics as in the paper's\n"
+    "Figs. 8-11, a sensitivity table, links to the member runs and the paper's trends;\n"
+    "docs/sweep.md).\n\n"
     "What the report shows: key results against literature targets with PASS/WARN\n"
     "marks and sources; every study parameter with its unit; the load data and its\n"
     "provenance; per cycle the plots (tibial moments against the reference with RMSE,\n"
@@ -100,6 +108,24 @@ int kb_cmd_report(int argc, char **argv, kb_error *err)
                                   argc - optind);
     desc.command_line = command;
     kb_report_result res;
+    char summary[4200];
+    snprintf(summary, sizeof summary, "%s/summary.csv", argv[optind]);
+    if (kb_path_exists(summary)) {
+        if (out)
+            return kb_cli_usage_error(err, "report",
+                                      "--out: the study report of a sweep directory is written "
+                                      "into it (%s)", argv[optind]);
+        KB_CALL(kb_report_study_build(argv[optind], &desc, &res, err));
+        printf("%s\n", res.html_path);
+        if (res.pdf_path[0])
+            printf("%s\n", res.pdf_path);
+        kb_log_info("study report: %d member(s), %d charts, %d PDF pages in %.2f s", res.n_runs,
+                    res.n_plots, res.pdf_pages, res.total_s);
+        if (res.any_synthetic)
+            kb_log_warn("SYNTHETIC loads: the study report shows trends under synthetic loads, "
+                        "not a validation");
+        return KB_OK;
+    }
     KB_CALL(kb_report_build(argv[optind], &desc, out, &res, err));
     printf("%s\n", res.html_path);
     if (res.pdf_path[0])

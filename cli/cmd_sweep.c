@@ -23,7 +23,12 @@
  * MPI (built with -DKB_HAVE_MPI when CMake finds MPI): under mpirun, member
  * i runs on rank i % R (each rank forks --jobs processes, default: the
  * cores divided among the ranks of the node); rank 0 writes summary.csv
- * after all ranks are done. */
+ * after all ranks are done.
+ *
+ * Then (rank 0, unless --no-report, when a member is ok) the study report:
+ * DIR/study.html, DIR/study_assets/, DIR/study.pdf (report/kb_report_study.h).
+ * A failed report is logged and makes the exit code 1 only when the
+ * members themselves all succeeded. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <fcntl.h>
@@ -44,6 +49,7 @@
 #include "kb_geometry.h"
 #include "kb_log.h"
 #include "kb_render.h"
+#include "kb_report_study.h"
 #include "kb_run.h"
 #include "kb_state.h"
 #include "kb_study.h"
@@ -60,17 +66,23 @@ static const char help[] =
     "a step that does not converge) is recorded with its reason and the others go on.\n"
     "Running the same command again resumes: members already solved with the same\n"
     "resolved study are skipped. At the end DIR/summary.csv has one row per member\n"
-    "(member, status, the swept values, the metrics).\n\n"
+    "(member, status, the swept values, the metrics) and, when a member is ok, the study\n"
+    "report: DIR/study.html (+ DIR/study_assets/) and DIR/study.pdf with bar charts of\n"
+    "the peak patellar flexion, spin, tilt and shift against the patella height, one\n"
+    "colour per tendon stiffness (the paper's Figs. 8-11; other keys: against the first\n"
+    "swept key, grouped by the second), a sensitivity table, links to the member runs\n"
+    "and, per trend the paper reports, whether this model reproduces it. Rebuild it\n"
+    "with 'kneebench report DIR'.\n\n"
     "Options:\n"
     "  -j, --jobs N     parallel member processes (default: the number of cores)\n"
     "  -o, --out DIR    study directory (default: the study's outputs.dir, else out/<name>)\n"
     "  -m, --member I   run member I only (0-based; for job arrays); no summary\n"
     "      --render     render every member's videos (off by default)\n"
     "      --force      re-run members that are already complete\n"
-    "      --no-report  no study report (reserved: the study report is not built yet)\n"
+    "      --no-report  do not write the study report\n"
 #ifdef KB_HAVE_MPI
     "\nBuilt with MPI: 'mpirun -n R kneebench sweep STUDY' runs member i on rank i % R;\n"
-    "rank 0 writes the summary.\n"
+    "rank 0 writes the summary and the study report.\n"
 #endif
     "\nExit codes: 0 every member ok; 3 a member did not converge; 2 a member had an\n"
     "invalid value (or bad usage); 1 a member failed otherwise.\n";
@@ -714,7 +726,28 @@ static int sweep_main(sweep_ctx *c, int only, int no_report, kb_error *err)
            "(%.1f s wall)\n  %s\n",
            kb_sweep_base(c->sw)->name, c->n, counts[M_OK], counts[M_NOCONV], counts[M_INVALID],
            counts[M_FAILED], counts[M_PENDING], wall, summary);
-    (void)no_report; /* the study report (issue 6) is not written yet */
+    int report_rc = KB_OK;
+    if (!no_report && counts[M_OK] > 0) {
+        char command[2 * KB_PATH_MAX + 64];
+        snprintf(command, sizeof command, "kneebench sweep %s --out %s", c->study_path, c->dir);
+        kb_report_desc desc = {0};
+        desc.command_line = command;
+        kb_report_result res;
+        kb_error rerr = {0};
+        report_rc = kb_report_study_build(c->dir, &desc, &res, &rerr);
+        if (report_rc == KB_OK) {
+            printf("  %s\n", res.html_path);
+            if (res.pdf_path[0])
+                printf("  %s\n", res.pdf_path);
+            if (res.any_synthetic)
+                kb_log_warn("study report: SYNTHETIC loads: trends under synthetic loads, not a "
+                            "validation");
+        } else {
+            kb_log_error("study report: %s", rerr.message);
+        }
+    } else if (!no_report) {
+        kb_log_warn("no member ok: no study report");
+    }
     if (counts[M_FAILED] || counts[M_PENDING])
         KB_FAIL(err, KB_EFAIL, "sweep: %d of %d members failed (reasons in %s)",
                 counts[M_FAILED] + counts[M_PENDING], c->n, summary);
@@ -724,6 +757,7 @@ static int sweep_main(sweep_ctx *c, int only, int no_report, kb_error *err)
     if (counts[M_NOCONV])
         KB_FAIL(err, KB_ENOCONV, "sweep: %d of %d members did not converge (reasons in %s)",
                 counts[M_NOCONV], c->n, summary);
+    KB_CHECK(err, report_rc == KB_OK, KB_EFAIL, "sweep: the study report failed (see above)");
     return KB_OK;
 }
 

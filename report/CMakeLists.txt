@@ -13,10 +13,12 @@ add_custom_command(
   OUTPUT ${KB_TEMPLATES_C}
   COMMAND ${CMAKE_COMMAND} -DOUT=${KB_TEMPLATES_C}
           -DHTML=${KB_TEMPLATE_DIR}/report.html -DCSS=${KB_TEMPLATE_DIR}/report.css
+          -DSTUDY=${KB_TEMPLATE_DIR}/study.html
           -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_templates.cmake
   DEPENDS ${KB_TEMPLATE_DIR}/report.html ${KB_TEMPLATE_DIR}/report.css
+          ${KB_TEMPLATE_DIR}/study.html
           ${CMAKE_CURRENT_SOURCE_DIR}/embed_templates.cmake
-  COMMENT "Embedding templates/report.html and report.css"
+  COMMENT "Embedding templates/report.html, study.html and report.css"
   VERBATIM)
 
 add_library(kb_report STATIC
@@ -27,6 +29,7 @@ add_library(kb_report STATIC
   kb_report_html.c
   kb_report_pdf.c
   kb_report_plot.c
+  kb_report_study.c
   kb_report_template.c
   kb_report_util.c
   ${KB_TEMPLATES_C}

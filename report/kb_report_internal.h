@@ -112,7 +112,8 @@ extern const char kb__builtin_report_css[];
 #define KB__PLOT_MAX_PANELS 6
 
 /* One line of a panel: n points (x[i], y[i]); a NaN point breaks the line.
- * style: 0 solid, 1 dashed, 2 markers only (dots). */
+ * style: 0 solid, 1 dashed, 2 markers only (dots), 3 a filled box in the
+ * legend only (the key of a bar colour; give n = 0). */
 typedef struct kb__series {
     const double *x, *y;
     int n;
@@ -127,6 +128,17 @@ typedef struct kb__band {
     const char *label;
 } kb__band;
 
+/* Grouped bars (the study report's Figs. 8-11): n_groups categories along
+ * x, labelled group_labels[g] under the axis (group_title, may be NULL, is
+ * the x label), n_bars side by side in each, bar b in palette colour b;
+ * values[g * n_bars + b], NaN = no bar. The y range includes 0. The legend
+ * comes from the panel's series (style 3, n = 0). */
+typedef struct kb__bars {
+    int n_groups, n_bars;
+    const char *const *group_labels;
+    const double *values;
+} kb__bars;
+
 /* One axes box. x_lo/x_hi with fix_x = 1 fix the x range (before ticks);
  * log_y = 1 uses a logarithmic y axis (non-positive values are dropped).
  * note: a line of text under the title (e.g. metrics), may be NULL. */
@@ -138,6 +150,7 @@ typedef struct kb__panel {
     int n_bands;
     int fix_x, log_y, zero_y;   /* zero_y: the y range includes 0 */
     double x_lo, x_hi;
+    const kb__bars *bars;       /* non-NULL: a grouped bar chart (series give the legend) */
 } kb__panel;
 
 /* A figure: panels in a grid of cols columns, drawn at 2x and downsampled to
@@ -319,6 +332,35 @@ int kb__html_write(const kb__doc *d, const char *dir, kb_error *err);
 /* Writes dir/report.pdf (reads the plots and key frames from dir/assets/);
  * *pages receives the page count. */
 int kb__pdf_write(const kb__doc *d, const char *dir, int *pages, kb_error *err);
+
+/* A PDF laid out by a caller (the study report) with the run report's page,
+ * fonts, footer and styles: kb__pdf_render runs body twice (a layout pass
+ * that paints nothing, then the drawing pass), so body must draw the same
+ * content both times and use only the kb__pdfw_* calls. The footer carries
+ * title and created, and the SYNTHETIC line when synthetic. Strings are
+ * the caller's; widths are pt (scaled down to the text width if wider). */
+typedef struct kb__pdfw kb__pdfw;
+typedef struct kb__pdf_doc {
+    const char *path, *font_regular, *font_bold, *title, *created;
+    long long creation_time;
+    int synthetic;
+    void (*body)(kb__pdfw *p, void *ctx);
+    void *ctx;
+} kb__pdf_doc;
+int kb__pdf_render(const kb__pdf_doc *doc, int *pages, kb_error *err);
+void kb__pdfw_title(kb__pdfw *p, const char *title, const char *subtitle);
+void kb__pdfw_heading(kb__pdfw *p, int level, const char *s);
+void kb__pdfw_para(kb__pdfw *p, const char *s, double size, int muted);
+void kb__pdfw_banner(kb__pdfw *p, const char *s, int amber);   /* red, or amber */
+void kb__pdfw_table(kb__pdfw *p, int ncols, const double *width, const char *const *header,
+                    const int *right, double size, const char *const *cells, int nrows);
+/* An image file scaled to the text width, with a caption (aspect h/w used when
+ * the file is not a PNG). */
+void kb__pdfw_figure(kb__pdfw *p, const char *path, double aspect_fallback, const char *caption);
+void kb__pdfw_page_break(kb__pdfw *p);
+
+/* The study template built in from templates/study.html. */
+extern const char kb__builtin_study_html[];
 
 /* Shared wording. The banner follows a "SYNTHETIC LOADS:" lead-in. */
 extern const char kb__synthetic_banner[];

@@ -38,7 +38,7 @@ static const rgb INK = {0.13, 0.13, 0.13}, MUTED = {0.40, 0.40, 0.40}, RULE = {0
 #define MAX_COLS 8
 #define MAX_LINES 64
 
-typedef struct pdf {
+typedef struct kb__pdfw {
     char cell[MAX_COLS][2048];   /* scratch: wrapped table cells */
     char *lines[MAX_COLS][MAX_LINES];
     cairo_surface_t *surface;
@@ -47,7 +47,8 @@ typedef struct pdf {
     int draw;                    /* 0: layout pass, nothing painted */
     int page, pages;
     double y;                    /* top of the next line (pt from the page top) */
-    const kb__doc *d;
+    const kb__doc *d;            /* the run report, or NULL for a custom document: */
+    const kb__pdf_doc *custom;   /* the study report's (kb__pdf_render) */
     const char *dir;
     int rc;
     kb_error *err;
@@ -119,11 +120,12 @@ static void footer(pdf *p)
     cairo_move_to(p->cr, MARGIN_L, PAGE_H - 44);
     cairo_line_to(p->cr, PAGE_W - MARGIN_R, PAGE_H - 44);
     cairo_stroke(p->cr);
-    snprintf(buf, sizeof buf, "%s · %s", kb__report_title(p->d), p->d->created);
+    snprintf(buf, sizeof buf, "%s · %s", p->custom ? p->custom->title : kb__report_title(p->d),
+             p->custom ? p->custom->created : p->d->created);
     show(p, MARGIN_L, PAGE_H - 32, buf);
     snprintf(buf, sizeof buf, "page %d of %d", p->page, p->pages);
     show(p, PAGE_W - MARGIN_R - text_width(p, buf), PAGE_H - 32, buf);
-    if (p->d->any_synthetic) {
+    if (p->custom ? p->custom->synthetic : p->d->any_synthetic) {
         set_font(p, 1, 7.5);
         colour(p, RED);
         const char *s = "SYNTHETIC LOADS - not measured data, not a validation";
@@ -427,13 +429,10 @@ static void image_at(pdf *p, const char *path, int max_px, double x, double y, d
     cairo_surface_destroy(s);
 }
 
-static void figure(pdf *p, const kb__plot_file *pf, int number)
+static void figure_file(pdf *p, const char *path, double aspect_fallback, const char *cap)
 {
-    char path[KB_REPORT_PATH_MAX + 300], cap[400];
-    snprintf(path, sizeof path, "%s/%s", p->dir, pf->rel);
-    double aspect = image_aspect(path, (double)pf->height / pf->width);
+    double aspect = image_aspect(path, aspect_fallback);
     double h = TEXT_W * aspect;
-    snprintf(cap, sizeof cap, "Figure %d. %s", number, pf->caption);
     char buf[8192], *lines[MAX_LINES];
     set_font(p, 0, 7.5);
     int n = wrap(p, cap, TEXT_W, buf, sizeof buf, lines);
@@ -447,6 +446,14 @@ static void figure(pdf *p, const kb__plot_file *pf, int number)
         p->y += 10;
     }
     p->y += 8;
+}
+
+static void figure(pdf *p, const kb__plot_file *pf, int number)
+{
+    char path[KB_REPORT_PATH_MAX + 300], cap[400];
+    snprintf(path, sizeof path, "%s/%s", p->dir, pf->rel);
+    snprintf(cap, sizeof cap, "Figure %d. %s", number, pf->caption);
+    figure_file(p, path, (double)pf->height / pf->width, cap);
 }
 
 /* Key frames two per row, each with a caption (in place of the videos). */
@@ -890,14 +897,15 @@ static int run_pass(pdf *p, const char *path, kb_error *err)
              "%s: cannot create the PDF: %s", path ? path : "(layout)",
              cairo_status_to_string(cairo_surface_status(p->surface)));
     cairo_pdf_surface_restrict_to_version(p->surface, CAIRO_PDF_VERSION_1_5);
-    time_t t = (time_t)p->d->r->creation_time;
+    time_t t = (time_t)(p->custom ? p->custom->creation_time : p->d->r->creation_time);
     struct tm tm;
     char date[40];
     gmtime_r(&t, &tm);
     strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%SZ", &tm);
     cairo_pdf_surface_set_metadata(p->surface, CAIRO_PDF_METADATA_CREATE_DATE, date);
     cairo_pdf_surface_set_metadata(p->surface, CAIRO_PDF_METADATA_MOD_DATE, date);
-    cairo_pdf_surface_set_metadata(p->surface, CAIRO_PDF_METADATA_TITLE, kb__report_title(p->d));
+    cairo_pdf_surface_set_metadata(p->surface, CAIRO_PDF_METADATA_TITLE,
+                                   p->custom ? p->custom->title : kb__report_title(p->d));
     cairo_pdf_surface_set_metadata(p->surface, CAIRO_PDF_METADATA_CREATOR, "kneebench report");
     p->cr = cairo_create(p->surface);
     cairo_font_options_t *fo = cairo_font_options_create();
@@ -905,7 +913,15 @@ static int run_pass(pdf *p, const char *path, kb_error *err)
     cairo_font_options_set_hint_style(fo, CAIRO_HINT_STYLE_NONE);
     cairo_set_font_options(p->cr, fo);
     cairo_font_options_destroy(fo);
-    document(p);
+    if (p->custom) {
+        p->page = 1;
+        p->y = MARGIN_T;
+        p->custom->body(p, p->custom->ctx);
+        footer(p);
+        cairo_show_page(p->cr);
+    } else {
+        document(p);
+    }
     cairo_status_t cs = cairo_status(p->cr);
     cairo_destroy(p->cr);
     p->cr = NULL;
@@ -949,3 +965,82 @@ done:
     kb_free(p);
     return rc;
 }
+
+/* ------------------------------------------------------------ custom documents */
+
+int kb__pdf_render(const kb__pdf_doc *doc, int *pages, kb_error *err)
+{
+    pdf *p = kb_calloc(1, sizeof *p);
+    KB_CHECK(err, p != NULL, KB_EFAIL, "report: out of memory");
+    p->custom = doc;
+    p->err = err;
+    int rc = KB_OK;
+    KB_CALL_GOTO(rc, done, load_face(doc->font_regular, &p->face[0], err));
+    KB_CALL_GOTO(rc, done, load_face(doc->font_bold, &p->face[1], err));
+    p->draw = 0;
+    KB_CALL_GOTO(rc, done, run_pass(p, NULL, err));
+    p->pages = p->page;
+    p->draw = 1;
+    KB_CALL_GOTO(rc, done, run_pass(p, doc->path, err));
+    if (p->page != p->pages)
+        KB_CALL_GOTO(rc, done, kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
+                                            "%s: layout gave %d pages, drawing %d", doc->path,
+                                            p->pages, p->page));
+    *pages = p->pages;
+done:
+    for (int i = 0; i < 2; i++)
+        if (p->face[i])
+            cairo_font_face_destroy(p->face[i]);
+    kb_free(p);
+    return rc;
+}
+
+void kb__pdfw_title(kb__pdfw *p, const char *title, const char *subtitle)
+{
+    set_font(p, 1, 19);
+    colour(p, INK);
+    char buf[8192], *lines[MAX_LINES];
+    int n = wrap(p, title, TEXT_W, buf, sizeof buf, lines);
+    for (int i = 0; i < n; i++) {
+        show(p, MARGIN_L, p->y + 19, lines[i]);
+        p->y += 25;
+    }
+    if (subtitle)
+        para(p, subtitle, 9, 0, MUTED, 0);
+}
+
+void kb__pdfw_heading(kb__pdfw *p, int level, const char *s) { heading(p, level, s); }
+
+void kb__pdfw_para(kb__pdfw *p, const char *s, double size, int muted)
+{
+    para(p, s, size, 0, muted ? MUTED : INK, 0);
+}
+
+void kb__pdfw_banner(kb__pdfw *p, const char *s, int amber)
+{
+    banner(p, s, amber ? AMBER : RED, amber ? 9 : 10);
+}
+
+void kb__pdfw_table(kb__pdfw *p, int ncols, const double *width, const char *const *header,
+                    const int *right, double size, const char *const *cells, int nrows)
+{
+    table t = {0};
+    t.ncols = ncols < MAX_COLS ? ncols : MAX_COLS;
+    double total = 0;
+    for (int c = 0; c < t.ncols; c++)
+        total += width[c];
+    for (int c = 0; c < t.ncols; c++) {
+        t.width[c] = width[c] * (total > TEXT_W ? TEXT_W / total : 1.0);
+        t.header[c] = header ? header[c] : NULL;
+        t.right[c] = right ? right[c] : 0;
+    }
+    t.size = size;
+    table_draw(p, &t, cells, nrows, NULL, 0);
+}
+
+void kb__pdfw_figure(kb__pdfw *p, const char *path, double aspect_fallback, const char *caption)
+{
+    figure_file(p, path, aspect_fallback, caption);
+}
+
+void kb__pdfw_page_break(kb__pdfw *p) { page_break(p); }

@@ -98,6 +98,17 @@ static void data_range(const kb__panel *p, double *xlo, double *xhi, double *ylo
         *ylo = fmin(*ylo, 0.0);
         *yhi = fmax(*yhi, 0.0);
     }
+    if (p->bars) {
+        for (int i = 0; i < p->bars->n_groups * p->bars->n_bars; i++)
+            if (isfinite(p->bars->values[i])) {
+                *ylo = fmin(*ylo, p->bars->values[i]);
+                *yhi = fmax(*yhi, p->bars->values[i]);
+            }
+        *ylo = fmin(*ylo, 0.0);
+        *yhi = fmax(*yhi, 0.0);
+        *xlo = -0.5;
+        *xhi = p->bars->n_groups - 0.5;
+    }
     if (!isfinite(*xlo)) { *xlo = 0; *xhi = 1; }
     if (!isfinite(*ylo)) { *ylo = p->log_y ? 1e-3 : 0; *yhi = 1; }
 }
@@ -146,6 +157,11 @@ static int legend(kb__plotter *pl, kb_cv_image *img, const kb__panel *p, double 
                 double r[8] = {cx, my - 5.0 * SCALE, cx + sample, my - 5.0 * SCALE,
                                cx + sample, my + 5.0 * SCALE, cx, my + 5.0 * SCALE};
                 kb_cv_polygon_fill(img, r, 4, band_colour, 0.25);
+            } else if (se->style == 3) {
+                double r[8] = {cx + 6.0 * SCALE, my - 6.0 * SCALE, cx + sample - 6.0 * SCALE,
+                               my - 6.0 * SCALE, cx + sample - 6.0 * SCALE, my + 6.0 * SCALE,
+                               cx + 6.0 * SCALE, my + 6.0 * SCALE};
+                kb_cv_polygon_fill(img, r, 4, kb__palette(se->colour), 1.0);
             } else if (se->style == 2) {
                 kb_cv_circle(img, cx + sample / 2, my, 2.5 * SCALE, kb__palette(se->colour), -1);
             } else {
@@ -197,6 +213,32 @@ static void draw_series(kb_cv_image *img, const kb__panel *p, const axes *a, con
     }
 }
 
+/* The bars of a grouped bar chart and the group labels under the axis. */
+static int draw_bars(kb__plotter *pl, kb_cv_image *img, const kb__bars *b, const axes *a, int h_tick,
+                     kb_error *err)
+{
+    const double width = 0.8 / (b->n_bars > 0 ? b->n_bars : 1); /* 80 % of a group is bars */
+    double base = map_y(a, a->yt.lo > 0 ? a->yt.lo : a->yt.hi < 0 ? a->yt.hi : 0.0);
+    for (int g = 0; g < b->n_groups; g++) {
+        for (int k = 0; k < b->n_bars; k++) {
+            double v = b->values[g * b->n_bars + k];
+            if (!isfinite(v))
+                continue;
+            double x0 = map_x(a, g - 0.4 + k * width), x1 = map_x(a, g - 0.4 + (k + 1) * width);
+            double top = map_y(a, v), lo = fmin(top, base), hi = fmax(top, base);
+            if (hi - lo < 1.0 * SCALE) /* a zero bar stays visible as a line */
+                hi = lo + 1.0 * SCALE;
+            double r[8] = {x0 + 0.5 * SCALE, lo, x1 - 0.5 * SCALE, lo,
+                           x1 - 0.5 * SCALE, hi, x0 + 0.5 * SCALE, hi};
+            kb_cv_polygon_fill(img, r, 4, kb__palette(k), 1.0);
+        }
+        if (b->group_labels && b->group_labels[g])
+            KB_CALL(text(pl, img, b->group_labels[g], map_x(a, g), a->y1 + 4.0 * SCALE, h_tick, ink,
+                         KB_CV_CENTER_TOP, 0, err));
+    }
+    return KB_OK;
+}
+
 static int draw_panel(kb__plotter *pl, kb_cv_image *img, const kb__panel *p, double cx0, double cy0,
                       double cx1, double cy1, kb_error *err)
 {
@@ -222,6 +264,11 @@ static int draw_panel(kb__plotter *pl, kb_cv_image *img, const kb__panel *p, dou
     if (p->fix_x) { /* a fixed range is the axis, not rounded outwards */
         a.xt.lo = p->x_lo;
         a.xt.hi = p->x_hi;
+    }
+    if (p->bars) { /* categories: one unit per group */
+        a.xt.lo = xlo;
+        a.xt.hi = xhi;
+        a.xt.n = 0;
     }
     if (p->log_y)
         kb__log_ticks(ylo, yhi, &a.yt);
@@ -269,6 +316,8 @@ static int draw_panel(kb__plotter *pl, kb_cv_image *img, const kb__panel *p, dou
     }
     for (int s = 0; s < p->n_series; s++)
         draw_series(img, p, &a, &p->series[s]);
+    if (p->bars)
+        KB_CALL(draw_bars(pl, img, p->bars, &a, h_tick, err));
     kb_cv_rect(img, a.x0, a.y0, a.x1, a.y1, frame, 1.0 * SCALE);
     if (p->xlabel)
         KB_CALL(text(pl, img, p->xlabel, (a.x0 + a.x1) / 2, cy1 - pad, h_label, ink,

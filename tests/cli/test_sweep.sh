@@ -4,7 +4,9 @@
 # knee bend. summary.csv rows and columns, the invalid members failing alone
 # with file:line, summary numbers equal to the members' state (through
 # timeseries.csv, written from the same rows), resume skipping completed
-# members, resume after the sweep was killed mid-way, --member I.
+# members, resume after the sweep was killed mid-way, --member I; the study
+# report (study.html well-formed and self-contained, trend sentences,
+# SYNTHETIC, study.pdf sections), `kneebench report DIR` and --no-report.
 # With a third argument `mpi`: the MPI path with 2 ranks gives the summary
 # of --jobs 2 (exit 77 = skipped when mpirun or the MPI build is absent).
 # Usage: test_sweep.sh KNEEBENCH SOURCE_DIR [mpi]
@@ -90,6 +92,55 @@ check "every member has member.txt; solved ones their run directory" \
   "[ -s $work/out/member-002/member.txt ] && [ -s $work/out/member-000/kneebend/state.h5 ] && [ -s $work/out/member-004/kneebend/timeseries.csv ]"
 check "progress bar with members done and failed" "grep -q 'sweep members' $work/e && grep -q 'failed' $work/e"
 
+# 1b. the study report (docs/sweep.md): HTML well-formed and self-contained,
+# the paper's trends, SYNTHETIC on every page, the PDF's sections
+st="$work/out/study.html"
+check "sweep wrote study.html, study_assets/ and study.pdf and printed them" \
+  "[ -s $st ] && [ -s $work/out/study.pdf ] && [ -s $work/out/study_assets/report.css ] && grep -q 'study.html' $work/o && grep -q 'study.pdf' $work/o"
+if command -v xmllint > /dev/null; then
+  check "study.html parses as XML" "xmllint --noout $st"
+fi
+python3 - "$st" > "$work/refs" 2>&1 <<'PYEOF'
+import os, re, sys
+html = open(sys.argv[1]).read(); base = os.path.dirname(sys.argv[1]); bad = 0; n = 0
+for ref in re.findall(r'(?:src|href)="([^"]*)"', html):
+    n += 1
+    if '://' in ref or ref.startswith('/'):
+        print('not local:', ref); bad += 1; continue
+    path = ref.split('#')[0]
+    if path and not os.path.exists(os.path.join(base, path)):
+        print('missing:', ref); bad += 1
+print('refs', n, 'bad', bad)
+PYEOF
+check "study.html references only existing local files ($(tail -1 $work/refs))" "grep -q 'bad 0' $work/refs && ! grep -q 'refs 0 ' $work/refs"
+check "study.html links the member runs" "grep -q 'href=\"member-000/kneebend/\"' $st && grep -q 'href=\"member-004/kneebend/\"' $st"
+check "study.html has the four bar charts" "[ \$(ls $work/out/study_assets/*.png | wc -l) -eq 4 ] && grep -q 'study_assets/peak_patella_spin_deg.png' $st"
+check "study.html: a sentence per paper trend" \
+  "[ \$(grep -c -E '(Reproduced|Not reproduced|Not assessable): the paper reports' $st) -eq 6 ]"
+check "study.html: the central-patella trend is not assessable (heights -4, 4 only)" \
+  "grep -q 'Not assessable: the paper reports that tilt and shift are smallest for a central patella' $st"
+check "study.html says SYNTHETIC" "grep -q 'SYNTHETIC LOADS:' $st"
+check "study.html calls nothing a validation" \
+  "[ \$(grep -o -i 'validation' $st | wc -l) -eq \$(grep -o -i 'not a validation' $st | wc -l) ]"
+if command -v pdftotext > /dev/null; then
+  pdftotext "$work/out/study.pdf" "$work/study.txt"
+  pdftotext -f 1 -l 1 "$work/out/study.pdf" "$work/study1.txt"
+  miss=""
+  for sec in "1 Swept parameters" "2 Patellar kinematics" "3 Sensitivity" "4 Trends of the paper" "5 Member runs" "6 Reproducibility"; do
+    grep -q "$sec" "$work/study.txt" || miss="$miss '$sec'"
+  done
+  check "study.pdf has the section titles (missing:$miss)" "[ -z \"$miss\" ]"
+  check "study.pdf says SYNTHETIC on page 1" "grep -q 'SYNTHETIC LOADS' $work/study1.txt"
+  tr -s '\n ' '  ' < "$work/study.txt" > "$work/study1line.txt" # lines joined: wrapped phrases
+  check "study.pdf calls nothing a validation" \
+    "[ \$(grep -o -i 'validation' $work/study1line.txt | wc -l) -eq \$(grep -o -i 'not a validation' $work/study1line.txt | wc -l) ]"
+fi
+rm -f "$st"
+"$kb" report "$work/out" > "$work/or" 2>&1; rc=$?
+check "kneebench report on a sweep directory rebuilds the study report (rc $rc)" "[ $rc -eq 0 ] && [ -s $st ] && grep -q 'study.pdf' $work/or"
+"$kb" report "$work/out" --out "$work" > /dev/null 2>&1; rc=$?
+check "kneebench report SWEEP --out is a usage error (rc $rc)" "[ $rc -eq 2 ]"
+
 # 2. summary numbers equal the members' state (timeseries.csv has the same rows)
 python3 - "$sum" "$work/out" > "$work/cmp" 2>&1 <<'EOF'
 import csv, sys
@@ -141,6 +192,7 @@ done_before=$(ls "$work"/k/member-*/member.txt 2>/dev/null | wc -l)
 "$kb" sweep "$work/s.yaml" --jobs 2 --out "$work/k" --no-report > /dev/null 2> "$work/e4"; rc=$?
 check "resume after kill exits 2 (rc $rc)" "[ $rc -eq 2 ]"
 check "resume after kill skipped what was complete ($done_before member.txt)" "grep -q 'already complete' $work/e4 && ! grep -q ' 0 already complete' $work/e4 && ! grep -q ' 4 to solve here' $work/e4"
+check "--no-report: no study report" "[ ! -e $work/k/study.html ] && [ ! -e $work/k/study.pdf ]"
 check "resumed summary equals the uninterrupted one" "[ \"\$(strip_wall $work/k/summary.csv)\" = \"\$(strip_wall $work/sum_first.csv)\" ]"
 
 echo "$pass passed, $fail failed"
