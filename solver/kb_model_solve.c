@@ -18,6 +18,9 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
 {
     *out = NULL;
     KB_CHECK(err, implant && implant->femur_distance, KB_EFAIL, "internal: implant has no distance field");
+    KB_CHECK(err, study->solver.mode == KB_MODE_RIGID, KB_EINPUT,
+             "solver.mode: value 'deformable': the deformable insert is not coupled to the knee "
+             "model yet (docs/deformable.md); expected 'rigid'");
     KB_CHECK(err, !with_patella || implant->patella_surface.n > 0, KB_EINPUT,
              "the patella model needs a patellar button mesh");
     kb_model *m = kb_calloc(1, sizeof *m);
