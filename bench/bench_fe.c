@@ -53,19 +53,20 @@ static int sphere_distance(void *ctx, const double x[3], double *phi, double g[3
     return 1;
 }
 
-/* Hertz: quarter block [0, L]^2 x [-L, 0], fine zone [0, 1.3] mm cut into
- * `pieces` elements, sphere pressed 0.05 mm (a = 1 mm). */
+/* Hertz: quarter block [0, L]^2 x [-L, 0]; refinement level k scales every
+ * element size by 1/k (fine zone [0, 1.3] mm at 0.65/k, growth 2.56^(1/k),
+ * largest 80/k mm); sphere pressed 0.05 mm (a = 1 mm). */
 static int hertz(void)
 {
     printf("bench_fe --hertz: rigid sphere R 20 mm, E 600 MPa, nu 0.45, indentation 0.05 mm "
-           "(a = 1 mm), quarter block 120 mm, growth 1.6\n");
-    printf("%8s %10s %10s %12s %9s %12s %9s %12s %8s\n", "h/a", "unknowns", "F (N)", "Hertz F (N)",
-           "F err %", "p0 (MPa)", "p err %", "dF/dd err %", "solve s");
-    int pieces[] = {3, 4, 6, 8};
-    for (int k = 0; k < 4; k++) {
+           "(a = 1 mm), quarter block 120 mm, uniform refinement of a graded mesh\n");
+    printf("%6s %8s %10s %10s %12s %9s %10s %9s %12s %9s %8s\n", "level", "h/a", "unknowns", "F (N)",
+           "Hertz F (N)", "F err %", "p0 (MPa)", "p err %", "dF/dd err %", "setup s", "solve s");
+    double levels[] = {1.0, 1.5, 2.0, 3.0, 4.0};
+    for (int k = 0; k < 5; k++) {
         kb_error err = {0};
-        double L = 120, h = 1.3 / pieces[k];
-        kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, 40, 1.6}, {0, L, 0, 1.3, h, 40, 1.6}, {-L, 0, -1.3, 0, h, 40, 1.6}};
+        double L = 120, h = 0.65 / levels[k], g = pow(2.56, 1.0 / levels[k]), hc = 80.0 / levels[k];
+        kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, hc, g}, {0, L, 0, 1.3, h, hc, g}, {-L, 0, -1.3, 0, h, hc, g}};
         kb_fe_mesh m;
         if (kb_fe_mesh_block(ax, &m, &err) != KB_OK)
             return 1;
@@ -80,16 +81,18 @@ static int hertz(void)
         kb_fe_options_default(&o);
         o.friction = 0.0;
         kb_fe *fe = NULL;
+        double t0 = kb_now();
         if (kb_fe_create(&m, &mat, &o, &fe, &err) != KB_OK) {
             fprintf(stderr, "bench_fe: %s\n", err.message);
             kb_fe_mesh_free(&m);
             return 1;
         }
+        double tc = kb_now() - t0;
         double R = 20.0, delta = 0.05;
         sphere sp = {R};
         kb_fe_indenter ind = {sphere_distance, &sp, 1, {1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, R - delta}};
         kb_fe_result res;
-        double t0 = kb_now();
+        t0 = kb_now();
         kb_fe_solve(fe, &ind, &res, &err);
         double ts = kb_now() - t0;
         kb_fe_stats st;
@@ -98,14 +101,15 @@ static int hertz(void)
         double F = -4.0 * res.force_N[2];
         double p0 = pow(6.0 * F * Es * Es / (M_PI * M_PI * M_PI * R * R), 1.0 / 3.0);
         double kH = 2.0 * Es * sqrt(R * delta), kF = 4.0 * res.dwrench[2 * 6 + 2];
-        printf("%8.3f %10ld %10.3f %12.3f %+9.2f %12.3f %+9.2f %+12.2f %8.3f\n", h, st.unknowns, F, FH,
-               100 * (F / FH - 1), res.peak_pressure_MPa, 100 * (res.peak_pressure_MPa / p0 - 1),
-               100 * (kF / kH - 1), ts);
+        printf("%6.1f %8.3f %10ld %10.3f %12.3f %+9.2f %10.3f %+9.2f %+12.2f %9.2f %8.3f\n", levels[k], h,
+               st.unknowns, F, FH, 100 * (F / FH - 1), res.peak_pressure_MPa,
+               100 * (res.peak_pressure_MPa / p0 - 1), 100 * (kF / kH - 1), tc, ts);
         kb_fe_destroy(&fe);
         kb_fe_mesh_free(&m);
     }
     printf("(p err: peak nodal pressure against the Hertz p0 of the computed force; dF/dd: the "
-           "solver's wrench derivative against Hertz 2 E* a)\n");
+           "solver's wrench derivative against Hertz 2 E* a; the 120 mm block stiffens the "
+           "half-space by about 0.3 %%)\n");
     return 0;
 }
 
@@ -153,9 +157,9 @@ static double resid(const kb_fe_result *res, const double target[3], const doubl
  * force on the insert is target (what the knee model's tibia force balance
  * does, here with nothing else acting). */
 static int find_pose(kb_fe *fe, const kb_implant *imp, const double R[9], double t[3],
-                     const double target[3], kb_fe_result *res, int *solves, kb_error *err)
+                     const double anchor[3], const double target[3], kb_fe_result *res, int *solves,
+                     kb_error *err)
 {
-    double anchor[3] = {t[0], t[1], t[2]};
     KB_CALL(solve_at(fe, imp, R, t, res, solves, err));
     for (int it = 0; it < 40; it++) {
         if (res->reason != KB_FE_CONVERGED)
@@ -318,6 +322,7 @@ int main(int argc, char **argv)
     int max_contact = 0, max_plastic = 0;
     double tv[3] = {0, 0, 0.002}, indentation = 0.03, t_fields = 0.0;
     int resolves = 0;
+    double t_prev[2][3] = {{0, 0, 0}, {0, 0, 0}};
     double t_loop = kb_now();
     kb_progress pr;
     kb_progress_begin(&pr, "FE knee bend", (size_t)steps);
@@ -330,10 +335,14 @@ int main(int argc, char **argv)
         double target[3] = {0, 0, -L};
         kb_fe_result res;
         int solves = 0;
-        double tp[3];
+        double tp[3], anchor[3];
         predict(imp, R, indentation, tp);
+        memcpy(anchor, tp, sizeof tp);
+        if (i >= 2) /* linear extrapolation of the last two converged steps */
+            for (int k = 0; k < 3; k++)
+                tp[k] = 2.0 * t_prev[0][k] - t_prev[1][k];
         memcpy(tv, tp, sizeof tp);
-        int rc = find_pose(fe, imp, R, tv, target, &res, &solves, &err);
+        int rc = find_pose(fe, imp, R, tv, anchor, target, &res, &solves, &err);
         /* exact yield check of the converged step; new yielding: solve the step again */
         for (int v = 0; v < 4 && rc == KB_OK && !elastic; v++) {
             int changed = 0;
@@ -344,7 +353,7 @@ int main(int argc, char **argv)
             if (!changed)
                 break;
             resolves++;
-            rc = find_pose(fe, imp, R, tv, target, &res, &solves, &err);
+            rc = find_pose(fe, imp, R, tv, anchor, target, &res, &solves, &err);
         }
         if (i == fd_step)
             fd_check(fe, imp, R, tv);
@@ -352,6 +361,8 @@ int main(int argc, char **argv)
             double q[3];
             predict(imp, R, 0.0, q);
             indentation = tv[2] - q[2];
+            memcpy(t_prev[1], t_prev[0], sizeof t_prev[0]);
+            memcpy(t_prev[0], tv, sizeof tv);
         }
         total_solves += solves;
         if (solves > max_solves)
@@ -450,7 +461,10 @@ int main(int argc, char **argv)
             kb_fe_result ra, rb;
             int n1 = 0;
             double target[3] = {0, 0, -peak_load};
-            if (ok && find_pose(a, imp, R, tt, target, &ra, &n1, &err) == KB_OK) {
+            double anc[3];
+            predict(imp, R, 0.03, anc);
+            memcpy(tt, anc, sizeof anc);
+            if (ok && find_pose(a, imp, R, tt, anc, target, &ra, &n1, &err) == KB_OK) {
                 kb_fe_indenter ind;
                 kb_fe_femur_indenter(imp, R, tt, &ind);
                 double ta = kb_now();

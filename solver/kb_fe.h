@@ -19,7 +19,8 @@
  *    the point and element kernels (exposed for tests and for callers that
  *    assemble their own systems).
  *  - kb_fe: the solver (opaque). kb_fe_create / kb_fe_solve (one indenter
- *    pose) / kb_fe_fields / kb_fe_commit (accept the step: plastic history,
+ *    pose) / kb_fe_validate (exact yield check of a converged step) /
+ *    kb_fe_fields_get / kb_fe_commit (accept the step: plastic history,
  *    friction reference) / kb_fe_destroy(&fe).
  *
  * The solve is displacement driven: given the rigid indenter's pose, it finds
@@ -296,14 +297,15 @@ typedef struct kb_fe_stats {
     long factor_nonzeros;          /* of the sparse Cholesky factor */
     long sparse_factorizations;    /* CHOLMOD numeric factorizations */
     long sparse_solves;            /* right-hand sides solved with the sparse factor */
-    long compliance_nodes;         /* nodes whose compliance columns are cached */
+    long compliance_nodes;         /* nodes with compliance columns (all contact nodes in the
+                                      dense-surface mode, plus yielding volume nodes) */
     long dense_factorizations;     /* LU of the condensed Jacobian */
     long dense_reuses;             /* Newton (chord) steps with an earlier LU of the same blocks */
     long newton_iterations;
     long solves;                   /* kb_fe_solve calls */
     long commits;
     long max_working_set;          /* largest condensed system (blocks of 3) */
-    long yield_checks;             /* full-field yield checks done in solves */
+    long yield_checks;             /* full-field yield checks (solves, validate, commit) */
     long yield_checks_skipped;     /* skipped by the pressure screen or as unchanged */
     long commit_corrections;       /* commits that found new yielding and re-solved */
     double t_setup_s;              /* mesh check, assembly, symbolic + numeric factorization */
@@ -320,12 +322,15 @@ typedef struct kb_fe_stats {
 typedef struct kb_fe kb_fe;
 
 /* Creates a solver for a mesh (copied: the caller may free it afterwards)
- * and a material: checks the mesh (positive element Jacobians, at least one
- * held component), assembles the elastic stiffness of the free components,
- * analyses (METIS/AMD) and factorizes it with CHOLMOD once. options NULL =
- * kb_fe_options_default. Fails with KB_EINPUT for a bad mesh or material,
- * KB_EFAIL when out of memory or when the stiffness is not positive definite
- * (a mesh that is not held enough). */
+ * and a material: checks the mesh (positive element Jacobians, some held and
+ * some free components, contact faces), assembles the elastic stiffness of
+ * the free components with the contact nodes' components last, analyses
+ * (METIS for the volume, the surface kept last) and factorizes it with
+ * CHOLMOD once, and inverts the factor's trailing block (the surface Schur
+ * complement) into the dense surface compliance. The default insert: ~12 s,
+ * 1.3 GB (docs/deformable.md). options NULL = kb_fe_options_default. Fails
+ * with KB_EINPUT for a bad mesh, material or options, KB_EFAIL when out of
+ * memory or when the stiffness is not positive definite. */
 int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material,
                  const kb_fe_options *options, kb_fe **out, kb_error *err);
 
@@ -370,8 +375,11 @@ typedef struct kb_fe_fields {
     const double *eqps;            /* n_elements, largest equivalent plastic strain */
 } kb_fe_fields;
 
-/* Computes the fields of the last solve (one sparse solve for the
- * displacement, then stresses from the return mapping at every point). */
+/* Computes the fields of the last solve: the displacement (the surface from
+ * the compliance, the volume by one back substitution; one sparse solve when
+ * yielding nodes load the volume), then the stresses and plastic strains of
+ * the return mapping at every point from the committed history (~47 ms for
+ * the default insert). */
 int kb_fe_fields_get(kb_fe *fe, kb_fe_fields *out, kb_error *err);
 
 /* Accepts the last solve as a converged load step: the plastic history of

@@ -12,13 +12,16 @@
  *    u0 the displacement of the committed plastic strain (eigenstrain) and
  *    gamma the plastic correction force of the yielding elements. So the
  *    Newton system lives on the blocks only, with the compliance C = K^-1
- *    restricted to them (a dense matrix; its columns are computed once per
- *    node with multi-right-hand-side sparse solves and cached).
- *  - Compliance storage: for every surface (candidate) node whose columns are
- *    known, ccol[k] holds C(all candidate rows, the node's 3 components),
- *    column-major (3 columns of 3m). For a plastic node inside the volume,
- *    vcol[v] holds C(candidate rows, its 3 components) and Cvv the
- *    compliance among all such volume nodes.
+ *    restricted to them (dense).
+ *  - Surface compliance: the candidates' components are numbered last and
+ *    the volume ones ordered by METIS, so the trailing block of the
+ *    supernodal factor is the Cholesky factor of the surface Schur
+ *    complement S; C_surface = S^-1 (LAPACK dpotri) is kept dense (Cdense)
+ *    and ccol[k] points at candidate k's 3 columns (C over all 3m candidate
+ *    slots, column-major). Meshes whose surface would not fit fall back to
+ *    columns computed on demand by sparse solves. For a plastic node inside
+ *    the volume, vcol[v] holds C(candidate rows, its 3 components) and Cvv
+ *    the compliance among all such volume nodes (sparse solves).
  */
 #ifndef KB_FE_INTERNAL_H
 #define KB_FE_INTERNAL_H
@@ -164,7 +167,7 @@ struct kb_fe {
     int lu_this_solve;          /* the LU was made during the current solve */
 
     /* last solve */
-    int solved, solved_reason;
+    int solved, solved_reason, last_failed;
     kb_fe_indenter ind;         /* pose of the last solve */
     kb__fe_contact_eval *ce;    /* cap_b */
     double *gam;                /* 3 nb: plastic correction forces of plastic blocks */

@@ -1,7 +1,8 @@
 /* kb_fe_solve.c - the condensed Newton solve of one indenter pose: working
- * set of contact and plastic blocks, dense Jacobian on the blocks (LU, or
- * GMRES preconditioned by an earlier LU), line search, enlargement rounds
- * (new penetrations, new yielding elements) and the wrench derivative. */
+ * set of contact and plastic blocks, tangent predictor, dense Jacobian on the
+ * blocks (fresh LU, or chord steps with the previous converged LU), line
+ * search, enlargement rounds (new penetrations, new yielding elements), the
+ * wrench derivative; then validation, commit and the fields. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -490,7 +491,7 @@ static int derivative_solve(kb_fe *fe, const double *B, double *X)
             double bn = 0.0, rn = 0.0;
             for (int k = 0; k < 6 * N; k++)
                 bn = fmax(bn, fabs(B[k]));
-            for (int it = 0; it < 3 && info == 0; it++) {
+            for (int it = 0; it < 5 && info == 0; it++) {
                 /* R = B - J X */
                 const double one = 1.0, mone = -1.0;
                 memcpy(Rr, B, sizeof(double) * 6 * (size_t)N);
@@ -498,7 +499,7 @@ static int derivative_solve(kb_fe *fe, const double *B, double *X)
                 rn = 0.0;
                 for (int k = 0; k < 6 * N; k++)
                     rn = fmax(rn, fabs(Rr[k]));
-                if (rn <= 1e-11 * bn)
+                if (rn <= 1e-10 * bn)
                     break;
                 dgetrs_("N", &N, &six, fe->LU, &ld, fe->ipiv, Rr, &N, &info);
                 for (int k = 0; k < 6 * N; k++)
@@ -506,13 +507,12 @@ static int derivative_solve(kb_fe *fe, const double *B, double *X)
             }
             kb_free(Rr);
             fe->stats.t_dense_s += kb_now() - t0;
-            if (info == 0 && rn <= 1e-11 * bn) {
+            if (info == 0 && rn <= 1e-10 * bn) {
                 fe->stats.dense_reuses++;
                 return 0;
             }
         }
     }
-    { static long dn = 0, dt = 0; dn++; if (fe->lu_this_solve) dt++; if (dn % 1000 == 0) fprintf(stderr, "deriv fresh LU %ld (lu this solve %ld)\n", dn, dt); }
     return dense_solve(fe, B, X, 6, 0);
 }
 
@@ -959,8 +959,6 @@ static int newton(kb_fe *fe, const kb_fe_indenter *ind, solve_ws *w, int *iters,
         fe->stats.newton_iterations++;
         /* modified Newton: keep an LU of these blocks while it contracts well */
         int chord = fe->lu_nb == fe->nb && fe->lu_N == N && !fe->lu_stale;
-        { static long cs = 0, cst = 0, cn = 0; if (!chord) { if (fe->lu_stale && fe->lu_nb == fe->nb) cst++; else cs++; } cn++;
-          if (cn % 3000 == 0) fprintf(stderr, "newton: set change %ld stale %ld of %ld\n", cs, cst, cn); }
         if (!chord) {
             double t0 = kb_now();
             assemble_jacobian(fe, &pm);
@@ -1002,6 +1000,21 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
     double rfinal = 0.0, max_pen = 0.0;
 
     fe->lu_this_solve = 0;
+    if (fe->last_failed) {
+        /* do not start from a diverged iterate: contact forces off, plastic
+         * blocks at the last exact displacements, no predictor, no chord LU */
+        for (int b = 0; b < fe->nb; b++) {
+            if (fe->blocks[b].type == KB__FE_CONTACT)
+                memset(fe->z + 3 * b, 0, 3 * sizeof(double));
+            else if (fe->blocks[b].cand >= 0)
+                memcpy(fe->z + 3 * b, fe->u_cand + 3 * (size_t)fe->blocks[b].cand, 3 * sizeof(double));
+            else
+                u0_of_node(fe, fe->blocks[b].node, fe->z + 3 * b);
+        }
+        fe->dz_version = -1;
+        fe->lu_nb = fe->lu_N = 0;
+        fe->last_failed = 0;
+    }
     /* tangent predictor from the last solve: z += dz/dq dq, dq the twist
      * from that pose to this one (x' = dR x + dt, dR = R1 R0^T) */
     if (fe->dzdq && fe->dz_version == fe->block_version && fe->dz_nb == fe->nb && fe->nb > 0) {
@@ -1221,6 +1234,7 @@ int kb_fe_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_erro
                                           : kb__fe_newton_solve(fe, ind, res, err);
     fe->solved = rc == KB_OK;
     fe->solved_reason = res->reason;
+    fe->last_failed = rc != KB_OK || res->reason != KB_FE_CONVERGED;
     fe->stats.solves++;
     fe->stats.t_solve_s += kb_now() - t0;
     if (fe->nb > fe->stats.max_working_set)

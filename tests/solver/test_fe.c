@@ -351,13 +351,16 @@ static void test_patch(void **state)
 /* ------------------------------------------------------------ Hertz */
 
 /* Quarter of an elastic block (E 600, nu 0.45), 120 mm deep and wide, under
- * a rigid sphere R = 20 mm pressed delta = 0.05 mm (contact radius a = 1 mm);
- * the fine zone [0, 1.3] mm has `pieces` elements. */
-static void hertz(int pieces, double *F_err, double *p_err, long *unknowns, double *F_out)
+ * a rigid sphere R = 20 mm pressed delta = 0.05 mm (contact radius a = 1 mm).
+ * Refinement level k scales every element size by 1/k: fine zone [0, 1.3] mm
+ * at 0.65/k mm, growth 2.56^(1/k) per element, largest elements 80/k mm (a
+ * uniform refinement of the graded mesh; refining only the fine zone would
+ * keep the far field's long thin elements, which stiffen the block). */
+static void hertz(double k, double *F_err, double *p_err, long *unknowns)
 {
     kb_error err = {0};
-    double L = 120, h = 1.3 / pieces;
-    kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, 40, 1.6}, {0, L, 0, 1.3, h, 40, 1.6}, {-L, 0, -1.3, 0, h, 40, 1.6}};
+    double L = 120, h = 0.65 / k, g = pow(2.56, 1.0 / k), hc = 80.0 / k;
+    kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, hc, g}, {0, L, 0, 1.3, h, hc, g}, {-L, 0, -1.3, 0, h, hc, g}};
     kb_fe_mesh m;
     KB_ASSERT_OK(kb_fe_mesh_block(ax, &m, &err), &err);
     for (size_t v = 0; v < m.n_nodes; v++) {
@@ -388,10 +391,10 @@ static void hertz(int pieces, double *F_err, double *p_err, long *unknowns, doub
     double p0 = pow(6.0 * F * Es * Es / (M_PI * M_PI * M_PI * R * R), 1.0 / 3.0);
     *F_err = F / FH - 1.0;
     *p_err = res.peak_pressure_MPa / p0 - 1.0;
-    *F_out = F;
-    print_message("Hertz: %d fine elements per a (h = %.3f mm), %ld unknowns: F %.3f N (Hertz %.3f, "
+    print_message("Hertz: level %.1f (h = %.3f mm = %.2f a), %ld unknowns: F %.3f N (Hertz %.3f, "
                   "%+.2f %%), peak pressure %.3f MPa (Hertz p0 for this F %.3f, %+.2f %%)\n",
-                  pieces, h, st.unknowns, F, FH, 100 * *F_err, res.peak_pressure_MPa, p0, 100 * *p_err);
+                  k, h, h / 1.0, st.unknowns, F, FH, 100 * *F_err, res.peak_pressure_MPa, p0,
+                  100 * *p_err);
     kb_fe_destroy(&fe);
     kb_fe_mesh_free(&m);
 }
@@ -399,19 +402,21 @@ static void hertz(int pieces, double *F_err, double *p_err, long *unknowns, doub
 static void test_hertz(void **state)
 {
     (void)state;
-    int pieces[3] = {2, 3, 4};
-    double Fe[3], pe_[3], F[3];
+    double level[3] = {1.5, 2.0, 3.0}, Fe[3], Pe[3];
     long n[3];
     for (int k = 0; k < 3; k++) {
-        hertz(pieces[k], &Fe[k], &pe_[k], &n[k], &F[k]);
+        hertz(level[k], &Fe[k], &Pe[k], &n[k]);
         assert_true(n[k] <= 30000);
         KB_ASSERT_RANGE(Fe[k], -0.05, 0.05);
+        KB_ASSERT_RANGE(Pe[k], -0.05, 0.05);
     }
-    /* the finest within 5 % in force and peak pressure; the pressure error
-     * falls with refinement and the force settles (successive changes shrink) */
-    KB_ASSERT_RANGE(pe_[2], -0.05, 0.05);
-    assert_true(fabs(pe_[2]) < fabs(pe_[1]) && fabs(pe_[1]) < fabs(pe_[0]));
-    assert_true(fabs(F[2] - F[1]) < fabs(F[1] - F[0]) + 1e-9);
+    /* both errors fall with refinement; the finest mesh is within 1 % */
+    for (int k = 1; k < 3; k++) {
+        assert_true(fabs(Fe[k]) < fabs(Fe[k - 1]));
+        assert_true(fabs(Pe[k]) < fabs(Pe[k - 1]));
+    }
+    KB_ASSERT_RANGE(Fe[2], -0.01, 0.01);
+    KB_ASSERT_RANGE(Pe[2], -0.01, 0.01);
 }
 
 /* ------------------------------------------------------------ derivatives */
@@ -659,13 +664,13 @@ static void test_insert_mesh(void **state)
         KB_ASSERT_NEAR(wt[0] + wt[1] + wt[2] + wt[3], 1.0, 1e-12);
         assert_true((size_t)m.triangle_face[t] < m.n_faces);
     }
+    kb_fe_mesh_free(&m);
+    kb_fe_mesh_free(NULL);
     /* options are checked */
     kb_fe_mesh_options bad = {0};
     bad.growth = 0.5;
     KB_ASSERT_STATUS(kb_fe_mesh_insert(g_imp, &bad, &m, &err), KB_EINPUT, &err);
     KB_ASSERT_CONTAINS(err.message, "growth 0.5");
-    kb_fe_mesh_free(&m);
-    kb_fe_mesh_free(NULL);
 }
 
 /* A coarse insert (2.5 mm zones, 3 layers): the femur pressed at extension
