@@ -95,7 +95,9 @@ int kb__run_study(const kb_study *study, const char *cycle, const char *out, int
         if (r == KB_OK || r == KB_ENOCONV) {
             (*n_sums)++;
             if (r == KB_OK)
-                kb_log_info("%s: wrote %s", sums[*n_sums - 1].cycle, sums[*n_sums - 1].dir);
+                kb_log_info("%s: wrote %s (solve %.1f s, state writing %.1f s)",
+                            sums[*n_sums - 1].cycle, sums[*n_sums - 1].dir,
+                            sums[*n_sums - 1].solve_s, sums[*n_sums - 1].write_s);
         }
         if (r != KB_OK) {
             if (rc == KB_OK) {

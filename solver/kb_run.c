@@ -148,6 +148,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         info.with_patella = s->with_patella;
         info.body_weight_N = s->body_weight_N;
         info.n_steps = (int)cycle.n - 1;
+        info.xdmf_every = study->outputs.xdmf_every_steps;
         const kb_mesh *meshes[3] = {&imp->femur, &imp->insert, &imp->patella};
         for (int b = 0; b < 3; b++) {
             info.mesh[b].n_vertices = meshes[b]->n_vertices;

@@ -149,6 +149,7 @@ typedef struct kb_outputs {
     int video_width, video_height;   /* default 1280 x 720 */
     int video_fps;                   /* default 30 */
     double pressure_scale_MPa;       /* colour bar maximum, 0 = peak of the run */
+    int xdmf_every_steps;            /* state.xdmf snapshot stride, default 4 (the video stride) */
 } kb_outputs;
 
 typedef struct kb_study {

@@ -80,4 +80,5 @@ void kb_study_defaults(kb_study *s)
     o->video_height = 720;
     o->video_fps = 30;
     o->pressure_scale_MPa = 0.0;
+    o->xdmf_every_steps = 4;
 }

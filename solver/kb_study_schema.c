@@ -173,6 +173,8 @@ const kb__field kb__study_fields[] = {
         "frames per second"),
     NUM("outputs.pressure_scale_MPa", KB__DOUBLE, outputs.pressure_scale_MPa, KB__INCL, 0,
         KB__NONE, 0, "colour bar maximum, MPa; 0 = peak of the run"),
+    NUM("outputs.xdmf_every_steps", KB__INT, outputs.xdmf_every_steps, KB__INCL, 1, KB__INCL,
+        100000, "steps between the moved-mesh snapshots of state.xdmf (ParaView); state.h5 keeps every step"),
 };
 const size_t kb__study_field_count = sizeof kb__study_fields / sizeof kb__study_fields[0];
 
@@ -339,6 +341,7 @@ static const cyaml_schema_field_t outputs_fields[] = {
     CYAML_FIELD_INT("video_height", OPT, kb_outputs, video_height),
     CYAML_FIELD_INT("video_fps", OPT, kb_outputs, video_fps),
     DBL("pressure_scale_MPa", kb_outputs, pressure_scale_MPa),
+    CYAML_FIELD_INT("xdmf_every_steps", OPT, kb_outputs, xdmf_every_steps),
     CYAML_FIELD_END};
 
 static const cyaml_schema_field_t study_fields[] = {

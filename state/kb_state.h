@@ -66,6 +66,11 @@ typedef struct kb_run_info {
     size_t n_insert_faces, n_patella_faces;
     const int32_t *insert_faces;  /* indices into mesh[KB_BODY_INSERT] triangles */
     const int32_t *patella_faces; /* indices into mesh[KB_BODY_PATELLA] triangles */
+    /* state.xdmf shows every xdmf_every-th step and the last one (0 or 1 =
+     * every step): the moved femur and patella meshes are stored for those
+     * steps only (/xdmf/<body>_vertices, one row per snapshot listed in
+     * /xdmf/snapshot_steps). /steps and /fields keep every step. */
+    int xdmf_every;
 } kb_run_info;
 
 /* Everything of MODEL.md section 8 at one step. Plain data. */

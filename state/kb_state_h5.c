@@ -161,16 +161,15 @@ herr_t kb__h5_append_rows(hid_t dset, hsize_t row, hsize_t rows, hid_t mem_type,
     H5Sclose(space);
     if (rank < 1 || rank > 3)
         return -1;
-    hsize_t n = rows;
-    for (int d = 1; d < rank; d++) {
+    for (int d = 1; d < rank; d++)
         count[d] = dims[d];
-        n *= dims[d];
-    }
     dims[0] = row + rows;
     if (H5Dset_extent(dset, dims) < 0)
         return -1;
     space = H5Dget_space(dset);
-    hid_t mem = H5Screate_simple(1, &n, NULL);
+    /* the memory space has the selection's own shape: HDF5 then copies
+     * whole rows instead of iterating element by element */
+    hid_t mem = H5Screate_simple(rank, count, NULL);
     herr_t rc = H5Sselect_hyperslab(space, H5S_SELECT_SET, start, NULL, count, NULL);
     if (rc >= 0)
         rc = H5Dwrite(dset, mem_type, mem, space, H5P_DEFAULT, values);

@@ -25,6 +25,8 @@ struct kb_state_writer {
     FILE *csv;
     int n_steps, n_rows, finished;
     double *times;                 /* time_s of every row, for the XDMF */
+    int every;                     /* XDMF snapshot stride (>= 1) */
+    int *snap_steps, n_snaps;      /* the steps with a moved-mesh row */
     kb__xdmf_body bodies[KB_BODY_COUNT];
     double *vertices[KB_BODY_COUNT]; /* body-frame copies of the moving meshes */
     float *scratch;                  /* moved vertices or zero pressures */
@@ -225,8 +227,9 @@ static int create_step_datasets(kb_state_writer *w, kb_error *err)
     return KB_OK;
 }
 
-/* /fields/<body>_pressure and /xdmf/<body>_vertices: one step per chunk,
- * shuffle + deflate. Bodies without faces or vertices get none. */
+/* /fields/<body>_pressure (one step per chunk, shuffle + deflate) and
+ * /xdmf/<body>_vertices (one snapshot per chunk, stored plain). Bodies
+ * without faces or vertices get none. */
 static int create_per_step_fields(kb_state_writer *w, const kb_run_info *info, kb_error *err)
 {
     hid_t fields = H5Gcreate2(w->file, "fields", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
@@ -242,7 +245,8 @@ static int create_per_step_fields(kb_state_writer *w, const kb_run_info *info, k
         }
         if (rc >= 0 && w->bodies[b].moving) {
             snprintf(name, sizeof name, "%s_vertices", kb__body_names[b]);
-            w->moved[b] = kb__h5_create_rows(xdmf, name, H5T_IEEE_F32LE, 3, nv, 1, 1);
+            /* moving coordinates compress 1.3:1 at best: not worth the deflate time */
+            w->moved[b] = kb__h5_create_rows(xdmf, name, H5T_IEEE_F32LE, 3, nv, 1, 0);
             rc = w->moved[b] < 0 ? -1 : kb__h5_write_attr_string(w->moved[b], "units", "mm");
         }
         if (nf > w->scratch_len)
@@ -262,7 +266,8 @@ static int copy_moving_meshes(kb_state_writer *w, const kb_run_info *info, kb_er
 {
     w->scratch = kb_malloc((w->scratch_len + 1) * sizeof *w->scratch);
     w->times = kb_malloc(((size_t)info->n_steps + 1) * sizeof *w->times);
-    KB_CHECK(err, w->scratch && w->times, KB_EFAIL, "%s: out of memory", w->h5_path);
+    w->snap_steps = kb_malloc(((size_t)info->n_steps + 1) * sizeof *w->snap_steps);
+    KB_CHECK(err, w->scratch && w->times && w->snap_steps, KB_EFAIL, "%s: out of memory", w->h5_path);
     for (int b = 0; b < KB_BODY_COUNT; b++) {
         if (!w->bodies[b].moving)
             continue;
@@ -291,6 +296,7 @@ static int create_impl(const char *dir, const kb_run_info *info, kb_state_writer
     snprintf(w->csv_path, sizeof w->csv_path, "%s/timeseries.csv", dir);
     snprintf(w->xdmf_path, sizeof w->xdmf_path, "%s/state.xdmf", dir);
     w->n_steps = info->n_steps;
+    w->every = info->xdmf_every > 1 ? info->xdmf_every : 1;
     w->file = H5Fcreate(w->h5_path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
     KB__H5_CHECK(err, w->file >= 0, "%s: cannot create", w->h5_path);
     KB_CALL(write_provenance(w, info, err));
@@ -381,9 +387,12 @@ static int append_fields(kb_state_writer *w, const kb_step_state *s, kb_error *e
     return KB_OK;
 }
 
-/* The femur and patella vertices in T (x_T = R x + t) for the XDMF. */
+/* The femur and patella vertices in T (x_T = R x + t) for the XDMF, at the
+ * snapshot steps (every w->every-th and the last planned one). */
 static int append_moved(kb_state_writer *w, const kb_step_state *s, kb_error *err)
 {
+    if (s->step % w->every != 0 && s->step != w->n_steps)
+        return KB_OK;
     for (int b = 0; b < KB_BODY_COUNT; b++) {
         if (w->moved[b] < 0)
             continue;
@@ -394,10 +403,11 @@ static int append_moved(kb_state_writer *w, const kb_step_state *s, kb_error *er
             for (int i = 0; i < 3; i++)
                 w->scratch[3 * v + i] =
                     (float)(R[3 * i] * x[0] + R[3 * i + 1] * x[1] + R[3 * i + 2] * x[2] + t[i]);
-        KB__H5_CHECK(err, kb__h5_append_row(w->moved[b], (hsize_t)w->n_rows, H5T_NATIVE_FLOAT, w->scratch) >= 0,
+        KB__H5_CHECK(err, kb__h5_append_row(w->moved[b], (hsize_t)w->n_snaps, H5T_NATIVE_FLOAT, w->scratch) >= 0,
                      "%s: cannot append step %d to /xdmf/%s_vertices", w->h5_path, s->step,
                      kb__body_names[b]);
     }
+    w->snap_steps[w->n_snaps++] = s->step;
     return KB_OK;
 }
 
@@ -462,13 +472,23 @@ static int finish_impl(kb_state_writer *w, int complete, double wall_time_s, kb_
     KB_CALL(flush_pending(w, err));
     herr_t rc = kb__h5_write_attr_int(w->file, "complete", complete ? 1 : 0);
     rc |= kb__h5_write_attr_double(w->file, "wall_time_s", wall_time_s);
+    if (w->n_snaps > 0) {
+        hid_t xdmf = H5Gopen2(w->file, "xdmf", H5P_DEFAULT);
+        hsize_t n = (hsize_t)w->n_snaps;
+        rc |= xdmf < 0 ? -1
+                       : kb__h5_write_array(xdmf, "snapshot_steps", H5T_STD_I32LE, H5T_NATIVE_INT, 1,
+                                            &n, w->snap_steps);
+        if (xdmf >= 0)
+            H5Gclose(xdmf);
+    }
     KB__H5_CHECK(err, rc >= 0, "%s: cannot write the closing attributes", w->h5_path);
     KB__H5_CHECK(err, close_h5(w) >= 0, "%s: cannot close", w->h5_path);
     w->finished = 1;
     int bad = fclose(w->csv) != 0;
     w->csv = NULL;
     KB_CHECK(err, !bad, KB_EFAIL, "%s: write failed: %s", w->csv_path, strerror(errno));
-    return kb__xdmf_write(w->xdmf_path, "state.h5", w->bodies, w->n_rows, w->times, err);
+    return kb__xdmf_write(w->xdmf_path, "state.h5", w->bodies, w->n_rows, w->times, w->n_snaps,
+                          w->snap_steps, err);
 }
 
 int kb_state_writer_finish(kb_state_writer *w, int complete, double wall_time_s, kb_error *err)
@@ -500,6 +520,7 @@ void kb_state_writer_destroy(kb_state_writer **pw)
         kb_free(w->vertices[b]);
     kb_free(w->scratch);
     kb_free(w->times);
+    kb_free(w->snap_steps);
     kb_free(w);
     *pw = NULL;
 }

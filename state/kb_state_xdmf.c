@@ -1,11 +1,14 @@
 /* kb_state_xdmf.c - state.xdmf: an XDMF 3 temporal collection over state.h5
  * for ParaView. Each step is a spatial collection of triangle grids:
- *   femur            /mesh/femur/triangles on /xdmf/femur_vertices[step]
+ *   femur            /mesh/femur/triangles on /xdmf/femur_vertices[snapshot]
  *   insert_contact   /xdmf/insert_pressure_triangles on /mesh/insert/vertices,
  *                    Cell attribute pressure_MPa = /fields/insert_pressure[step]
  *   insert           /xdmf/insert_other_triangles (the rest of the insert)
- *   patella_contact, patella: the same on /xdmf/patella_vertices[step].
- * Per-step rows are selected with the Xdmf3 hyperslab syntax (see put_row).
+ *   patella_contact, patella: the same on /xdmf/patella_vertices[snapshot].
+ * The times are the snapshot steps (/xdmf/snapshot_steps: every
+ * outputs.xdmf_every_steps-th step and the last), so the moved meshes are
+ * stored for those only; the fields keep every step and the snapshot picks
+ * its row. Rows are selected with the Xdmf3 hyperslab syntax (see put_row).
  * The pressure fields cover only some triangles of a body, so each body is
  * split into the triangles that carry a value and the others: together they
  * are the whole mesh, with no coincident faces. */
@@ -17,8 +20,8 @@
 typedef struct xdmf_ctx {
     FILE *f;
     const char *h5;
-    int n_rows;
-    int row;
+    int n_rows, row;   /* /fields rows: all steps, this snapshot's step */
+    int n_snaps, snap; /* /xdmf/<body>_vertices rows: snapshots, this one */
 } xdmf_ctx;
 
 static void put_hdf(const xdmf_ctx *x, const char *dims, const char *type, int precision,
@@ -30,18 +33,18 @@ static void put_hdf(const xdmf_ctx *x, const char *dims, const char *type, int p
             dims, type, precision, x->h5, dataset);
 }
 
-/* Row x->row of a (n_rows x rest) dataset, rest = "a" or "a b", in the
+/* Row `row` of an (n_rows x rest) dataset, rest = "a" or "a b", in the
  * Xdmf3 hyperslab form "file:/path|start:stride:count:dataset dims". ParaView
  * 5.11 reads this form; it skips ItemType="HyperSlab" items of XDMF 2
  * ("unrecognized array type"). */
-static void put_row(const xdmf_ctx *x, const char *rest, int rest_rank, const char *type,
-                    int precision, const char *dataset)
+static void put_row(const xdmf_ctx *x, int row, int n_rows, const char *rest, int rest_rank,
+                    const char *type, int precision, const char *dataset)
 {
     const char *zeros = rest_rank == 2 ? "0 0" : "0", *ones = rest_rank == 2 ? "1 1" : "1";
     fprintf(x->f,
             "<DataItem Dimensions=\"1 %s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">"
             "%s:%s|%d %s:1 %s:1 %s:%d %s</DataItem>\n",
-            rest, type, precision, x->h5, dataset, x->row, zeros, ones, rest, x->n_rows, rest);
+            rest, type, precision, x->h5, dataset, row, zeros, ones, rest, n_rows, rest);
 }
 
 static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name,
@@ -57,7 +60,7 @@ static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name,
     snprintf(dims, sizeof dims, "%zu 3", b->n_vertices);
     if (b->moving) {
         snprintf(path, sizeof path, "/xdmf/%s_vertices", body);
-        put_row(x, dims, 2, "Float", 4, path);
+        put_row(x, x->snap, x->n_snaps, dims, 2, "Float", 4, path);
     } else {
         snprintf(path, sizeof path, "/mesh/%s/vertices", body);
         put_hdf(x, dims, "Float", 8, path);
@@ -66,7 +69,7 @@ static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name,
     if (pressure) {
         fputs("<Attribute Name=\"pressure_MPa\" AttributeType=\"Scalar\" Center=\"Cell\">\n", x->f);
         snprintf(dims, sizeof dims, "%zu", b->n_pressure);
-        put_row(x, dims, 1, "Float", 4, pressure);
+        put_row(x, x->row, x->n_rows, dims, 1, "Float", 4, pressure);
         fputs("</Attribute>\n", x->f);
     }
     fputs("</Grid>\n", x->f);
@@ -94,16 +97,18 @@ static void put_body(const xdmf_ctx *x, int body, const kb__xdmf_body *b)
 }
 
 int kb__xdmf_write(const char *path, const char *h5_name, const kb__xdmf_body bodies[KB_BODY_COUNT],
-                   int n_rows, const double *times, kb_error *err)
+                   int n_rows, const double *times, int n_snaps, const int *snap_steps,
+                   kb_error *err)
 {
     FILE *f = fopen(path, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot create: %s", path, strerror(errno));
-    xdmf_ctx x = {f, h5_name, n_rows, 0};
+    xdmf_ctx x = {f, h5_name, n_rows, 0, n_snaps, 0};
     fputs("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
           "<Xdmf xmlns:xi=\"http://www.w3.org/2001/XInclude\" Version=\"3.0\">\n<Domain>\n"
           "<Grid Name=\"kneebench\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
           f);
-    for (x.row = 0; x.row < n_rows; x.row++) {
+    for (x.snap = 0; x.snap < n_snaps; x.snap++) {
+        x.row = snap_steps[x.snap];
         fprintf(f, "<Grid Name=\"step_%d\" GridType=\"Collection\" CollectionType=\"Spatial\">\n",
                 x.row);
         fprintf(f, "<Time Value=\"%.17g\"/>\n", times[x.row]);

@@ -36,9 +36,12 @@ static const char *const required_header =
     "F_patellar_tendon_N,F_quadriceps_N,F_mcl_N,F_lcl_N,Fr_x_N,Fr_y_N,Fr_z_N,area_medial_mm2,"
     "area_lateral_mm2,area_pf_mm2,p_max_medial_MPa,p_max_lateral_MPa,p_max_pf_MPa";
 
+static int xdmf_every = 0; /* kb_run_info.xdmf_every of the runs written */
+
 static kb_run_info make_info(int with_patella)
 {
     kb_run_info in = {0};
+    in.xdmf_every = xdmf_every;
     in.program_version = "0.1.0-test";
     in.git_revision = "abc123def456";
     in.study_name = "unit study";
@@ -639,6 +642,75 @@ static void test_xdmf_without_patella(void **state)
     check_xdmf(0);
 }
 
+/* With a snapshot stride of 3 over steps 0..4 the XDMF shows steps 0, 3 and
+ * the last (4): three times, moved meshes stored for those only, each time
+ * picking its own step's pressure row and time. */
+static void test_xdmf_snapshot_stride(void **state)
+{
+    (void)state;
+    char dir[64], path[128], h5[128];
+    make_dir(dir, sizeof dir);
+    xdmf_every = 3;
+    write_run(dir, 1, N_ROWS, 1);
+    xdmf_every = 0;
+    snprintf(path, sizeof path, "%s/state.xdmf", dir);
+    snprintf(h5, sizeof h5, "%s/state.h5", dir);
+    kb_error err = {0};
+    char *xml = NULL;
+    KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
+    expect_well_formed(xml);
+    assert_int_equal(count(xml, "<Time Value="), 3);
+    const int want_steps[3] = {0, 3, 4};
+    for (int k = 0; k < 3; k++) {
+        step_data d;
+        fill_step(&d, want_steps[k], 1);
+        char tag[96], vrow[96], prow[96];
+        snprintf(tag, sizeof tag, "<Grid Name=\"step_%d\"", want_steps[k]);
+        snprintf(vrow, sizeof vrow, "/xdmf/femur_vertices|%d 0 0:1 1 1:1 4 3:3 4 3", k);
+        snprintf(prow, sizeof prow, "/fields/insert_pressure|%d 0:1 1:1 %d:%d %d", want_steps[k],
+                 N_INSERT_FACES, N_ROWS, N_INSERT_FACES);
+        KB_ASSERT_CONTAINS(xml, tag);
+        KB_ASSERT_CONTAINS(xml, vrow);
+        KB_ASSERT_CONTAINS(xml, prow);
+        char time[64];
+        snprintf(time, sizeof time, "<Time Value=\"%.17g\"/>", d.s.time_s);
+        KB_ASSERT_CONTAINS(xml, time);
+    }
+    hid_t file = H5Fopen(h5, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(file >= 0);
+    assert_int_equal(expect_references_exist(xml, file), 10 * 3);
+    int steps[3] = {-1, -1, -1};
+    hid_t ds = H5Dopen2(file, "/xdmf/snapshot_steps", H5P_DEFAULT);
+    assert_true(ds >= 0);
+    assert_true(H5Dread(ds, H5T_NATIVE_INT, H5S_ALL, H5S_ALL, H5P_DEFAULT, steps) >= 0);
+    H5Dclose(ds);
+    assert_memory_equal(steps, want_steps, sizeof steps);
+    /* snapshot row 1 is the femur moved by step 3's pose */
+    step_data d;
+    fill_step(&d, 3, 1);
+    float moved[4 * 3];
+    hsize_t start[3] = {1, 0, 0}, cnt[3] = {1, 4, 3};
+    ds = H5Dopen2(file, "/xdmf/femur_vertices", H5P_DEFAULT);
+    hid_t space = H5Dget_space(ds), mem = H5Screate_simple(3, cnt, NULL);
+    hsize_t shape[3];
+    H5Sget_simple_extent_dims(space, shape, NULL);
+    assert_int_equal(shape[0], 3);
+    H5Sselect_hyperslab(space, H5S_SELECT_SET, start, NULL, cnt, NULL);
+    assert_true(H5Dread(ds, H5T_NATIVE_FLOAT, mem, space, H5P_DEFAULT, moved) >= 0);
+    for (int v = 0; v < 4; v++)
+        for (int i = 0; i < 3; i++) {
+            const double *R = d.s.femur_R, *x = femur_v + 3 * v;
+            double want = R[3 * i] * x[0] + R[3 * i + 1] * x[1] + R[3 * i + 2] * x[2] + d.s.femur_t[i];
+            KB_ASSERT_REL(moved[3 * v + i], want, 1e-6);
+        }
+    H5Sclose(mem);
+    H5Sclose(space);
+    H5Dclose(ds);
+    H5Fclose(file);
+    kb_free(xml);
+    remove_dir(dir);
+}
+
 /* ------------------------------------------------------------ bad files */
 
 typedef struct captured_stderr {
@@ -757,6 +829,7 @@ int main(void)
         cmocka_unit_test(test_csv),
         cmocka_unit_test(test_xdmf),
         cmocka_unit_test(test_xdmf_without_patella),
+        cmocka_unit_test(test_xdmf_snapshot_stride),
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_reason_names),
     };
