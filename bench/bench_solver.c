@@ -54,12 +54,14 @@ int main(int argc, char **argv)
     const kb_model_counters *c = &s.counters;
     printf("  where the time goes (last run): solve %.3f s = residual/Jacobian evaluations %.3f s "
            "(%ld, %ld with Jacobian; of the %zu PE triangles %.0f evaluated exactly each time, the "
-           "rest skipped by the lazy bound; %ld curvature widenings) + Newton bookkeeping and "
-           "outputs %.3f s\n",
+           "rest skipped by the lazy bound; %ld curvature widenings; %.0f triangle clusters "
+           "skipped whole each time) + Newton bookkeeping and outputs %.3f s\n",
            s.solve_s, c->eval_s, c->evaluations, c->jacobians,
            imp->insert_surface.n + imp->patella_surface.n,
            c->evaluations ? (double)c->contact_evaluations / (double)c->evaluations : 0.0,
-           c->curvature_widenings, s.solve_s - c->eval_s);
+           c->curvature_widenings,
+           c->evaluations ? (double)c->clusters_skipped / (double)c->evaluations : 0.0,
+           s.solve_s - c->eval_s);
     printf("  peak resident memory: %.1f MB (target <= 300 MB)\n", ru.ru_maxrss / 1024.0);
     kb_implant_destroy(&imp);
     return 0;

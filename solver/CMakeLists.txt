@@ -45,6 +45,7 @@ if(TARGET kb_geometry AND TARGET kb_loads AND TARGET kb_state)
 add_library(kb_model STATIC
   kb_model.c
   kb_model_solve.c
+  kb_model_clusters.c
   kb_model_output.c
   kb_run.c
   kb_verify.c

@@ -214,11 +214,13 @@ static double lazy_lower_bound(const double *stored, const double y[3], double *
 }
 
 /* One PE contact element of body pe (tibia or patella) at ground point X
- * against the femur, with its lazy store (7 doubles). Returns the pressure
- * (0 when not in contact); adds forces; writes the total force on the PE in
- * f_out. */
+ * against the femur, with its lazy store (KB__LAZY_STRIDE doubles). Returns
+ * the pressure (0 when not in contact); adds forces; writes the total force
+ * on the PE in f_out and a lower bound of its distance (the exact one when it
+ * was evaluated) in phi_lb. */
 static double contact_element(kb_model *m, const kin *k, int pe, const double X[3], double area,
-                              double h, double *stored, double *R, double *J, double f_out[3])
+                              double h, double *stored, double *R, double *J, double f_out[3],
+                              double *phi_lb)
 {
     double y[3], d3[3], phi, g[3], H[9];
     kb__v_sub(d3, X, k->C);
@@ -226,9 +228,11 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
     kb__v_add(y, y, k->C);
     f_out[0] = f_out[1] = f_out[2] = 0.0;
     double dd = 0.0, lower = lazy_lower_bound(stored, y, &dd);
+    *phi_lb = lower;
     if (lower > 0.0)
         return 0.0; /* cannot touch the femur: skipped without evaluating the field */
     kb__distance_eval_below(m->implant->femur_distance, y, 0.0, &phi, g, J ? H : NULL);
+    *phi_lb = phi;
     m->counters.contact_evaluations++;
     if (phi < lower - 1e-9 && dd > 0.0) {
         /* the bound was too optimistic here (the smoothstep interpolant's
@@ -610,6 +614,33 @@ static void add_tendons(kb_model *m, const kin *k, const kb_pose *p, double *R, 
     }
 }
 
+/* Cluster-level skip (kb__clusters): 1 when the cluster stored in st cannot
+ * touch the femur under the transform y = A p + b. */
+static int cluster_skipped(const double *st, const double A[9], const double b[3],
+                           const double centre[3], double radius)
+{
+    if (isnan(st[0]) || st[0] <= 0.0)
+        return 0;
+    const double *A0 = st + 1, *b0 = st + 10;
+    double dA[9], nA = 0.0, dc[3];
+    for (int i = 0; i < 9; i++) {
+        dA[i] = A[i] - A0[i];
+        nA += dA[i] * dA[i];
+    }
+    kb__m_mul_v(dc, dA, centre);
+    for (int i = 0; i < 3; i++)
+        dc[i] += b[i] - b0[i];
+    double moved = sqrt(kb__v_dot(dc, dc)) + sqrt(nA) * radius;
+    return st[0] - KB__CLUSTER_LIPSCHITZ * moved - KB__CLUSTER_MARGIN_MM > 0.0;
+}
+
+static void cluster_store(double *st, double phimin, const double A[9], const double b[3])
+{
+    st[0] = phimin;
+    memcpy(st + 1, A, 9 * sizeof(double));
+    memcpy(st + 10, b, 3 * sizeof(double));
+}
+
 /* Every PE triangle is tested at every evaluation, lazily: it keeps the
  * femur-frame point y0 where its distance was last evaluated exactly, with
  * phi0 and the gradient g0 there. At y = y0 + d (|d| < KB__LAZY_REUSE_MM)
@@ -634,49 +665,87 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
     kt.c1 = KB_Q_FEMUR_IE + 1;
     kp.c0 = KB_Q_FEMUR_VV;
     kp.c1 = k->nq > KB_Q_PATELLA_RZ ? KB_Q_PATELLA_RZ + 1 : k->nq;
+    /* femur-frame point of an insert point p: y = Rf^T (p + t - C) + C */
+    double A[9], b[3], d[3];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            A[3 * i + j] = k->Rf[3 * j + i];
+    kb__v_sub(d, k->t, k->C);
+    kb__m_mul_v(b, A, d);
+    kb__v_add(b, b, k->C);
     k = &kt;
-    for (size_t e = 0; e < ins->n; e++) {
-        double X[3];
-        kb__v_add(X, ins->centroid + 3 * e, k->t);
-        double p = contact_element(m, k, BODY_TIBIA, X, ins->area[e], ins->thickness[e],
-                                   m->lazy_insert + KB__LAZY_STRIDE * e, R, J, f);
-        if (!collect || p <= 0.0)
+    const kb__clusters *cl = &m->cl_insert;
+    for (size_t c = 0; c < cl->n; c++) {
+        double *st = cl->store + KB__CLUSTER_STRIDE * c;
+        if (cluster_skipped(st, A, b, cl->centre + 3 * c, cl->radius[c])) {
+            m->counters.clusters_skipped++;
             continue;
-        m->p_insert[e] = (float)p;
-        int reg = ins->region[e] == KB_REGION_LATERAL ? 1 : 0;
-        if (ins->region[e] == KB_REGION_OTHER)
-            reg = ins->centroid[3 * e] > 0 ? 1 : 0;
-        kb__v_axpy(m->sum.F_region[reg], 1.0, f);
-        double mo[3];
-        kb__v_cross(mo, ins->centroid + 3 * e, f);
-        kb__v_axpy(m->sum.M_insert, 1.0, mo);
-        m->sum.area[reg] += ins->area[e];
-        if (p > m->sum.p_max[reg])
-            m->sum.p_max[reg] = p;
-        double pa = p * ins->area[e];
-        m->sum.normal_sum[reg] += pa;
-        kb__v_axpy(m->sum.cop_num[reg], pa, ins->centroid + 3 * e);
+        }
+        double lb_min = INFINITY;
+        for (size_t q = cl->start[c]; q < cl->start[c + 1]; q++) {
+            size_t e = (size_t)cl->order[q];
+            double X[3], lb;
+            kb__v_add(X, ins->centroid + 3 * e, k->t);
+            double p = contact_element(m, k, BODY_TIBIA, X, ins->area[e], ins->thickness[e],
+                                       m->lazy_insert + KB__LAZY_STRIDE * e, R, J, f, &lb);
+            lb_min = fmin(lb_min, lb);
+            if (!collect || p <= 0.0)
+                continue;
+            m->p_insert[e] = (float)p;
+            int reg = ins->region[e] == KB_REGION_LATERAL ? 1 : 0;
+            if (ins->region[e] == KB_REGION_OTHER)
+                reg = ins->centroid[3 * e] > 0 ? 1 : 0;
+            kb__v_axpy(m->sum.F_region[reg], 1.0, f);
+            double mo[3];
+            kb__v_cross(mo, ins->centroid + 3 * e, f);
+            kb__v_axpy(m->sum.M_insert, 1.0, mo);
+            m->sum.area[reg] += ins->area[e];
+            if (p > m->sum.p_max[reg])
+                m->sum.p_max[reg] = p;
+            double pa = p * ins->area[e];
+            m->sum.normal_sum[reg] += pa;
+            kb__v_axpy(m->sum.cop_num[reg], pa, ins->centroid + 3 * e);
+        }
+        cluster_store(st, lb_min, A, b);
     }
     if (!m->with_patella)
         return;
     k = &kp;
     const kb_contact_surface *pat = &imp->patella_surface;
-    for (size_t e = 0; e < pat->n; e++) {
-        double X[3];
-        patella_point(k, pat->centroid + 3 * e, X);
-        double p = contact_element(m, k, BODY_PATELLA, X, pat->area[e], pat->thickness[e],
-                                   m->lazy_patella + KB__LAZY_STRIDE * e, R, J, f);
-        if (!collect || p <= 0.0)
+    /* patella point a: y = Rf^T (Q a + c - C) + C */
+    double RtQ[9];
+    kb__m_mul(RtQ, A, k->Q);
+    kb__v_sub(d, k->c, k->C);
+    kb__m_mul_v(b, A, d);
+    kb__v_add(b, b, k->C);
+    cl = &m->cl_patella;
+    for (size_t c = 0; c < cl->n; c++) {
+        double *st = cl->store + KB__CLUSTER_STRIDE * c;
+        if (cluster_skipped(st, RtQ, b, cl->centre + 3 * c, cl->radius[c])) {
+            m->counters.clusters_skipped++;
             continue;
-        m->p_patella[e] = (float)p;
-        kb__v_axpy(m->sum.F_region[2], 1.0, f);
-        m->sum.area[2] += pat->area[e];
-        if (p > m->sum.p_max[2])
-            m->sum.p_max[2] = p;
-        double pa = p * pat->area[e], XT[3];
-        kb__v_sub(XT, X, k->t);
-        m->sum.normal_sum[2] += pa;
-        kb__v_axpy(m->sum.cop_num[2], pa, XT);
+        }
+        double lb_min = INFINITY;
+        for (size_t q = cl->start[c]; q < cl->start[c + 1]; q++) {
+            size_t e = (size_t)cl->order[q];
+            double X[3], lb;
+            patella_point(k, pat->centroid + 3 * e, X);
+            double p = contact_element(m, k, BODY_PATELLA, X, pat->area[e], pat->thickness[e],
+                                       m->lazy_patella + KB__LAZY_STRIDE * e, R, J, f, &lb);
+            lb_min = fmin(lb_min, lb);
+            if (!collect || p <= 0.0)
+                continue;
+            m->p_patella[e] = (float)p;
+            kb__v_axpy(m->sum.F_region[2], 1.0, f);
+            m->sum.area[2] += pat->area[e];
+            if (p > m->sum.p_max[2])
+                m->sum.p_max[2] = p;
+            double pa = p * pat->area[e], XT[3];
+            kb__v_sub(XT, X, k->t);
+            m->sum.normal_sum[2] += pa;
+            kb__v_axpy(m->sum.cop_num[2], pa, XT);
+        }
+        cluster_store(st, lb_min, RtQ, b);
     }
 }
 
@@ -773,5 +842,9 @@ void kb__model_build_candidates(kb_model *m, const kb_pose *p)
         m->lazy_patella[e] = NAN;
         m->lazy_patella[e + 7] = KB__LAZY_CURVATURE;
     }
+    for (size_t c = 0; c < m->cl_insert.n; c++)
+        m->cl_insert.store[KB__CLUSTER_STRIDE * c] = NAN;
+    for (size_t c = 0; c < m->cl_patella.n; c++)
+        m->cl_patella.store[KB__CLUSTER_STRIDE * c] = NAN;
     m->cand_valid = 1;
 }

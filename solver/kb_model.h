@@ -106,10 +106,11 @@ void kb_model_destroy(kb_model **m);
 /* Work counters since kb_model_create, for benchmarks: residual
  * evaluations (with Jacobian), PE triangles whose distance was evaluated
  * exactly in them (the others are skipped by the lazy bound), times the
- * curvature bound of that test had to be widened, and the wall time (s)
- * spent in evaluations. */
+ * curvature bound of that test had to be widened, triangle clusters skipped
+ * whole by their Lipschitz bound, and the wall time (s) spent in
+ * evaluations. */
 typedef struct kb_model_counters {
-    long evaluations, jacobians, contact_evaluations, curvature_widenings;
+    long evaluations, jacobians, contact_evaluations, curvature_widenings, clusters_skipped;
     double eval_s;
 } kb_model_counters;
 void kb_model_get_counters(const kb_model *m, kb_model_counters *c);

@@ -11,6 +11,27 @@
 #define KB__LAZY_REUSE_MM 0.5
 #define KB__LAZY_CURVATURE 1.0
 #define KB__LAZY_STRIDE 8 /* doubles per triangle: phi0, y0[3], g0[3], K */
+/* Clusters of PE triangles (cubic cells of this size in the body frame) are
+ * skipped as a whole when a Lipschitz bound shows none of them can touch. */
+#define KB__CLUSTER_CELL_MM 4.0
+#define KB__CLUSTER_LIPSCHITZ 1.5 /* bound of |grad phi| of the interpolant (smoothstep s' <= 1.5) */
+#define KB__CLUSTER_MARGIN_MM 0.05
+#define KB__CLUSTER_STRIDE 13     /* doubles per cluster: phimin, A0[9], b0[3] */
+
+/* The triangles of one contact surface grouped into spatial clusters. The
+ * femur-frame point of body point p is y = A p + b (A, b from the pose);
+ * store keeps, per cluster, a lower bound phimin of the distance over its
+ * triangles at the transform (A0, b0) it was last processed with (phimin
+ * NAN: never). Since |y - y0| <= |(A - A0) c + (b - b0)| + |A - A0|_F r,
+ * phi >= phimin - L |y - y0| everywhere in the cluster. */
+typedef struct kb__clusters {
+    size_t n;
+    size_t *start;      /* n + 1 offsets into order */
+    int32_t *order;     /* triangle indices, cluster by cluster, ascending within one */
+    double *centre;     /* n x 3, body frame, mm */
+    double *radius;     /* n, largest centroid distance from the centre, mm */
+    double *store;      /* n x KB__CLUSTER_STRIDE */
+} kb__clusters;
 
 /* Contact and tissue summary of one evaluation (for the step outputs). */
 typedef struct kb__summary {
@@ -70,6 +91,7 @@ struct kb_model {
     /* lazy contact test: per PE triangle phi0, y0[3], g0[3] of its last exact
      * evaluation (phi0 NAN: none) and its Hessian bound K; cand_valid 0 resets them (new cycle) */
     double *lazy_insert, *lazy_patella; /* KB__LAZY_STRIDE doubles per triangle */
+    kb__clusters cl_insert, cl_patella;
     int cand_valid;
 
     /* outputs of the last evaluation with collection on */
@@ -87,6 +109,11 @@ struct kb_model {
  * and load in m (m->flex, m->FB). When collect is set, fills m->sum and the
  * element pressures. Returns 0, or -1 if a value is not finite. */
 int kb__model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int collect);
+
+/* Groups the n centroids (n x 3) into clusters of KB__CLUSTER_CELL_MM cells.
+ * Returns KB_OK or KB_EFAIL (out of memory). */
+int kb__clusters_build(kb__clusters *c, const double *centroid, size_t n, kb_error *err);
+void kb__clusters_free(kb__clusters *c);
 
 /* Resets the lazy contact stores when m->cand_valid is 0 (a new cycle);
  * otherwise does nothing. p is unused. */

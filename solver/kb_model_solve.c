@@ -52,6 +52,13 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
         kb_model_destroy(&m);
         KB_FAIL(err, KB_EFAIL, "out of memory");
     }
+    int rc = kb__clusters_build(&m->cl_insert, implant->insert_surface.centroid, ni, err);
+    if (rc == KB_OK)
+        rc = kb__clusters_build(&m->cl_patella, implant->patella_surface.centroid, np, err);
+    if (rc != KB_OK) {
+        kb_model_destroy(&m);
+        return rc;
+    }
     *out = m;
     return KB_OK;
 }
@@ -65,6 +72,8 @@ void kb_model_destroy(kb_model **pm)
     kb_model *m = *pm;
     kb_free(m->lazy_insert);
     kb_free(m->lazy_patella);
+    kb__clusters_free(&m->cl_insert);
+    kb__clusters_free(&m->cl_patella);
     kb_free(m->p_insert);
     kb_free(m->p_patella);
     kb_free(m);
