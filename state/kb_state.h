@@ -48,6 +48,16 @@ typedef struct kb_state_mesh {
 
 enum { KB_BODY_FEMUR = 0, KB_BODY_INSERT = 1, KB_BODY_PATELLA = 2, KB_BODY_COUNT = 3 };
 
+/* The finite-element insert of a deformable run (solver.mode: deformable):
+ * its hexahedral volume mesh in the insert's (tibia) frame T, fixed. A rigid
+ * run has none (n_elements = 0). */
+typedef struct kb_state_volume {
+    size_t n_nodes, n_elements;
+    const double *nodes;        /* n_nodes x 3, mm */
+    const int32_t *hexahedra;   /* n_elements x 8 node indices, VTK/XDMF hexahedron order
+                                   (bottom face counter-clockwise seen from above, then the top) */
+} kb_state_volume;
+
 /* Run-level description (provenance). Strings are copied by the writer. */
 typedef struct kb_run_info {
     const char *program_version;
@@ -71,6 +81,10 @@ typedef struct kb_run_info {
      * steps only (/xdmf/<body>_vertices, one row per snapshot listed in
      * /xdmf/snapshot_steps). /steps and /fields keep every step. */
     int xdmf_every;
+    /* deformable runs: the insert's volume mesh (n_elements 0 = rigid run).
+     * The writer then stores the per-face von Mises stress and plastic
+     * strain at every step and the volume fields at the snapshot steps. */
+    kb_state_volume insert_volume;
 } kb_run_info;
 
 /* Everything of MODEL.md section 8 at one step. Plain data. */
@@ -108,6 +122,20 @@ typedef struct kb_step_state {
     /* fields, n_insert_faces and n_patella_faces long (MPa); may be NULL on write for zeros */
     const float *insert_pressure_MPa;
     const float *patella_pressure_MPa;
+    /* deformable runs only (kb_run_info.insert_volume); NULL on write for
+     * zeros, NULL on read for a rigid run. Per insert pressure face, in the
+     * order of insert_pressure_MPa: the largest von Mises stress (MPa) and
+     * equivalent plastic strain (1) of the elements under the face, through
+     * the thickness. */
+    const float *insert_von_mises_MPa;
+    const float *insert_eqps;
+    /* volume fields (written at the XDMF snapshot steps only, not read
+     * back): nodal displacement (n_nodes x 3, mm) and per element the
+     * largest von Mises stress (MPa) and equivalent plastic strain of its
+     * integration points (n_elements each) */
+    const float *volume_displacement_mm;
+    const float *volume_von_mises_MPa;
+    const float *volume_eqps;
 } kb_step_state;
 
 typedef struct kb_state_writer kb_state_writer;
@@ -140,8 +168,9 @@ int kb_state_reader_steps(const kb_state_reader *r);   /* rows written */
 int kb_state_reader_complete(const kb_state_reader *r);
 double kb_state_reader_wall_time(const kb_state_reader *r);
 
-/* Reads step i into s. The pressure arrays point into reader-owned buffers
- * valid until the next read or destroy. */
+/* Reads step i into s. The pressure (and, for a deformable run, the per-face
+ * von Mises and plastic strain) arrays point into reader-owned buffers valid
+ * until the next read or destroy; the volume fields are left NULL. */
 int kb_state_reader_read_step(kb_state_reader *r, int i, kb_step_state *s, kb_error *err);
 
 void kb_state_reader_destroy(kb_state_reader **r);

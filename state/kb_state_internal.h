@@ -108,11 +108,16 @@ typedef struct kb__xdmf_body {
     size_t n_pressure;    /* triangles with a pressure value (0: no field) */
     size_t n_other;       /* the remaining triangles */
 } kb__xdmf_body;
+/* The insert volume of a deformable run (n_elements 0: none) and its number
+ * of pressure faces, for the XDMF. */
+typedef struct kb__xdmf_volume {
+    size_t n_nodes, n_elements, n_faces;
+} kb__xdmf_volume;
 /* Writes the XDMF 3 temporal collection over h5_name (relative to the XDMF):
  * one time per snapshot, snap_steps[k] (rows of /steps and /fields, n_rows in
  * all; times per row) with moved-mesh row k (n_snaps rows). */
 int kb__xdmf_write(const char *path, const char *h5_name, const kb__xdmf_body bodies[KB_BODY_COUNT],
-                   int n_rows, const double *times, int n_snaps, const int *snap_steps,
-                   kb_error *err);
+                   const kb__xdmf_volume *volume, int n_rows, const double *times, int n_snaps,
+                   const int *snap_steps, kb_error *err);
 
 #endif

@@ -25,6 +25,12 @@ struct kb_state_reader {
     int32_t *triangles[KB_BODY_COUNT];
     int32_t *faces[KB_BODY_COUNT];
     float *pressure_values[KB_BODY_COUNT];
+    /* deformable runs */
+    double *volume_nodes;
+    int32_t *volume_hexahedra;
+    hid_t face_vm, face_eqps;          /* -1 for a rigid run */
+    hsize_t face_dims[2];
+    float *face_vm_values, *face_eqps_values;
     int rows, complete;
     double wall_time_s;
 };
@@ -153,6 +159,20 @@ static int read_meshes(kb_state_reader *r, kb_error *err)
     }
     r->info.insert_faces = r->faces[KB_BODY_INSERT];
     r->info.patella_faces = r->faces[KB_BODY_PATELLA];
+    if (H5Lexists(r->file, "/mesh/insert_volume", H5P_DEFAULT) > 0) {
+        kb_state_volume *v = &r->info.insert_volume;
+        size_t ne = 0;
+        KB_CALL(read_array(r, "/mesh/insert_volume/nodes", 2, 3, H5T_NATIVE_DOUBLE, sizeof(double),
+                           (void **)&r->volume_nodes, &v->n_nodes, err));
+        KB_CALL(read_array(r, "/mesh/insert_volume/hexahedra", 2, 8, H5T_NATIVE_INT32,
+                           sizeof(int32_t), (void **)&r->volume_hexahedra, &ne, err));
+        KB_CALL(check_indices(r, "/mesh/insert_volume/hexahedra", r->volume_hexahedra, 8 * ne,
+                              v->n_nodes, err));
+        KB_CHECK(err, ne > 0, KB_EINPUT, "%s: /mesh/insert_volume has no elements", r->path);
+        v->n_elements = ne;
+        v->nodes = r->volume_nodes;
+        v->hexahedra = r->volume_hexahedra;
+    }
     return KB_OK;
 }
 
@@ -186,6 +206,20 @@ static int open_step_datasets(kb_state_reader *r, kb_error *err)
         r->pressure_values[b] = kb_malloc((size_t)nf * sizeof(float));
         KB_CHECK(err, r->pressure_values[b], KB_EFAIL, "%s: out of memory", r->path);
     }
+    hsize_t nf = r->info.n_insert_faces;
+    if (r->info.insert_volume.n_elements > 0 && nf > 0) {
+        hsize_t dims[2];
+        KB_CALL(kb__h5_open_dataset(r->file, r->path, "/fields/insert_von_mises", 2, &nf,
+                                    r->face_dims, &r->face_vm, err));
+        KB_CALL(check_rows(r, "/fields/insert_von_mises", r->face_dims[0], err));
+        KB_CALL(kb__h5_open_dataset(r->file, r->path, "/fields/insert_eqps", 2, &nf, dims,
+                                    &r->face_eqps, err));
+        KB_CALL(check_rows(r, "/fields/insert_eqps", dims[0], err));
+        r->face_vm_values = kb_malloc((size_t)nf * sizeof(float));
+        r->face_eqps_values = kb_malloc((size_t)nf * sizeof(float));
+        KB_CHECK(err, r->face_vm_values && r->face_eqps_values, KB_EFAIL, "%s: out of memory",
+                 r->path);
+    }
     return KB_OK;
 }
 
@@ -209,6 +243,7 @@ int kb_state_reader_open(const char *path, kb_state_reader **out, kb_error *err)
         r->steps[q] = -1;
     for (int b = 0; b < KB_BODY_COUNT; b++)
         r->pressure[b] = -1;
+    r->face_vm = r->face_eqps = -1;
     kb__h5_quiet quiet;
     kb__h5_quiet_begin(&quiet);
     int rc = open_impl(path, r, err);
@@ -266,6 +301,17 @@ static int read_step_impl(kb_state_reader *r, int i, kb_step_state *s, kb_error 
     }
     s->insert_pressure_MPa = r->pressure_values[KB_BODY_INSERT];
     s->patella_pressure_MPa = r->pressure_values[KB_BODY_PATELLA];
+    if (r->face_vm >= 0) {
+        hsize_t dims[2] = {r->face_dims[0], r->face_dims[1]};
+        KB__H5_CHECK(err, kb__h5_read_row(r->face_vm, (hsize_t)i, 2, dims, H5T_NATIVE_FLOAT,
+                                          r->face_vm_values) >= 0,
+                     "%s: cannot read step %d of /fields/insert_von_mises", r->path, i);
+        KB__H5_CHECK(err, kb__h5_read_row(r->face_eqps, (hsize_t)i, 2, dims, H5T_NATIVE_FLOAT,
+                                          r->face_eqps_values) >= 0,
+                     "%s: cannot read step %d of /fields/insert_eqps", r->path, i);
+        s->insert_von_mises_MPa = r->face_vm_values;
+        s->insert_eqps = r->face_eqps_values;
+    }
     return KB_OK;
 }
 
@@ -296,6 +342,14 @@ void kb_state_reader_destroy(kb_state_reader **pr)
         kb_free(r->faces[b]);
         kb_free(r->pressure_values[b]);
     }
+    if (r->face_vm >= 0)
+        H5Dclose(r->face_vm);
+    if (r->face_eqps >= 0)
+        H5Dclose(r->face_eqps);
+    kb_free(r->face_vm_values);
+    kb_free(r->face_eqps_values);
+    kb_free(r->volume_nodes);
+    kb_free(r->volume_hexahedra);
     if (r->file >= 0)
         H5Fclose(r->file);
     kb__h5_quiet_end(&quiet);

@@ -22,6 +22,10 @@ struct kb_state_writer {
     hid_t steps[KB__STATE_MAX_QUANTITIES];
     hid_t pressure[KB_BODY_COUNT]; /* /fields/<body>_pressure (insert, patella) or -1 */
     hid_t moved[KB_BODY_COUNT];    /* /xdmf/<body>_vertices (femur, patella) or -1 */
+    /* deformable runs: /fields/insert_von_mises, /fields/insert_eqps (every
+     * step), /fields/insert_volume/{displacement,von_mises,eqps} (snapshots) */
+    hid_t face_vm, face_eqps, vol_u, vol_vm, vol_eqps;
+    size_t n_faces, n_nodes, n_elements;
     FILE *csv;
     int n_steps, n_rows, finished;
     double *times;                 /* time_s of every row, for the XDMF */
@@ -78,6 +82,16 @@ static int check_info(const char *dir, const kb_run_info *info, kb_error *err)
                         "insert", err));
     KB_CALL(check_faces(info->patella_faces, info->n_patella_faces, &info->mesh[KB_BODY_PATELLA],
                         "patella", err));
+    const kb_state_volume *v = &info->insert_volume;
+    if (v->n_elements > 0) {
+        KB_CHECK(err, v->nodes && v->hexahedra && v->n_nodes >= 8, KB_EINPUT,
+                 "state: insert volume with %zu elements but %zu nodes or no arrays",
+                 v->n_elements, v->n_nodes);
+        for (size_t i = 0; i < 8 * v->n_elements; i++)
+            KB_CHECK(err, v->hexahedra[i] >= 0 && (size_t)v->hexahedra[i] < v->n_nodes, KB_EINPUT,
+                     "state: insert volume element %zu references node %d, expected 0..%zu",
+                     i / 8, (int)v->hexahedra[i], v->n_nodes - 1);
+    }
     return KB_OK;
 }
 
@@ -146,6 +160,22 @@ static int write_meshes(kb_state_writer *w, const kb_run_info *info, kb_error *e
             const int32_t *faces = b == KB_BODY_INSERT ? info->insert_faces : info->patella_faces;
             rc = kb__h5_write_array(g, "pressure_faces", H5T_STD_I32LE, H5T_NATIVE_INT32, 1, &n,
                                     faces);
+        }
+        if (g >= 0)
+            H5Gclose(g);
+    }
+    const kb_state_volume *v = &info->insert_volume;
+    if (rc >= 0 && v->n_elements > 0) {
+        hid_t g = H5Gcreate2(mesh, "insert_volume", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+        hsize_t nd[2] = {v->n_nodes, 3}, ed[2] = {v->n_elements, 8};
+        rc = g < 0 ? -1 : kb__h5_write_array(g, "nodes", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 2, nd, v->nodes);
+        if (rc >= 0)
+            rc = kb__h5_write_array(g, "hexahedra", H5T_STD_I32LE, H5T_NATIVE_INT32, 2, ed, v->hexahedra);
+        if (rc >= 0) {
+            hid_t d = H5Dopen2(g, "nodes", H5P_DEFAULT);
+            rc = d < 0 ? -1 : kb__h5_write_attr_string(d, "units", "mm");
+            if (d >= 0)
+                H5Dclose(d);
         }
         if (g >= 0)
             H5Gclose(g);
@@ -254,6 +284,42 @@ static int create_per_step_fields(kb_state_writer *w, const kb_run_info *info, k
         if (w->bodies[b].moving && 3 * nv[0] > w->scratch_len)
             w->scratch_len = 3 * nv[0];
     }
+    const kb_state_volume *v = &info->insert_volume;
+    if (rc >= 0 && v->n_elements > 0) {
+        w->n_faces = info->n_insert_faces;
+        w->n_nodes = v->n_nodes;
+        w->n_elements = v->n_elements;
+        hsize_t nf = w->n_faces, nu[2] = {v->n_nodes, 3}, ne = v->n_elements;
+        if (nf > 0) {
+            w->face_vm = kb__h5_create_rows(fields, "insert_von_mises", H5T_IEEE_F32LE, 2, &nf, 1, 1);
+            w->face_eqps = kb__h5_create_rows(fields, "insert_eqps", H5T_IEEE_F32LE, 2, &nf, 1, 1);
+            rc = w->face_vm < 0 || w->face_eqps < 0 ? -1 : 0;
+            if (rc >= 0)
+                rc = kb__h5_write_attr_string(w->face_vm, "units", "MPa");
+            if (rc >= 0)
+                rc = kb__h5_write_attr_string(w->face_eqps, "units", "1");
+        }
+        hid_t g = rc < 0 ? -1 : H5Gcreate2(fields, "insert_volume", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+        rc = g < 0 ? -1 : 0;
+        if (rc >= 0) {
+            w->vol_u = kb__h5_create_rows(g, "displacement", H5T_IEEE_F32LE, 3, nu, 1, 1);
+            w->vol_vm = kb__h5_create_rows(g, "von_mises", H5T_IEEE_F32LE, 2, &ne, 1, 1);
+            w->vol_eqps = kb__h5_create_rows(g, "eqps", H5T_IEEE_F32LE, 2, &ne, 1, 1);
+            rc = w->vol_u < 0 || w->vol_vm < 0 || w->vol_eqps < 0 ? -1 : 0;
+        }
+        if (rc >= 0)
+            rc = kb__h5_write_attr_string(w->vol_u, "units", "mm");
+        if (rc >= 0)
+            rc = kb__h5_write_attr_string(w->vol_vm, "units", "MPa");
+        if (rc >= 0)
+            rc = kb__h5_write_attr_string(w->vol_eqps, "units", "1");
+        if (g >= 0)
+            H5Gclose(g);
+        if (3 * v->n_nodes > w->scratch_len)
+            w->scratch_len = 3 * v->n_nodes;
+        if (v->n_elements > w->scratch_len)
+            w->scratch_len = v->n_elements;
+    }
     if (xdmf >= 0)
         H5Gclose(xdmf);
     if (fields >= 0)
@@ -321,6 +387,7 @@ int kb_state_writer_create(const char *dir, const kb_run_info *info, kb_state_wr
         w->steps[q] = -1;
     for (int b = 0; b < KB_BODY_COUNT; b++)
         w->pressure[b] = w->moved[b] = -1;
+    w->face_vm = w->face_eqps = w->vol_u = w->vol_vm = w->vol_eqps = -1;
     kb__h5_quiet quiet;
     kb__h5_quiet_begin(&quiet);
     int rc = create_impl(dir, info, w, err);
@@ -387,12 +454,54 @@ static int append_fields(kb_state_writer *w, const kb_step_state *s, kb_error *e
     return KB_OK;
 }
 
-/* The femur and patella vertices in T (x_T = R x + t) for the XDMF, at the
- * snapshot steps (every w->every-th and the last planned one). */
-static int append_moved(kb_state_writer *w, const kb_step_state *s, kb_error *err)
+/* One row of a float field; values NULL = zeros. */
+static int append_float_row(kb_state_writer *w, hid_t d, hsize_t row, const float *values,
+                            size_t n, const char *name, int step, kb_error *err)
+{
+    if (!values) {
+        memset(w->scratch, 0, n * sizeof *w->scratch);
+        values = w->scratch;
+    }
+    KB__H5_CHECK(err, kb__h5_append_row(d, row, H5T_NATIVE_FLOAT, values) >= 0,
+                 "%s: cannot append step %d to /fields/%s", w->h5_path, step, name);
+    return KB_OK;
+}
+
+/* Deformable runs: the per-face fields at every step. */
+static int append_face_fields(kb_state_writer *w, const kb_step_state *s, kb_error *err)
+{
+    if (w->face_vm < 0)
+        return KB_OK;
+    KB_CALL(append_float_row(w, w->face_vm, (hsize_t)w->n_rows, s->insert_von_mises_MPa, w->n_faces,
+                             "insert_von_mises", s->step, err));
+    KB_CALL(append_float_row(w, w->face_eqps, (hsize_t)w->n_rows, s->insert_eqps, w->n_faces,
+                             "insert_eqps", s->step, err));
+    return KB_OK;
+}
+
+/* Deformable runs: the volume fields at a snapshot step (row w->n_snaps). */
+static int append_volume_fields(kb_state_writer *w, const kb_step_state *s, kb_error *err)
+{
+    if (w->vol_u < 0)
+        return KB_OK;
+    hsize_t row = (hsize_t)w->n_snaps;
+    KB_CALL(append_float_row(w, w->vol_u, row, s->volume_displacement_mm, 3 * w->n_nodes,
+                             "insert_volume/displacement", s->step, err));
+    KB_CALL(append_float_row(w, w->vol_vm, row, s->volume_von_mises_MPa, w->n_elements,
+                             "insert_volume/von_mises", s->step, err));
+    KB_CALL(append_float_row(w, w->vol_eqps, row, s->volume_eqps, w->n_elements,
+                             "insert_volume/eqps", s->step, err));
+    return KB_OK;
+}
+
+/* The femur and patella vertices in T (x_T = R x + t) for the XDMF, and the
+ * volume fields of a deformable run, at the snapshot steps (every
+ * w->every-th and the last planned one). */
+static int append_snapshot(kb_state_writer *w, const kb_step_state *s, kb_error *err)
 {
     if (s->step % w->every != 0 && s->step != w->n_steps)
         return KB_OK;
+    KB_CALL(append_volume_fields(w, s, err));
     for (int b = 0; b < KB_BODY_COUNT; b++) {
         if (w->moved[b] < 0)
             continue;
@@ -422,9 +531,13 @@ static int append_impl(kb_state_writer *w, const kb_step_state *s, kb_error *err
              "%s: step %d is beyond the %d planned steps (rows 0..%d)", w->h5_path, s->step,
              w->n_steps, w->n_steps);
     KB_CALL(append_fields(w, s, err));
-    KB_CALL(append_moved(w, s, err));
+    KB_CALL(append_face_fields(w, s, err));
+    KB_CALL(append_snapshot(w, s, err));
     w->pending[w->n_pending] = *s;
     w->pending[w->n_pending].insert_pressure_MPa = w->pending[w->n_pending].patella_pressure_MPa = NULL;
+    w->pending[w->n_pending].insert_von_mises_MPa = w->pending[w->n_pending].insert_eqps = NULL;
+    w->pending[w->n_pending].volume_displacement_mm = w->pending[w->n_pending].volume_von_mises_MPa = NULL;
+    w->pending[w->n_pending].volume_eqps = NULL;
     w->n_pending++;
     w->times[w->n_rows++] = s->time_s;
     if (w->n_pending == FLUSH_ROWS)
@@ -458,6 +571,12 @@ static herr_t close_h5(kb_state_writer *w)
             H5Dclose(w->moved[b]);
         w->pressure[b] = w->moved[b] = -1;
     }
+    hid_t *extra[5] = {&w->face_vm, &w->face_eqps, &w->vol_u, &w->vol_vm, &w->vol_eqps};
+    for (int i = 0; i < 5; i++) {
+        if (*extra[i] >= 0)
+            H5Dclose(*extra[i]);
+        *extra[i] = -1;
+    }
     for (int q = 0; q < KB__STATE_MAX_QUANTITIES; q++)
         w->steps[q] = -1;
     herr_t rc = w->file >= 0 ? H5Fclose(w->file) : 0;
@@ -487,8 +606,9 @@ static int finish_impl(kb_state_writer *w, int complete, double wall_time_s, kb_
     int bad = fclose(w->csv) != 0;
     w->csv = NULL;
     KB_CHECK(err, !bad, KB_EFAIL, "%s: write failed: %s", w->csv_path, strerror(errno));
-    return kb__xdmf_write(w->xdmf_path, "state.h5", w->bodies, w->n_rows, w->times, w->n_snaps,
-                          w->snap_steps, err);
+    kb__xdmf_volume vol = {w->n_nodes, w->n_elements, w->n_faces};
+    return kb__xdmf_write(w->xdmf_path, "state.h5", w->bodies, &vol, w->n_rows, w->times,
+                          w->n_snaps, w->snap_steps, err);
 }
 
 int kb_state_writer_finish(kb_state_writer *w, int complete, double wall_time_s, kb_error *err)

@@ -9,6 +9,10 @@
  * outputs.xdmf_every_steps-th step and the last), so the moved meshes are
  * stored for those only; the fields keep every step and the snapshot picks
  * its row. Rows are selected with the Xdmf3 hyperslab syntax (see put_row).
+ * A deformable run adds, per snapshot, the insert_volume grid (hexahedra on
+ * /mesh/insert_volume/nodes with Node attribute displacement_mm and Cell
+ * attributes von_mises_MPa, eqps of that snapshot) and the Cell attributes
+ * von_mises_MPa, eqps on insert_contact.
  * The pressure fields cover only some triangles of a body, so each body is
  * split into the triangles that carry a value and the others: together they
  * are the whole mesh, with no coincident faces. */
@@ -22,6 +26,7 @@ typedef struct xdmf_ctx {
     const char *h5;
     int n_rows, row;   /* /fields rows: all steps, this snapshot's step */
     int n_snaps, snap; /* /xdmf/<body>_vertices rows: snapshots, this one */
+    const kb__xdmf_volume *volume;
 } xdmf_ctx;
 
 static void put_hdf(const xdmf_ctx *x, const char *dims, const char *type, int precision,
@@ -71,6 +76,13 @@ static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name,
         snprintf(dims, sizeof dims, "%zu", b->n_pressure);
         put_row(x, x->row, x->n_rows, dims, 1, "Float", 4, pressure);
         fputs("</Attribute>\n", x->f);
+        if (strcmp(body, "insert") == 0 && x->volume->n_elements > 0 && x->volume->n_faces > 0) {
+            fputs("<Attribute Name=\"von_mises_MPa\" AttributeType=\"Scalar\" Center=\"Cell\">\n", x->f);
+            put_row(x, x->row, x->n_rows, dims, 1, "Float", 4, "/fields/insert_von_mises");
+            fputs("</Attribute>\n<Attribute Name=\"eqps\" AttributeType=\"Scalar\" Center=\"Cell\">\n", x->f);
+            put_row(x, x->row, x->n_rows, dims, 1, "Float", 4, "/fields/insert_eqps");
+            fputs("</Attribute>\n", x->f);
+        }
     }
     fputs("</Grid>\n", x->f);
 }
@@ -96,13 +108,35 @@ static void put_body(const xdmf_ctx *x, int body, const kb__xdmf_body *b)
     }
 }
 
+/* The insert's volume mesh at snapshot x->snap (deformable runs). */
+static void put_volume(const xdmf_ctx *x)
+{
+    const kb__xdmf_volume *v = x->volume;
+    char dims[64];
+    fputs("<Grid Name=\"insert_volume\" GridType=\"Uniform\">\n", x->f);
+    fprintf(x->f, "<Topology TopologyType=\"Hexahedron\" NumberOfElements=\"%zu\">\n", v->n_elements);
+    snprintf(dims, sizeof dims, "%zu 8", v->n_elements);
+    put_hdf(x, dims, "Int", 4, "/mesh/insert_volume/hexahedra");
+    fputs("</Topology>\n<Geometry GeometryType=\"XYZ\">\n", x->f);
+    snprintf(dims, sizeof dims, "%zu 3", v->n_nodes);
+    put_hdf(x, dims, "Float", 8, "/mesh/insert_volume/nodes");
+    fputs("</Geometry>\n<Attribute Name=\"displacement_mm\" AttributeType=\"Vector\" Center=\"Node\">\n", x->f);
+    put_row(x, x->snap, x->n_snaps, dims, 2, "Float", 4, "/fields/insert_volume/displacement");
+    snprintf(dims, sizeof dims, "%zu", v->n_elements);
+    fputs("</Attribute>\n<Attribute Name=\"von_mises_MPa\" AttributeType=\"Scalar\" Center=\"Cell\">\n", x->f);
+    put_row(x, x->snap, x->n_snaps, dims, 1, "Float", 4, "/fields/insert_volume/von_mises");
+    fputs("</Attribute>\n<Attribute Name=\"eqps\" AttributeType=\"Scalar\" Center=\"Cell\">\n", x->f);
+    put_row(x, x->snap, x->n_snaps, dims, 1, "Float", 4, "/fields/insert_volume/eqps");
+    fputs("</Attribute>\n</Grid>\n", x->f);
+}
+
 int kb__xdmf_write(const char *path, const char *h5_name, const kb__xdmf_body bodies[KB_BODY_COUNT],
-                   int n_rows, const double *times, int n_snaps, const int *snap_steps,
-                   kb_error *err)
+                   const kb__xdmf_volume *volume, int n_rows, const double *times, int n_snaps,
+                   const int *snap_steps, kb_error *err)
 {
     FILE *f = fopen(path, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot create: %s", path, strerror(errno));
-    xdmf_ctx x = {f, h5_name, n_rows, 0, n_snaps, 0};
+    xdmf_ctx x = {f, h5_name, n_rows, 0, n_snaps, 0, volume};
     fputs("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
           "<Xdmf xmlns:xi=\"http://www.w3.org/2001/XInclude\" Version=\"3.0\">\n<Domain>\n"
           "<Grid Name=\"kneebench\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
@@ -114,6 +148,8 @@ int kb__xdmf_write(const char *path, const char *h5_name, const kb__xdmf_body bo
         fprintf(f, "<Time Value=\"%.17g\"/>\n", times[x.row]);
         for (int b = 0; b < KB_BODY_COUNT; b++)
             put_body(&x, b, &bodies[b]);
+        if (volume->n_elements > 0)
+            put_volume(&x);
         fputs("</Grid>\n", f);
     }
     fputs("</Grid>\n</Domain>\n</Xdmf>\n", f);

@@ -94,6 +94,57 @@ typedef struct step_data {
     float insert[N_INSERT_FACES], patella[N_PATELLA_FACES];
 } step_data;
 
+/* The insert volume of a deformable run: two hexahedra side by side (a
+ * 2 x 1 x 1 block of 12 nodes, VTK order). */
+static const double volume_nodes[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1,
+                                      1, 1, 1, 0, 1, 1, 2, 0, 0, 2, 1, 0, 2, 0, 1, 2, 1, 1};
+static const int32_t volume_hexahedra[] = {0, 1, 2, 3, 4, 5, 6, 7, 1, 8, 9, 2, 5, 10, 11, 6};
+#define N_VOLUME_NODES 12
+#define N_VOLUME_ELEMENTS 2
+static float face_vm(int step, int f) { return 20.0f * step + f + 0.5f; }
+static float face_eqps(int step, int f) { return 0.001f * step * (f + 1); }
+static float volume_u(int step, int k) { return 0.01f * step + 0.001f * k; }
+static float volume_vm(int step, int e) { return 7.0f * step + e; }
+
+static void fill_step(step_data *d, int i, int with_patella);
+
+/* Writes a deformable run of N_ROWS steps with snapshot stride 2 (steps 0,
+ * 2, 4); step 1 passes no von Mises field (zeros on read). */
+static void write_deformable_run(const char *dir)
+{
+    kb_error err = {0};
+    kb_run_info info = make_info(1);
+    info.xdmf_every = 2;
+    info.insert_volume = (kb_state_volume){N_VOLUME_NODES, N_VOLUME_ELEMENTS, volume_nodes,
+                                           volume_hexahedra};
+    kb_state_writer *w = NULL;
+    KB_ASSERT_OK(kb_state_writer_create(dir, &info, &w, &err), &err);
+    for (int i = 0; i < N_ROWS; i++) {
+        step_data d;
+        fill_step(&d, i, 1);
+        float vm[N_INSERT_FACES], eq[N_INSERT_FACES], u[3 * N_VOLUME_NODES];
+        float evm[N_VOLUME_ELEMENTS], eeq[N_VOLUME_ELEMENTS];
+        for (int f = 0; f < N_INSERT_FACES; f++) {
+            vm[f] = face_vm(i, f);
+            eq[f] = face_eqps(i, f);
+        }
+        for (int k = 0; k < 3 * N_VOLUME_NODES; k++)
+            u[k] = volume_u(i, k);
+        for (int e = 0; e < N_VOLUME_ELEMENTS; e++) {
+            evm[e] = volume_vm(i, e);
+            eeq[e] = 0.5f * e;
+        }
+        d.s.insert_von_mises_MPa = i == 1 ? NULL : vm;
+        d.s.insert_eqps = eq;
+        d.s.volume_displacement_mm = u;
+        d.s.volume_von_mises_MPa = evm;
+        d.s.volume_eqps = eeq;
+        KB_ASSERT_OK(kb_state_writer_append(w, &d.s, &err), &err);
+    }
+    KB_ASSERT_OK(kb_state_writer_finish(w, 1, 3.0, &err), &err);
+    kb_state_writer_destroy(&w);
+}
+
 /* Step 3 passes no patella field: it must read back as zeros. */
 static void fill_step(step_data *d, int i, int with_patella)
 {
@@ -642,6 +693,114 @@ static void test_xdmf_without_patella(void **state)
     check_xdmf(0);
 }
 
+/* A deformable run: the reader returns the volume mesh and the per-face von
+ * Mises and plastic strain of every step; the volume fields are stored at
+ * the snapshots; the XDMF has one hexahedral grid per snapshot and every
+ * reference exists with its shape. A rigid run reads back no such fields. */
+static void test_deformable_fields(void **state)
+{
+    (void)state;
+    char dir[64], path[128], h5[128];
+    make_dir(dir, sizeof dir);
+    write_deformable_run(dir);
+    kb_error err = {0};
+    kb_state_reader *r = NULL;
+    KB_ASSERT_OK(kb_state_reader_open(dir, &r, &err), &err);
+    const kb_run_info *info = kb_state_reader_info(r);
+    assert_int_equal(info->insert_volume.n_nodes, N_VOLUME_NODES);
+    assert_int_equal(info->insert_volume.n_elements, N_VOLUME_ELEMENTS);
+    assert_memory_equal(info->insert_volume.nodes, volume_nodes, sizeof volume_nodes);
+    assert_memory_equal(info->insert_volume.hexahedra, volume_hexahedra, sizeof volume_hexahedra);
+    for (int i = 0; i < N_ROWS; i++) {
+        kb_step_state s;
+        KB_ASSERT_OK(kb_state_reader_read_step(r, i, &s, &err), &err);
+        assert_non_null(s.insert_von_mises_MPa);
+        assert_non_null(s.insert_eqps);
+        assert_null(s.volume_displacement_mm);
+        for (int f = 0; f < N_INSERT_FACES; f++) {
+            KB_ASSERT_NEAR(s.insert_von_mises_MPa[f], i == 1 ? 0.0f : face_vm(i, f), 1e-6);
+            KB_ASSERT_NEAR(s.insert_eqps[f], face_eqps(i, f), 1e-9);
+        }
+    }
+    kb_state_reader_destroy(&r);
+
+    snprintf(h5, sizeof h5, "%s/state.h5", dir);
+    hid_t file = H5Fopen(h5, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(file >= 0);
+    /* snapshot 1 is step 2: its displacement and element von Mises */
+    float u[3 * N_VOLUME_NODES], vm[N_VOLUME_ELEMENTS];
+    hsize_t start[3] = {1, 0, 0}, cnt_u[3] = {1, N_VOLUME_NODES, 3}, cnt_e[2] = {1, N_VOLUME_ELEMENTS};
+    hid_t ds = H5Dopen2(file, "/fields/insert_volume/displacement", H5P_DEFAULT);
+    hid_t sp = H5Dget_space(ds), mem = H5Screate_simple(3, cnt_u, NULL);
+    hsize_t shape[3];
+    H5Sget_simple_extent_dims(sp, shape, NULL);
+    assert_int_equal(shape[0], 3);
+    H5Sselect_hyperslab(sp, H5S_SELECT_SET, start, NULL, cnt_u, NULL);
+    assert_true(H5Dread(ds, H5T_NATIVE_FLOAT, mem, sp, H5P_DEFAULT, u) >= 0);
+    for (int k = 0; k < 3 * N_VOLUME_NODES; k++)
+        KB_ASSERT_NEAR(u[k], volume_u(2, k), 1e-7);
+    H5Sclose(mem);
+    H5Sclose(sp);
+    H5Dclose(ds);
+    ds = H5Dopen2(file, "/fields/insert_volume/von_mises", H5P_DEFAULT);
+    sp = H5Dget_space(ds);
+    mem = H5Screate_simple(2, cnt_e, NULL);
+    H5Sselect_hyperslab(sp, H5S_SELECT_SET, start, NULL, cnt_e, NULL);
+    assert_true(H5Dread(ds, H5T_NATIVE_FLOAT, mem, sp, H5P_DEFAULT, vm) >= 0);
+    for (int e = 0; e < N_VOLUME_ELEMENTS; e++)
+        KB_ASSERT_NEAR(vm[e], volume_vm(2, e), 1e-6);
+    H5Sclose(mem);
+    H5Sclose(sp);
+    H5Dclose(ds);
+
+    snprintf(path, sizeof path, "%s/state.xdmf", dir);
+    char *xml = NULL;
+    KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
+    expect_well_formed(xml);
+    assert_int_equal(count(xml, "<Time Value="), 3);
+    assert_int_equal(count(xml, "TopologyType=\"Hexahedron\" NumberOfElements=\"2\""), 3);
+    assert_int_equal(count(xml, "Name=\"displacement_mm\" AttributeType=\"Vector\" Center=\"Node\""), 3);
+    assert_int_equal(count(xml, "<Attribute Name=\"von_mises_MPa\""), 6); /* volume + insert_contact */
+    KB_ASSERT_CONTAINS(xml, "/fields/insert_volume/displacement|2 0 0:1 1 1:1 12 3:3 12 3");
+    KB_ASSERT_CONTAINS(xml, "/fields/insert_von_mises|4 0:1 1:1 2:5 2");
+    /* per snapshot: the 10 references of a rigid run, 2 face fields, 5 of the volume grid */
+    assert_int_equal(expect_references_exist(xml, file), (10 + 2 + 5) * 3);
+    H5Fclose(file);
+    kb_free(xml);
+    remove_dir(dir);
+
+    /* a rigid run has no such fields */
+    make_dir(dir, sizeof dir);
+    write_run(dir, 1, N_ROWS, 1);
+    KB_ASSERT_OK(kb_state_reader_open(dir, &r, &err), &err);
+    assert_int_equal(kb_state_reader_info(r)->insert_volume.n_elements, 0);
+    kb_step_state s;
+    KB_ASSERT_OK(kb_state_reader_read_step(r, 0, &s, &err), &err);
+    assert_null(s.insert_von_mises_MPa);
+    assert_null(s.insert_eqps);
+    kb_state_reader_destroy(&r);
+    remove_dir(dir);
+}
+
+/* A volume element naming a node that does not exist is refused. */
+static void test_deformable_bad_volume(void **state)
+{
+    (void)state;
+    char dir[64];
+    make_dir(dir, sizeof dir);
+    kb_error err = {0};
+    kb_run_info info = make_info(1);
+    int32_t bad[16];
+    memcpy(bad, volume_hexahedra, sizeof bad);
+    bad[13] = 12;
+    info.insert_volume = (kb_state_volume){N_VOLUME_NODES, N_VOLUME_ELEMENTS, volume_nodes, bad};
+    kb_state_writer *w = NULL;
+    assert_int_equal(kb_state_writer_create(dir, &info, &w, &err), KB_EINPUT);
+    assert_null(w);
+    KB_ASSERT_CONTAINS(err.message, "insert volume element 1 references node 12, expected 0..11");
+    remove_dir(dir);
+}
+
 /* With a snapshot stride of 3 over steps 0..4 the XDMF shows steps 0, 3 and
  * the last (4): three times, moved meshes stored for those only, each time
  * picking its own step's pressure row and time. */
@@ -830,6 +989,8 @@ int main(void)
         cmocka_unit_test(test_xdmf),
         cmocka_unit_test(test_xdmf_without_patella),
         cmocka_unit_test(test_xdmf_snapshot_stride),
+        cmocka_unit_test(test_deformable_fields),
+        cmocka_unit_test(test_deformable_bad_volume),
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_reason_names),
     };
