@@ -45,11 +45,17 @@ static int read_steps(kb_renderer *r, kb_error *err)
 {
     const kb_run_info *info = r->info;
     size_t ni = info->n_insert_faces, np = info->n_patella_faces;
+    size_t n_insert = (size_t)r->n_steps * (ni ? ni : 1);
     r->steps = kb_calloc((size_t)r->n_steps, sizeof *r->steps);
-    r->insert_pressure = kb_calloc((size_t)r->n_steps * (ni ? ni : 1), sizeof(float));
+    r->insert_pressure = kb_calloc(n_insert, sizeof(float));
     r->patella_pressure = kb_calloc((size_t)r->n_steps * (np ? np : 1), sizeof(float));
-    KB_CHECK(err, r->steps && r->insert_pressure && r->patella_pressure, KB_EFAIL,
-             "%s: out of memory caching %d steps", r->run_dir, r->n_steps);
+    if (r->deformable) {
+        r->insert_von_mises = kb_calloc(n_insert, sizeof(float));
+        r->insert_eqps = kb_calloc(n_insert, sizeof(float));
+    }
+    KB_CHECK(err, r->steps && r->insert_pressure && r->patella_pressure &&
+                      (!r->deformable || (r->insert_von_mises && r->insert_eqps)),
+             KB_EFAIL, "%s: out of memory caching %d steps", r->run_dir, r->n_steps);
     for (int i = 0; i < r->n_steps; i++) {
         kb_step_state s;
         int rc = kb_state_reader_read_step(r->reader, i, &s, err);
@@ -62,6 +68,17 @@ static int read_steps(kb_renderer *r, kb_error *err)
             memcpy(pp, s.patella_pressure_MPa, np * sizeof(float));
         s.insert_pressure_MPa = ni ? pi : NULL;
         s.patella_pressure_MPa = np ? pp : NULL;
+        const float *vm = s.insert_von_mises_MPa, *eq = s.insert_eqps;
+        s.insert_von_mises_MPa = s.insert_eqps = NULL;
+        if (r->deformable && ni) {
+            float *cvm = r->insert_von_mises + (size_t)i * ni, *ceq = r->insert_eqps + (size_t)i * ni;
+            if (vm)
+                memcpy(cvm, vm, ni * sizeof(float));
+            if (eq)
+                memcpy(ceq, eq, ni * sizeof(float));
+            s.insert_von_mises_MPa = cvm;
+            s.insert_eqps = ceq;
+        }
         r->steps[i] = s;
     }
     return KB_OK;
@@ -110,6 +127,13 @@ static void scales_and_key_steps(kb_renderer *r)
                            : peak_pat > 0                 ? peak_pat
                                                           : 1.0;
     r->force_scale_N = fmax_ > 1 ? fmax_ : 1.0;
+    /* von Mises: its own scale, the run's peak (--pressure-scale is for pressure) */
+    double peak_vm = 0;
+    if (r->insert_von_mises)
+        for (size_t k = 0; k < (size_t)r->n_steps * ni; k++)
+            if (r->insert_von_mises[k] > peak_vm)
+                peak_vm = r->insert_von_mises[k];
+    r->von_mises_scale_MPa = peak_vm > 0 ? peak_vm : 1.0;
 }
 
 int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_renderer **out,
@@ -140,9 +164,20 @@ int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_rende
                           "%s: the state holds no step (nothing to render)", run_dir);
         goto fail;
     }
+    r->deformable = r->info->insert_volume.n_elements > 0;
+    if ((d.views & KB_VIEW_BIT(KB_VIEW_VONMISES)) && !r->deformable) {
+        rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                          "%s: view 'vonmises' needs a deformable run (solver.mode: deformable); "
+                          "this run is rigid (its state has no insert volume mesh, no von Mises "
+                          "stress)",
+                          run_dir);
+        goto fail;
+    }
     unsigned have = KB_VIEW_ALL;
     if (!r->info->with_patella || r->info->mesh[KB_BODY_PATELLA].n_triangles == 0)
         have &= ~(KB_VIEW_BIT(KB_VIEW_PATELLA) | KB_VIEW_BIT(KB_VIEW_TRACKING));
+    if (!r->deformable)
+        have &= ~KB_VIEW_BIT(KB_VIEW_VONMISES);
     r->views = (d.views ? d.views : KB_VIEW_ALL) & have;
     if (!r->views) {
         rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
@@ -163,6 +198,7 @@ int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_rende
         goto fail;
     scales_and_key_steps(r);
     kb__landmarks_from_study(r->info->study_text, &r->lm);
+    r->yield_stress_MPa = kb__yield_stress_from_study(r->info->study_text);
     kb__scene_setup(r);
     r->rgba = kb_malloc((size_t)r->width * r->height * 4);
     if (!r->rgba) {
@@ -187,6 +223,11 @@ fail:
 int kb_renderer_steps(const kb_renderer *r) { return r ? r->n_steps : 0; }
 unsigned kb_renderer_views(const kb_renderer *r) { return r ? r->views : 0; }
 double kb_renderer_pressure_scale(const kb_renderer *r) { return r ? r->pressure_scale_MPa : 0; }
+double kb_renderer_von_mises_scale(const kb_renderer *r)
+{
+    return r && r->deformable ? r->von_mises_scale_MPa : 0;
+}
+double kb_renderer_yield_stress(const kb_renderer *r) { return r && r->deformable ? r->yield_stress_MPa : 0; }
 
 int kb_renderer_draw(kb_renderer *r, int view, int step, kb_cv_image *frame, kb_error *err)
 {
@@ -233,6 +274,8 @@ void kb_renderer_destroy(kb_renderer **rp)
     kb_free(r->steps);
     kb_free(r->insert_pressure);
     kb_free(r->patella_pressure);
+    kb_free(r->insert_von_mises);
+    kb_free(r->insert_eqps);
     kb_free(r->rgba);
     kb_free(r);
     *rp = NULL;

@@ -19,9 +19,15 @@
  *             femoral axis (right), with the patella's path so far;
  *   overview  an oblique perspective view of femoral component, insert and
  *             patella in T with the patellar tendon, quadriceps tendon, MCL
- *             and LCL as tubes coloured by force (plasma, N).
+ *             and LCL as tubes coloured by force (plasma, N);
+ *   vonmises  deformable runs only (kb_run_info.insert_volume): the insert
+ *             view's camera and overlays, the faces coloured by the largest
+ *             von Mises stress under them (plasma, 0 .. the run's peak von
+ *             Mises), colour bar in MPa with the PE yield stress marked
+ *             (materials.pe_yield_stress_MPa of the run's study, 25 MPa if
+ *             absent), the step's peak von Mises and equivalent plastic strain.
  * A model without patella (with_patella = 0) has no patella and tracking
- * views. Every frame carries the cycle, step, cycle %, flexion angle and key
+ * views; a rigid run has no vonmises view. Every frame carries the cycle, step, cycle %, flexion angle and key
  * forces, a SYNTHETIC LOADS mark when the run's loads are synthetic, and an
  * INCOMPLETE mark (steps available of planned) for an incomplete run.
  *
@@ -51,19 +57,23 @@ typedef enum kb_render_view {
     KB_VIEW_PATELLA = 1,
     KB_VIEW_TRACKING = 2,
     KB_VIEW_OVERVIEW = 3,
-    KB_VIEW_COUNT = 4
+    KB_VIEW_VONMISES = 4,
+    KB_VIEW_COUNT = 5
 } kb_render_view;
 
 /* Bit of a view in kb_render_desc.views. */
 #define KB_VIEW_BIT(v) (1u << (v))
 #define KB_VIEW_ALL ((1u << KB_VIEW_COUNT) - 1u)
 
-/* Name of a view ("insert", "patella", "tracking", "overview"), "" if out of range. */
+/* Name of a view ("insert", "patella", "tracking", "overview", "vonmises"),
+ * "" if out of range. */
 const char *kb_render_view_name(int view);
 
-/* Parses a comma-separated list of view names (e.g. "insert,patella,overview",
- * or "all") into a mask of KB_VIEW_BIT. An unknown name is KB_EINPUT naming
- * it and the valid names. */
+/* Parses a comma-separated list of view names (e.g. "insert,patella,overview")
+ * into a mask of KB_VIEW_BIT. "all" anywhere in the list gives 0, which
+ * kb_render_desc.views reads as "every view the run has" (so "all" on a
+ * rigid run leaves out vonmises instead of failing). An unknown name is
+ * KB_EINPUT naming it and the valid names. */
 int kb_render_parse_views(const char *list, unsigned *mask, kb_error *err);
 
 /* The pressure colormap (viridis, 256 entries as in matplotlib): t in [0, 1]
@@ -72,6 +82,11 @@ kb_rgb kb_render_colormap(double t);
 
 /* The force colormap of the tendon and ligament tubes (plasma). */
 kb_rgb kb_render_force_colormap(double t);
+
+/* The von Mises colormap of the vonmises view: plasma as well (a different
+ * map from the pressure's viridis, so the two insert views are not
+ * confused; forces and stresses never share a view). */
+kb_rgb kb_render_stress_colormap(double t);
 
 /* Checks the environment before an OSMesa context is created: GALLIUM_DRIVER
  * must be unset, "llvmpipe" or "softpipe" (other drivers such as zink crash
@@ -83,7 +98,8 @@ int kb_render_check_environment(kb_error *err);
 typedef struct kb_render_desc {
     int width, height;          /* frame size in pixels, even; 0 = 1280 x 720 */
     double fps;                 /* video frame rate; 0 = 30 */
-    unsigned views;             /* KB_VIEW_BIT mask; 0 = every view the run has */
+    unsigned views;             /* KB_VIEW_BIT mask; 0 = every view the run has
+                                   (vonmises only for a deformable run) */
     int every;                  /* also a key frame every N steps (0 = none) */
     int stride;                 /* one video frame every stride steps; 0 = 1 (every step) */
     double pressure_scale_MPa;  /* top of the colour bars; 0 = the run's peak pressure on each
@@ -106,6 +122,8 @@ typedef struct kb_render_summary {
     double pressure_scale_MPa;  /* colour bar top used for the insert */
     double patella_scale_MPa;   /* and for the patellar button */
     double force_scale_N;       /* tube colour top used */
+    double von_mises_scale_MPa; /* vonmises colour bar top (the run's peak; 0 = rigid run) */
+    double yield_stress_MPa;    /* the yield mark of that bar (0 = rigid run) */
     double seconds;             /* wall time of rendering + encoding */
     double frames_per_second;   /* all views' frames / seconds */
     char codec[8];              /* "h264" or "vp8" ("" without videos) */
@@ -120,7 +138,8 @@ typedef struct kb_renderer kb_renderer;
  * or a missing font is KB_EINPUT naming the file; a state with no step is
  * KB_EINPUT. Views the run does not have (patella views of a no-patella
  * model) are dropped from desc->views silently; asking only for those is
- * KB_EINPUT. */
+ * KB_EINPUT. Asking for vonmises on a rigid run is KB_EINPUT naming the view
+ * and saying the run is rigid. */
 int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_renderer **out,
                        kb_error *err);
 
@@ -129,6 +148,10 @@ int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_rende
 int kb_renderer_steps(const kb_renderer *r);
 unsigned kb_renderer_views(const kb_renderer *r);
 double kb_renderer_pressure_scale(const kb_renderer *r);
+/* Top of the vonmises colour bar (MPa; 0 for a rigid run) and the PE yield
+ * stress marked on it (MPa; 0 for a rigid run). */
+double kb_renderer_von_mises_scale(const kb_renderer *r);
+double kb_renderer_yield_stress(const kb_renderer *r);
 
 /* Draws view at step (0 .. steps-1) into frame (which must have the
  * renderer's size): the 3D image and all overlays. */

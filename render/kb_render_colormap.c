@@ -113,11 +113,13 @@ static kb_rgb lookup(const unsigned char table[256][3], double t)
 
 kb_rgb kb_render_colormap(double t) { return lookup(viridis, t); }
 kb_rgb kb_render_force_colormap(double t) { return lookup(plasma, t); }
+kb_rgb kb_render_stress_colormap(double t) { return lookup(plasma, t); }
 
 const unsigned char (*kb__render_viridis(void))[3] { return viridis; }
 const unsigned char (*kb__render_plasma(void))[3] { return plasma; }
 
-static const char *const view_names[KB_VIEW_COUNT] = {"insert", "patella", "tracking", "overview"};
+static const char *const view_names[KB_VIEW_COUNT] = {"insert", "patella", "tracking", "overview",
+                                                       "vonmises"};
 
 const char *kb_render_view_name(int view)
 {
@@ -128,14 +130,16 @@ int kb_render_parse_views(const char *list, unsigned *mask, kb_error *err)
 {
     *mask = 0;
     KB_CHECK(err, list && list[0], KB_EINPUT,
-             "--views: empty list; expected names among insert, patella, tracking, overview or all");
+             "--views: empty list; expected names among insert, patella, tracking, overview, "
+             "vonmises or all");
     const char *p = list;
+    int all = 0;
     while (*p) {
         const char *q = strchr(p, ',');
         size_t n = q ? (size_t)(q - p) : strlen(p);
         int found = -1;
         if (n == 3 && !strncmp(p, "all", 3)) {
-            *mask |= KB_VIEW_ALL;
+            all = 1;
             found = KB_VIEW_COUNT;
         }
         for (int v = 0; v < KB_VIEW_COUNT && found < 0; v++)
@@ -143,13 +147,15 @@ int kb_render_parse_views(const char *list, unsigned *mask, kb_error *err)
                 found = v;
         KB_CHECK(err, found >= 0, KB_EINPUT,
                  "--views: unknown view '%.*s' in '%s'; expected insert, patella, tracking, "
-                 "overview or all", (int)n, p, list);
+                 "overview, vonmises or all", (int)n, p, list);
         if (found < KB_VIEW_COUNT)
             *mask |= KB_VIEW_BIT(found);
         p += n;
         if (*p == ',')
             p++;
     }
+    if (all)
+        *mask = 0; /* every view the run has: the renderer knows which those are */
     return KB_OK;
 }
 

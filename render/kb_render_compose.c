@@ -5,20 +5,17 @@
 
 #include "kb_render_internal.h"
 
-/* Pressure views: recolour the pixels covered by pressure faces. Each pixel
- * averages its 2x2 samples: a sample on a face with pressure p > 0 takes
- * the colormap colour of p / scale times the face's shading, any other
- * sample the base image's colour. */
-static void recolour(const kb_renderer *r, int view, int step, kb_cv_image *img)
+/* Recoloured views: the pixels covered by pressure faces take the colour of
+ * a per-face field (one value per face in field order). Each pixel
+ * averages its 2x2 samples: a sample on a face with value v > 0 takes the
+ * colormap colour of v / scale times the face's shading, any other sample
+ * the base image's colour. */
+static void recolour_faces(const kb__static_view *sv, const float *field,
+                           const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img)
 {
-    const kb__static_view *sv = &r->stat[view];
-    const float *p = view == KB_VIEW_INSERT ? r->steps[step].insert_pressure_MPa
-                                            : r->steps[step].patella_pressure_MPa;
-    if (!p)
+    if (!field)
         return;
-    const unsigned char(*cmap)[3] = kb__render_viridis();
-    const double k = 255.0 / (view == KB_VIEW_INSERT ? r->pressure_scale_MPa : r->patella_scale_MPa);
-    const int W = r->width;
+    const double k = 255.0 / scale;
     for (size_t i = 0; i < sv->n_active; i++) {
         const int32_t *face = sv->active_face + 4 * i;
         const uint8_t *shade = sv->active_shade + 4 * i;
@@ -26,12 +23,12 @@ static void recolour(const kb_renderer *r, int view, int step, kb_cv_image *img)
         uint8_t *dst = kb_cv_image_row(img, pix / W) + 3 * (pix % W); /* BGR */
         int any = 0;
         for (int s = 0; s < 4; s++)
-            any |= face[s] >= 0 && p[face[s]] > 0;
+            any |= face[s] >= 0 && field[face[s]] > 0;
         if (!any)
             continue;
         unsigned sum[3] = {0, 0, 0};
         for (int s = 0; s < 4; s++) {
-            float v = face[s] >= 0 ? p[face[s]] : 0;
+            float v = face[s] >= 0 ? field[face[s]] : 0;
             if (v > 0) {
                 double t = v * k;
                 int idx = t >= 255 ? 255 : (int)lround(t);
@@ -49,6 +46,27 @@ static void recolour(const kb_renderer *r, int view, int step, kb_cv_image *img)
         dst[0] = (uint8_t)((sum[0] + 2) / 4);
         dst[1] = (uint8_t)((sum[1] + 2) / 4);
         dst[2] = (uint8_t)((sum[2] + 2) / 4);
+    }
+}
+
+/* The field, colormap and scale of a recoloured view at step. */
+static void recolour(const kb_renderer *r, int view, int step, kb_cv_image *img)
+{
+    const kb_step_state *s = &r->steps[step];
+    const kb__static_view *sv = &r->stat[view];
+    switch (view) {
+    case KB_VIEW_INSERT:
+        recolour_faces(sv, s->insert_pressure_MPa, kb__render_viridis(), r->pressure_scale_MPa,
+                       r->width, img);
+        break;
+    case KB_VIEW_PATELLA:
+        recolour_faces(sv, s->patella_pressure_MPa, kb__render_viridis(), r->patella_scale_MPa,
+                       r->width, img);
+        break;
+    default: /* KB_VIEW_VONMISES */
+        recolour_faces(sv, s->insert_von_mises_MPa, kb__render_plasma(), r->von_mises_scale_MPa,
+                       r->width, img);
+        break;
     }
 }
 
@@ -96,7 +114,7 @@ int kb__compose(const kb_renderer *r, int view, int step, const kb__frame_data *
     KB_CHECK(err, sv->base != NULL, KB_EFAIL, "internal: view %s has no static layer",
              kb_render_view_name(view));
     kb_cv_image_blit(sv->base, img, 0, 0);
-    if (view == KB_VIEW_INSERT || view == KB_VIEW_PATELLA) {
+    if (kb__view_recoloured(view)) {
         recolour(r, view, step, img);
     } else {
         size_t off = 0;

@@ -426,14 +426,16 @@ static int base_image(kb_renderer *r, int view, kb_error *err)
     return kb_cv_image_set_rgba(sv->base, r->rgba, 1, err);
 }
 
-/* The pressure views: the lit body (base image) and the face-id table of
- * the panel from a 2x2 supersampled id pass. */
+/* The recoloured views (insert, patella, vonmises): the lit body (base
+ * image) and the face-id table of the panel from a 2x2 supersampled id
+ * pass. */
 static int pressure_static(kb_renderer *r, int view, kb_error *err)
 {
     kb__gl *g = r->gl;
-    int body = view == KB_VIEW_INSERT ? KB_BODY_INSERT : KB_BODY_PATELLA;
-    int which = view == KB_VIEW_INSERT ? KB__MESH_INSERT_FULL : KB__MESH_PATELLA_FULL;
-    size_t n_faces = view == KB_VIEW_INSERT ? r->info->n_insert_faces : r->info->n_patella_faces;
+    int on_patella = view == KB_VIEW_PATELLA;
+    int body = on_patella ? KB_BODY_PATELLA : KB_BODY_INSERT;
+    int which = on_patella ? KB__MESH_PATELLA_FULL : KB__MESH_INSERT_FULL;
+    size_t n_faces = on_patella ? r->info->n_patella_faces : r->info->n_insert_faces;
     const kb__camera *cam = &r->cam[view][0];
     begin_frame(r);
     viewport(r, cam, 1);
@@ -522,6 +524,28 @@ done:
     return rc;
 }
 
+/* A recoloured view with the camera and body of another one already built
+ * (vonmises from insert): its base image (before overlays) and id table,
+ * copied instead of drawn again. */
+static int copy_static(kb_renderer *r, int from, int to, kb_error *err)
+{
+    const kb__static_view *a = &r->stat[from];
+    kb__static_view *b = &r->stat[to];
+    KB_CALL(kb_cv_image_create(r->width, r->height, kb__background, &b->base, err));
+    kb_cv_image_blit(a->base, b->base, 0, 0);
+    size_t n = a->n_active ? a->n_active : 1;
+    b->active_pixel = kb_malloc(sizeof(int32_t) * n);
+    b->active_face = kb_malloc(sizeof(int32_t) * 4 * n);
+    b->active_shade = kb_malloc(4 * n);
+    KB_CHECK(err, b->active_pixel && b->active_face && b->active_shade, KB_EFAIL,
+             "renderer: out of memory");
+    memcpy(b->active_pixel, a->active_pixel, sizeof(int32_t) * a->n_active);
+    memcpy(b->active_face, a->active_face, sizeof(int32_t) * 4 * a->n_active);
+    memcpy(b->active_shade, a->active_shade, 4 * a->n_active);
+    b->n_active = a->n_active;
+    return KB_OK;
+}
+
 /* The tracking view: the femur in both panels (base image) and its depth. */
 static int tracking_static(kb_renderer *r, kb_error *err)
 {
@@ -599,7 +623,7 @@ int kb__gl_create(kb_renderer *r, kb_error *err)
     /* meshes: full meshes for the pressure views, decimated ones elsewhere */
     const kb_state_mesh *m = r->info->mesh;
     unsigned v = r->views;
-    if (v & KB_VIEW_BIT(KB_VIEW_INSERT))
+    if (v & (KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_VONMISES)))
         KB_CALL(build_and_upload(g, KB__MESH_INSERT_FULL, &m[KB_BODY_INSERT], r->info->insert_faces,
                                  r->info->n_insert_faces, 0, err));
     if (v & KB_VIEW_BIT(KB_VIEW_PATELLA))
@@ -630,6 +654,13 @@ int kb__gl_create(kb_renderer *r, kb_error *err)
         KB_CALL(pressure_static(r, KB_VIEW_INSERT, err));
     if (v & KB_VIEW_BIT(KB_VIEW_PATELLA))
         KB_CALL(pressure_static(r, KB_VIEW_PATELLA, err));
+    if (v & KB_VIEW_BIT(KB_VIEW_VONMISES)) {
+        /* the insert's camera and body: its layer before the overlays, or drawn */
+        if (v & KB_VIEW_BIT(KB_VIEW_INSERT))
+            KB_CALL(copy_static(r, KB_VIEW_INSERT, KB_VIEW_VONMISES, err));
+        else
+            KB_CALL(pressure_static(r, KB_VIEW_VONMISES, err));
+    }
     if (v & KB_VIEW_BIT(KB_VIEW_TRACKING))
         KB_CALL(tracking_static(r, err));
     if (v & KB_VIEW_BIT(KB_VIEW_OVERVIEW)) {
@@ -820,7 +851,7 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
     kb__gl *g = r->gl;
     fd->n_rects = 0;
     fd->premultiplied = 0;
-    if (view == KB_VIEW_INSERT || view == KB_VIEW_PATELLA)
+    if (kb__view_recoloured(view))
         return KB_OK; /* recoloured on the CPU */
     KB_CHECK(err, OSMesaGetCurrentContext() == g->ctx ||
                       OSMesaMakeCurrent(g->ctx, g->dummy, GL_UNSIGNED_BYTE, 16, 16),

@@ -9,12 +9,14 @@
  *   kb_render_overlay.c  text, colour bars, paths (through kb_cv.h)
  *
  * How a frame is made ("draw only what changes"):
- *   insert, patella  the camera and the body are fixed, only the pressure
- *                    changes. Once: GL draws the lit body with 4x MSAA (the
- *                    base image) and a face-id pass at 2x2 supersampling;
- *                    per step the pixels covered by pressure faces are
- *                    recoloured on the CPU from the 4 face ids of each pixel
- *                    (no GL work per frame).
+ *   insert, patella, vonmises
+ *                    the camera and the body are fixed, only the per-face
+ *                    field (pressure, von Mises) changes. Once: GL draws the
+ *                    lit body with 4x MSAA (the base image) and a face-id
+ *                    pass at 2x2 supersampling (vonmises copies the insert's
+ *                    when both are drawn); per step the pixels covered by
+ *                    pressure faces are recoloured on the CPU from the 4
+ *                    face ids of each pixel (no GL work per frame).
  *   tracking         the camera is fixed in the femur frame, so the femur is
  *                    drawn once (base image and a depth texture); per step GL
  *                    draws only the patella, in its screen rectangle, with
@@ -114,6 +116,13 @@ typedef struct kb__frame_data {
 } kb__frame_data;
 
 /* The precomputed layer of a view. */
+/* Views whose frames are the static layer with per-face recolouring (no GL
+ * per frame): the field lives on the pressure faces of one body. */
+static inline int kb__view_recoloured(int view)
+{
+    return view == KB_VIEW_INSERT || view == KB_VIEW_PATELLA || view == KB_VIEW_VONMISES;
+}
+
 typedef struct kb__static_view {
     kb_cv_image *base;       /* full frame: background, static 3D, static overlays */
     size_t n_active;         /* pressure views: pixels covered by a pressure face */
@@ -134,9 +143,14 @@ struct kb_renderer {
     kb_step_state *steps;           /* n_steps, pressure pointers into the arrays below */
     float *insert_pressure;         /* n_steps * n_insert_faces */
     float *patella_pressure;        /* n_steps * n_patella_faces */
+    int deformable;                 /* the state has the insert's volume (n_elements > 0) */
+    float *insert_von_mises;        /* deformable: n_steps * n_insert_faces (MPa), else NULL */
+    float *insert_eqps;             /* deformable: n_steps * n_insert_faces, else NULL */
     unsigned views;
     double pressure_scale_MPa, peak_pressure_MPa, force_scale_N; /* insert (and tubes) */
     double patella_scale_MPa, peak_patella_MPa;  /* the button has its own scale */
+    double von_mises_scale_MPa;     /* vonmises: the run's peak von Mises (1 if none) */
+    double yield_stress_MPa;        /* PE yield stress marked on the vonmises bar */
     int step_peak_pf, step_peak_tf, step_max_flexion;
     kb__landmarks lm;
     double box_lo[KB_BODY_COUNT][3], box_hi[KB_BODY_COUNT][3]; /* mesh boxes, body frames */
@@ -161,6 +175,12 @@ void kb__project(const kb__camera *cam, const double p_cam[3], double *px, doubl
 /* Landmarks: the parametric defaults of docs/geometry.md, overridden by
  * non-zero design.landmarks values found in the study text. */
 void kb__landmarks_from_study(const char *study_text, kb__landmarks *lm);
+
+/* The PE yield stress (MPa): materials.pe_yield_stress_MPa of the study
+ * text (a line "pe_yield_stress_MPa: <number>", as the resolved study is
+ * written), KB__DEFAULT_YIELD_MPA when absent or not a positive number. */
+#define KB__DEFAULT_YIELD_MPA 25.0
+double kb__yield_stress_from_study(const char *study_text);
 
 /* Tissue line i (0 patellar tendon, 1 quadriceps, shortened to 60 mm,
  * 2 MCL, 3 LCL) at step: end points in T (mm). */
@@ -194,7 +214,8 @@ int kb__overlay_step(const kb_renderer *r, int view, int step, kb_cv_font *font,
 extern const kb_rgb kb__background;
 extern const kb_rgb kb__cop_colour[3]; /* medial, lateral, patellofemoral */
 
-/* Colormap tables (256 x RGB) for the GL colormap textures. */
+/* Colormap tables (256 x RGB): the GL colormap textures and the per-face
+ * recolouring (viridis: pressure; plasma: forces and von Mises). */
 const unsigned char (*kb__render_viridis(void))[3];
 const unsigned char (*kb__render_plasma(void))[3];
 

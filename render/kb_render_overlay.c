@@ -55,13 +55,18 @@ static void fmt_tick(char *buf, size_t n, double v, double step)
 }
 
 /* Vertical colour bar at the renderer's bar rectangle: 0 at the bottom, top
- * at the top; ticks and a two-line title. */
+ * at the top; ticks and a two-line title. mark > 0 (the yield stress of the
+ * vonmises bar) draws a line across the bar at that value labelled
+ * "<mark_name> <value>" in place of the ticks it would overlap, or a note
+ * under the bar when the value is above the top. */
 static void colour_bar(ctx *c, kb_rgb (*cmap)(double), double top, const char *title,
-                       const char *unit, int saturated)
+                       const char *unit, int saturated, double mark, const char *mark_name)
 {
     const kb_renderer *r = c->r;
     int x = r->bar_x, y = r->bar_y, w = r->bar_w, h = r->bar_h;
     double ts = r->text_px;
+    int on_bar = mark > 0 && mark <= top * (1 + 1e-9);
+    double y_mark = y + h - fmin(mark / top, 1.0) * h;
     text(c, title, x - 0.2 * w, y - 1.9 * ts, 0.9 * ts, white, KB_CV_LEFT_BASELINE);
     text(c, unit, x - 0.2 * w, y - 0.8 * ts, 0.9 * ts, grey, KB_CV_LEFT_BASELINE);
     for (int i = 0; i < h; i++) {
@@ -70,12 +75,14 @@ static void colour_bar(ctx *c, kb_rgb (*cmap)(double), double top, const char *t
     }
     kb_cv_rect(c->img, x - 0.5, y - 0.5, x + w + 0.5, y + h + 0.5, grey, 1);
     double step = nice_step(top, 6);
-    char buf[32];
+    char buf[64];
     for (int k = 0; k * step <= top * (1 + 1e-9); k++) {
         double v = k * step, yy = y + h - v / top * h;
         kb_cv_line(c->img, x + w, yy, x + w + 0.35 * w, yy, grey, 1);
         if (top - v < 0.45 * step && top - v > 1e-9 * top)
             continue; /* too close to the top's own label */
+        if (on_bar && fabs(yy - y_mark) < 0.9 * ts)
+            continue; /* the mark's label is there */
         fmt_tick(buf, sizeof buf, v, step);
         text(c, buf, x + 1.6 * w, yy, 0.8 * ts, white, KB_CV_LEFT_MIDDLE);
     }
@@ -83,10 +90,25 @@ static void colour_bar(ctx *c, kb_rgb (*cmap)(double), double top, const char *t
         /* the top is always labelled (it is the run's peak or the given scale) */
         snprintf(buf, sizeof buf, "%.3g", top);
         kb_cv_line(c->img, x + w, y, x + w + 0.35 * w, y, grey, 1);
-        text(c, buf, x + 1.6 * w, y, 0.8 * ts, white, KB_CV_LEFT_MIDDLE);
+        if (!(on_bar && fabs(y - y_mark) < 0.9 * ts))
+            text(c, buf, x + 1.6 * w, y, 0.8 * ts, white, KB_CV_LEFT_MIDDLE);
     }
-    if (saturated)
-        text(c, "saturated above", x - 0.2 * w, y + h + 1.3 * ts, 0.7 * ts, amber, KB_CV_LEFT_BASELINE);
+    double note_y = y + h + 1.3 * ts;
+    if (saturated) {
+        text(c, "saturated above", x - 0.2 * w, note_y, 0.7 * ts, amber, KB_CV_LEFT_BASELINE);
+        note_y += 1.0 * ts;
+    }
+    if (on_bar) {
+        /* a dark-outlined light line, wider than the bar, so it shows on any colour */
+        kb_cv_line(c->img, x - 0.3 * w, y_mark, x + w + 0.35 * w, y_mark, black, 4);
+        kb_cv_line(c->img, x - 0.3 * w, y_mark, x + w + 0.35 * w, y_mark, white, 2);
+        snprintf(buf, sizeof buf, "%s %.3g", mark_name, mark);
+        text(c, buf, x + 1.6 * w, y_mark, 0.8 * ts, amber, KB_CV_LEFT_MIDDLE);
+    } else if (mark > 0) {
+        snprintf(buf, sizeof buf, "%s %.3g %s", mark_name, mark, unit);
+        text(c, buf, x - 0.2 * w, note_y, 0.7 * ts, amber, KB_CV_LEFT_BASELINE);
+        text(c, "is above the scale", x - 0.2 * w, note_y + 0.9 * ts, 0.7 * ts, amber, KB_CV_LEFT_BASELINE);
+    }
 }
 
 /* A polyline with a dark outline for contrast on any background. */
@@ -148,7 +170,19 @@ static void legend_item(ctx *c, double x, double y, kb_rgb col, const char *labe
 
 static const char *const titles[KB_VIEW_COUNT] = {
     "insert: contact pressure", "patellar button: contact pressure",
-    "patella tracking (femoral frame)", "knee overview"};
+    "patella tracking (femoral frame)", "knee overview", "insert: von Mises stress"};
+
+/* The insert views' orientation labels and centre-of-pressure legend. */
+static void insert_labels(ctx *c, const kb__camera *cam)
+{
+    double ts = c->r->text_px, adv = 0, lx = cam->x + 0.5 * ts, ly = cam->y + cam->h + 0.75 * ts;
+    text(c, "medial", cam->x + 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey, KB_CV_LEFT_MIDDLE);
+    text(c, "lateral", cam->x + cam->w - 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey,
+         KB_CV_RIGHT_MIDDLE);
+    text(c, "anterior", cam->x + 0.5 * cam->w, cam->y + 0.2 * ts, 0.8 * ts, grey, KB_CV_CENTER_TOP);
+    legend_item(c, lx, ly, kb__cop_colour[0], "medial centre of pressure", &adv);
+    legend_item(c, lx + adv, ly, kb__cop_colour[1], "lateral centre of pressure", &adv);
+}
 
 int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_image *img,
                        kb_error *err)
@@ -188,16 +222,17 @@ int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_i
     double adv = 0, lx = cam->x + 0.5 * ts, ly = cam->y + cam->h + 0.75 * ts;
     switch (view) {
     case KB_VIEW_INSERT:
-        colour_bar(&c, kb_render_colormap, r->pressure_scale_MPa, "contact pressure", "MPa", sat);
-        text(&c, "medial", cam->x + 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey, KB_CV_LEFT_MIDDLE);
-        text(&c, "lateral", cam->x + cam->w - 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey,
-             KB_CV_RIGHT_MIDDLE);
-        text(&c, "anterior", cam->x + 0.5 * cam->w, cam->y + 0.2 * ts, 0.8 * ts, grey, KB_CV_CENTER_TOP);
-        legend_item(&c, lx, ly, kb__cop_colour[0], "medial centre of pressure", &adv);
-        legend_item(&c, lx + adv, ly, kb__cop_colour[1], "lateral centre of pressure", &adv);
+        colour_bar(&c, kb_render_colormap, r->pressure_scale_MPa, "contact pressure", "MPa", sat, 0, NULL);
+        insert_labels(&c, cam);
+        break;
+    case KB_VIEW_VONMISES:
+        /* the run's peak is the top: never saturated; the PE yield stress marked */
+        colour_bar(&c, kb_render_stress_colormap, r->von_mises_scale_MPa, "von Mises stress", "MPa", 0,
+                   r->yield_stress_MPa, "yield");
+        insert_labels(&c, cam);
         break;
     case KB_VIEW_PATELLA:
-        colour_bar(&c, kb_render_colormap, r->patella_scale_MPa, "contact pressure", "MPa", sat_pat);
+        colour_bar(&c, kb_render_colormap, r->patella_scale_MPa, "contact pressure", "MPa", sat_pat, 0, NULL);
         text(&c, "medial", cam->x + 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey, KB_CV_LEFT_MIDDLE);
         text(&c, "lateral", cam->x + cam->w - 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey,
              KB_CV_RIGHT_MIDDLE);
@@ -218,12 +253,22 @@ int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_i
         legend_item(&c, lx, ly, kb__cop_colour[2], "patella path (button centre)", &adv);
         break;
     default:
-        colour_bar(&c, kb_render_force_colormap, r->force_scale_N, "tissue force", "N", 0);
+        colour_bar(&c, kb_render_force_colormap, r->force_scale_N, "tissue force", "N", 0, 0, NULL);
         legend_item(&c, lx, ly, kb_render_force_colormap(0.6),
                     info->with_patella ? "patellar tendon, quadriceps (60 mm), MCL, LCL" : "MCL, LCL", &adv);
         break;
     }
     return c.rc;
+}
+
+/* The largest value of a per-face field (0 for none). */
+static double field_max(const float *f, size_t n)
+{
+    float m = 0;
+    for (size_t i = 0; f && i < n; i++)
+        if (f[i] > m)
+            m = f[i];
+    return m;
 }
 
 int kb__overlay_step(const kb_renderer *r, int view, int step, kb_cv_font *font,
@@ -247,6 +292,14 @@ int kb__overlay_step(const kb_renderer *r, int view, int step, kb_cv_font *font,
                  "F_tf %.0f N (medial %.0f N, lateral %.0f N)    p_max %.1f / %.1f MPa    area %.0f / %.0f mm\xc2\xb2",
                  ftf, fm, fl, s->p_max_MPa[0], s->p_max_MPa[1], s->area_mm2[0], s->area_mm2[1]);
         break;
+    case KB_VIEW_VONMISES: {
+        size_t n = info->n_insert_faces;
+        double vm = field_max(s->insert_von_mises_MPa, n), eq = field_max(s->insert_eqps, n);
+        snprintf(buf, sizeof buf,
+                 "peak von Mises %.1f MPa (yield %.3g MPa)    peak equivalent plastic strain %.4f    F_tf %.0f N",
+                 vm, r->yield_stress_MPa, eq, ftf);
+        break;
+    }
     case KB_VIEW_PATELLA:
         snprintf(buf, sizeof buf, "F_pf %.0f N    p_max %.1f MPa    mean %.1f MPa    area %.0f mm\xc2\xb2",
                  fpf, s->p_max_MPa[2], s->p_mean_MPa[2], s->area_mm2[2]);
@@ -280,6 +333,7 @@ int kb__overlay_step(const kb_renderer *r, int view, int step, kb_cv_font *font,
     const kb__camera *cam = &r->cam[view][0];
     switch (view) {
     case KB_VIEW_INSERT:
+    case KB_VIEW_VONMISES:
         cop_path(&c, cam, 0, step, xy);
         cop_path(&c, cam, 1, step, xy);
         break;

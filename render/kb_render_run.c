@@ -191,8 +191,8 @@ static int worker_init(worker *w, kb_renderer *r, int view, const char *tmp_dir,
     pthread_cond_init(&w->filled, NULL);
     pthread_cond_init(&w->freed, NULL);
     for (int i = 0; i < N_SLOTS; i++) {
-        /* the pressure views need no pixels from GL */
-        if (view == KB_VIEW_INSERT || view == KB_VIEW_PATELLA)
+        /* the recoloured views need no pixels from GL */
+        if (kb__view_recoloured(view))
             continue;
         w->slots[i].fd.rgba = kb_malloc((size_t)r->width * r->height * 4);
         KB_CHECK(err, w->slots[i].fd.rgba != NULL, KB_EFAIL, "render: out of memory");
@@ -267,6 +267,8 @@ int kb_render_run(const char *run_dir, const kb_render_desc *desc, kb_render_sum
     sum->pressure_scale_MPa = r->pressure_scale_MPa;
     sum->patella_scale_MPa = r->patella_scale_MPa;
     sum->force_scale_N = r->force_scale_N;
+    sum->von_mises_scale_MPa = kb_renderer_von_mises_scale(r);
+    sum->yield_stress_MPa = kb_renderer_yield_stress(r);
     sum->stride = r->desc.stride;
     if (!r->complete || r->n_steps < info->n_steps + 1)
         kb_log_warn("%s: incomplete run: rendering the %d steps present of %d planned", run_dir,

@@ -266,6 +266,31 @@ void kb__landmarks_from_study(const char *study_text, kb__landmarks *lm)
     find_vec(study_text, "quadriceps_origin_mm", lm->quadriceps_origin_F);
 }
 
+double kb__yield_stress_from_study(const char *text)
+{
+    static const char key[] = "pe_yield_stress_MPa";
+    if (!text)
+        return KB__DEFAULT_YIELD_MPA;
+    for (const char *p = strstr(text, key); p; p = strstr(p + 1, key)) {
+        /* the key must open its line (indentation only): not a comment, not a longer key */
+        const char *b = p;
+        while (b > text && (b[-1] == ' ' || b[-1] == '\t'))
+            b--;
+        if (b > text && b[-1] != '\n')
+            continue;
+        const char *q = p + sizeof key - 1;
+        while (*q == ' ')
+            q++;
+        if (*q != ':')
+            continue;
+        char *end;
+        double v = strtod(q + 1, &end);
+        if (end != q + 1 && v > 0 && isfinite(v))
+            return v;
+    }
+    return KB__DEFAULT_YIELD_MPA;
+}
+
 /* ------------------------------------------------------------ cameras */
 typedef struct pointset {
     double *xyz;
@@ -452,6 +477,9 @@ void kb__scene_setup(kb_renderer *r)
     add_mesh(&ps, &r->info->mesh[KB_BODY_INSERT]);
     double down[3] = {0, 0, -1}, north[3] = {0, 1, 0}, up_z[3] = {0, 0, 1};
     fit_ortho(c, down, north, &ps, 0.9);
+    /* vonmises: the insert view's camera (the same pixels, another field) */
+    r->cam[KB_VIEW_VONMISES][0] = *c;
+    r->n_panels[KB_VIEW_VONMISES] = 1;
 
     /* patella: the articular dome seen from the femur (looking along +y of P) */
     ps.n = 0;

@@ -1,17 +1,21 @@
 /* test_render.c - the off-screen renderer: pixels of known states (colormap
  * colour of a known pressure, the colour bar, the background, a patella
  * moved by a known amount), videos checked with ffprobe, the manifest,
- * incomplete and no-patella runs, and failures (missing or corrupt state,
- * bad GALLIUM_DRIVER, missing font) that leave nothing behind.
+ * incomplete and no-patella runs, the von Mises view of a deformable run
+ * (its colormap colour, colour bar and yield mark, its video), and failures
+ * (missing or corrupt state, bad GALLIUM_DRIVER, missing font, vonmises of
+ * a rigid run) that leave nothing behind.
  *
  * The fixtures are written with kb_state_writer_*: a flat 40 x 40 mm insert
  * grid at z = 0 (normal +z), a box for the femur, a box for the patella
  * (its -y face carries pressure), identity femur pose, the patella moving
- * 4 mm laterally (+x) per step. */
+ * 4 mm laterally (+x) per step. A deformable fixture adds one hexahedron
+ * under the insert as its volume mesh and a uniform von Mises field. */
 #define _XOPEN_SOURCE 700
 #include "kb_test.h"
 
 #include <dirent.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <sys/wait.h>
@@ -37,7 +41,18 @@ typedef struct fixture_opts {
     int with_patella;
     int pressure;       /* PRESSURE_UNIFORM or PRESSURE_MEDIAL */
     double p_MPa;       /* insert pressure */
+    double vm_MPa;      /* > 0: a deformable run, von Mises vm_MPa on every face (VM_PEAK_STEP: 4/3 of it) */
+    const char *study_text; /* NULL: "name: render fixture" */
 } fixture_opts;
+
+/* The deformable fixture's step of peak von Mises and its equivalent plastic strain. */
+enum { VM_PEAK_STEP = 4 };
+static double fixture_eqps(int step) { return 0.001 * step; }
+
+/* One hexahedron under the 40 x 40 mm insert, 8 mm thick (VTK order). */
+static const double volume_nodes[24] = {-20, -20, -8, 20, -20, -8, 20, 20, -8, -20, 20, -8,
+                                        -20, -20, 0,  20, -20, 0,  20, 20, 0,  -20, 20, 0};
+static const int32_t volume_hexahedra[8] = {0, 1, 2, 3, 4, 5, 6, 7};
 
 static double insert_v[(GRID + 1) * (GRID + 1) * 3];
 static int32_t insert_tri[N_INSERT_TRI * 3];
@@ -94,7 +109,7 @@ static int write_fixture(const char *dir, const fixture_opts *o)
     in.program_version = "0.1.0-test";
     in.git_revision = "test";
     in.study_name = "render fixture";
-    in.study_text = "name: render fixture\n";
+    in.study_text = o->study_text ? o->study_text : "name: render fixture\n";
     in.cycle_name = "fixture";
     in.load_source = "built-in synthetic";
     in.synthetic = 1;
@@ -110,12 +125,14 @@ static int write_fixture(const char *dir, const fixture_opts *o)
         in.n_patella_faces = 2;
         in.patella_faces = patella_faces;
     }
+    if (o->vm_MPa > 0)
+        in.insert_volume = (kb_state_volume){8, 1, volume_nodes, volume_hexahedra};
     kb_state_writer *w = NULL;
     if (kb_state_writer_create(dir, &in, &w, &err)) {
         print_error("%s\n", err.message);
         return 1;
     }
-    static float ip[N_INSERT_TRI], pp[2];
+    static float ip[N_INSERT_TRI], pp[2], vm[N_INSERT_TRI], eq[N_INSERT_TRI];
     for (int s = 0; s < o->steps; s++) {
         kb_step_state st;
         memset(&st, 0, sizeof st);
@@ -150,6 +167,14 @@ static int write_fixture(const char *dir, const fixture_opts *o)
         pp[0] = pp[1] = 5.0f;
         st.insert_pressure_MPa = ip;
         st.patella_pressure_MPa = o->with_patella ? pp : NULL;
+        if (o->vm_MPa > 0) {
+            for (int k = 0; k < N_INSERT_TRI; k++) {
+                vm[k] = (float)(s == VM_PEAK_STEP ? 4.0 / 3.0 * o->vm_MPa : o->vm_MPa);
+                eq[k] = (float)fixture_eqps(s);
+            }
+            st.insert_von_mises_MPa = vm;
+            st.insert_eqps = eq;
+        }
         if (kb_state_writer_append(w, &st, &err)) {
             print_error("%s\n", err.message);
             return 1;
@@ -210,12 +235,19 @@ static int setup(void **state)
     unsetenv("GALLIUM_DRIVER");
     char dir[600];
     fixture_path(dir, sizeof dir, "uniform");
-    fixture_opts u = {6, 5, 1, 1, PRESSURE_UNIFORM, 10};
+    fixture_opts u = {6, 5, 1, 1, PRESSURE_UNIFORM, 10, 0, NULL};
     if (write_fixture(dir, &u))
         return 1;
     fixture_path(dir, sizeof dir, "medial");
-    fixture_opts m = {6, 5, 1, 1, PRESSURE_MEDIAL, 10};
+    fixture_opts m = {6, 5, 1, 1, PRESSURE_MEDIAL, 10, 0, NULL};
     if (write_fixture(dir, &m))
+        return 1;
+    /* deformable: von Mises 12 MPa (16 at step 4: the scale), yield 14 MPa in the study */
+    fixture_path(dir, sizeof dir, "deformable");
+    fixture_opts f = {6, 5, 1, 1, PRESSURE_UNIFORM, 10, 12,
+                      "name: render fixture\nmaterials:\n  pe_youngs_modulus_MPa: 600\n"
+                      "  pe_yield_stress_MPa: 14          # MPa\n"};
+    if (write_fixture(dir, &f))
         return 1;
     return 0;
 }
@@ -389,10 +421,17 @@ static void test_every_view_draws(void **state)
     kb_render_desc d = {.width = 320, .height = 240};
     kb_renderer *r = NULL;
     KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
-    assert_int_equal(kb_renderer_views(r), KB_VIEW_ALL);
+    /* a rigid run: every view but vonmises */
+    assert_int_equal(kb_renderer_views(r), KB_VIEW_ALL & ~KB_VIEW_BIT(KB_VIEW_VONMISES));
     kb_cv_image *img = NULL;
     KB_ASSERT_OK(kb_cv_image_create(320, 240, (kb_rgb){0, 0, 0}, &img, &err), &err);
     for (int v = 0; v < KB_VIEW_COUNT; v++) {
+        if (v == KB_VIEW_VONMISES) {
+            KB_ASSERT_STATUS(kb_renderer_draw(r, v, 3, img, &err), KB_EINPUT, &err);
+            KB_ASSERT_CONTAINS(err.message, "vonmises");
+            kb_error_clear(&err);
+            continue;
+        }
         KB_ASSERT_OK(kb_renderer_draw(r, v, 3, img, &err), &err);
         /* something other than background in the middle of the first panel */
         const kb__camera *c = &r->cam[v][0];
@@ -528,7 +567,7 @@ static void test_incomplete_and_no_patella(void **state)
     char dir[600], path[800];
     /* the writer destroyed after 4 of 11 planned rows: complete = 0 */
     fixture_path(dir, sizeof dir, "incomplete");
-    fixture_opts inc = {4, 10, 0, 1, PRESSURE_UNIFORM, 8};
+    fixture_opts inc = {4, 10, 0, 1, PRESSURE_UNIFORM, 8, 0, NULL};
     assert_int_equal(write_fixture(dir, &inc), 0);
     kb_render_desc d = {.width = 320, .height = 240, .stride = 1, .quiet_progress = 1};
     kb_render_summary sum;
@@ -551,7 +590,7 @@ static void test_incomplete_and_no_patella(void **state)
 
     /* no patella: insert and overview only */
     fixture_path(dir, sizeof dir, "nopatella");
-    fixture_opts np = {3, 2, 1, 0, PRESSURE_UNIFORM, 8};
+    fixture_opts np = {3, 2, 1, 0, PRESSURE_UNIFORM, 8, 0, NULL};
     assert_int_equal(write_fixture(dir, &np), 0);
     KB_ASSERT_OK(kb_render_run(dir, &d, &sum, &err), &err);
     assert_int_equal(sum.views, KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_OVERVIEW));
@@ -652,9 +691,195 @@ static void test_failures(void **state)
     KB_ASSERT_OK(kb_render_parse_views("insert,patella,overview", &mask, &err), &err);
     assert_int_equal(mask, KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_PATELLA) | KB_VIEW_BIT(KB_VIEW_OVERVIEW));
     KB_ASSERT_OK(kb_render_parse_views("all", &mask, &err), &err);
-    assert_int_equal(mask, KB_VIEW_ALL);
+    assert_int_equal(mask, 0); /* every view the run has */
+    KB_ASSERT_OK(kb_render_parse_views("insert,all", &mask, &err), &err);
+    assert_int_equal(mask, 0);
+    KB_ASSERT_OK(kb_render_parse_views("vonmises,insert", &mask, &err), &err);
+    assert_int_equal(mask, KB_VIEW_BIT(KB_VIEW_VONMISES) | KB_VIEW_BIT(KB_VIEW_INSERT));
+    assert_string_equal(kb_render_view_name(KB_VIEW_VONMISES), "vonmises");
     KB_ASSERT_STATUS(kb_render_parse_views("insert,knee", &mask, &err), KB_EINPUT, &err);
     KB_ASSERT_CONTAINS(err.message, "'knee'");
+}
+
+/* ------------------------------------------------------------ von Mises (deformable runs) */
+
+/* A uniform 12 MPa von Mises field of a run whose peak is 16 MPa: the insert
+ * centre is plasma(0.75), plasma(1) at the peak step; the bar runs plasma(0)
+ * to plasma(1) with the 14 MPa yield of the study marked; the insert view
+ * still shows the pressure. */
+static void test_von_mises_view(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "deformable");
+    long live = kb_alloc_live();
+    kb_render_desc d = {.width = 640, .height = 360, .pressure_scale_MPa = 20};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    assert_int_equal(kb_renderer_views(r), KB_VIEW_ALL); /* vonmises included by default */
+    KB_ASSERT_NEAR(kb_renderer_von_mises_scale(r), 16, 1e-5);
+    KB_ASSERT_NEAR(kb_renderer_yield_stress(r), 14, 0);
+    KB_ASSERT_NEAR(kb_renderer_pressure_scale(r), 20, 0); /* --pressure-scale is not the stress's */
+    kb_cv_image *img = NULL, *ins = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &ins, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_VONMISES, 1, img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_INSERT, 1, ins, &err), &err);
+    double px, py, qx, qy;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_VONMISES, 0, KB_BODY_INSERT, 1, (double[3]){0, 0, 0}, &px, &py, &err), &err);
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 1, (double[3]){0, 0, 0}, &qx, &qy, &err), &err);
+    KB_ASSERT_NEAR(px, qx, 0); /* the insert view's camera */
+    KB_ASSERT_NEAR(py, qy, 0);
+    kb_rgb want = kb_render_stress_colormap(0.75);
+    assert_true(near_rgb(want, kb_render_force_colormap(0.75), 0)); /* plasma */
+    assert_true(near_rgb(want, (kb_rgb){248, 149, 64}, 3));         /* plasma(0.75) */
+    for (int dy = -20; dy <= 20; dy += 10)
+        for (int dx = -20; dx <= 20; dx += 10)
+            ASSERT_RGB(kb_cv_image_pixel(img, (int)px + dx, (int)py + dy), want, 1);
+    /* the insert view of the same run: pressure 10 of 20 MPa in viridis, as before */
+    ASSERT_RGB(kb_cv_image_pixel(ins, (int)px, (int)py), kb_render_colormap(0.5), 1);
+    /* outside the insert: background, as in the insert view */
+    const kb__camera *cam = &r->cam[KB_VIEW_VONMISES][0];
+    ASSERT_RGB(kb_cv_image_pixel(img, cam->x + 3, cam->y + 3), kb__background, 0);
+    double ex, ey;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_VONMISES, 0, KB_BODY_INSERT, 1, (double[3]){-24, 10, 0}, &ex, &ey, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)ex, (int)ey), kb__background, 0);
+    /* the colour bar: plasma from 0 at the bottom to 1 at the top */
+    int bx = r->bar_x + r->bar_w / 2;
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + 2), kb_render_stress_colormap(1), 6);
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + r->bar_h - 3), kb_render_stress_colormap(0), 6);
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + r->bar_h / 2), kb_render_stress_colormap(0.5), 6);
+    /* the yield mark: a light line across the bar at 14 of 16 MPa, plasma 4 px above and below */
+    int ym = (int)lround(r->bar_y + r->bar_h * (1 - 14.0 / 16.0));
+    kb_rgb mark = kb_cv_image_pixel(img, bx, ym);
+    assert_true(mark.r > 200 && mark.g > 200 && mark.b > 200);
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, ym - 4), kb_render_stress_colormap((14.0 + 4 * 16.0 / r->bar_h) / 16), 6);
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, ym + 4), kb_render_stress_colormap((14.0 - 4 * 16.0 / r->bar_h) / 16), 6);
+    /* the pressure bar of the insert view has no such mark */
+    ASSERT_RGB(kb_cv_image_pixel(ins, bx, ym), kb_render_colormap(14.0 / 16), 6);
+    /* the peak step is the top of the scale; the frame is the static layer, recoloured */
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_VONMISES, VM_PEAK_STEP, img, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, (int)py), kb_render_stress_colormap(1), 1);
+    kb__frame_data fd = {0};
+    KB_ASSERT_OK(kb__gl_frame(r, KB_VIEW_VONMISES, 2, &fd, &err), &err);
+    assert_int_equal(fd.n_rects, 0); /* no GL work per frame */
+    /* only vonmises asked for: drawn on its own (no insert layer to copy) */
+    kb_renderer_destroy(&r);
+    d.views = KB_VIEW_BIT(KB_VIEW_VONMISES);
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    assert_int_equal(kb_renderer_views(r), KB_VIEW_BIT(KB_VIEW_VONMISES));
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_VONMISES, 1, img, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, (int)py), want, 1);
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + 2), kb_render_stress_colormap(1), 6);
+    kb_renderer_destroy(&r);
+    kb_cv_image_destroy(&img);
+    kb_cv_image_destroy(&ins);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+/* The yield stress comes from the study text's materials.pe_yield_stress_MPa. */
+static void test_yield_from_study(void **state)
+{
+    (void)state;
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("materials:\n  pe_yield_stress_MPa: 14\n"), 14, 0);
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("materials:\n  pe_yield_stress_MPa: 22.5   # MPa\n"), 22.5, 0);
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("pe_yield_stress_MPa : 30\n"), 30, 0);
+    /* absent, commented out, another key, not a positive number: the 25 MPa default */
+    KB_ASSERT_NEAR(kb__yield_stress_from_study(NULL), 25, 0);
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("name: x\n"), 25, 0);
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("# pe_yield_stress_MPa: 30\n"), 25, 0);
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("  my_pe_yield_stress_MPa: 30\n"), 25, 0);
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("  pe_yield_stress_MPa: -3\n"), 25, 0);
+    KB_ASSERT_NEAR(kb__yield_stress_from_study("  pe_yield_stress_MPa: soft\n"), 25, 0);
+    /* a deformable run without the key: 25 MPa, above its 16 MPa scale */
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "deformable-default");
+    fixture_opts f = {2, 1, 1, 0, PRESSURE_UNIFORM, 10, 12, NULL};
+    assert_int_equal(write_fixture(dir, &f), 0);
+    kb_render_desc d = {.width = 320, .height = 240, .views = KB_VIEW_BIT(KB_VIEW_VONMISES)};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    KB_ASSERT_NEAR(kb_renderer_yield_stress(r), KB__DEFAULT_YIELD_MPA, 0);
+    KB_ASSERT_NEAR(kb_renderer_von_mises_scale(r), 12, 1e-5); /* no step 4: the peak is 12 */
+    kb_renderer_destroy(&r);
+}
+
+/* vonmises of a rigid run is an input error naming the view; "all" leaves it out. */
+static void test_von_mises_rigid(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "uniform");
+    kb_render_desc d = {.width = 320, .height = 240, .quiet_progress = 1};
+    kb_renderer *r = NULL;
+    d.views = KB_VIEW_BIT(KB_VIEW_VONMISES);
+    KB_ASSERT_STATUS(kb_renderer_create(dir, &d, &r, &err), KB_EINPUT, &err);
+    assert_null(r);
+    KB_ASSERT_CONTAINS(err.message, "'vonmises'");
+    KB_ASSERT_CONTAINS(err.message, "rigid");
+    KB_ASSERT_CONTAINS(err.message, "solver.mode: deformable");
+    /* also together with views the run has, and through kb_render_run (nothing written) */
+    kb_error_clear(&err);
+    d.views |= KB_VIEW_BIT(KB_VIEW_INSERT);
+    KB_ASSERT_STATUS(kb_render_run(dir, &d, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "rigid");
+    assert_int_equal(count_entries(dir, "render.tmp"), 0);
+    unsigned mask = 1;
+    KB_ASSERT_OK(kb_render_parse_views("all", &mask, &err), &err);
+    d.views = mask;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    assert_int_equal(kb_renderer_views(r), KB_VIEW_ALL & ~KB_VIEW_BIT(KB_VIEW_VONMISES));
+    KB_ASSERT_NEAR(kb_renderer_von_mises_scale(r), 0, 0);
+    kb_renderer_destroy(&r);
+}
+
+/* The whole run of a deformable state: five videos, vonmises.mp4 with a
+ * frame per step, its key frames (pixels as drawn) and manifest lines. */
+static void test_von_mises_video(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600], path[800];
+    fixture_path(dir, sizeof dir, "deformable");
+    kb_render_desc d = {.width = 320, .height = 240, .fps = 10, .stride = 1, .quiet_progress = 1};
+    kb_render_summary sum;
+    KB_ASSERT_OK(kb_render_run(dir, &d, &sum, &err), &err);
+    assert_int_equal(sum.views, KB_VIEW_ALL);
+    assert_int_equal(sum.n_videos, 5);
+    assert_int_equal(sum.frames_per_view, 6);
+    assert_int_equal(sum.n_keyframes, 5 * 3);
+    KB_ASSERT_NEAR(sum.von_mises_scale_MPa, 16, 1e-5);
+    KB_ASSERT_NEAR(sum.yield_stress_MPa, 14, 0);
+    snprintf(path, sizeof path, "%s/render/vonmises.mp4", dir);
+    char codec[16];
+    int w, h, n;
+    assert_int_equal(probe(path, codec, &w, &h, &n), 0);
+    assert_string_equal(codec, "h264");
+    assert_int_equal(w, 320);
+    assert_int_equal(h, 240);
+    assert_int_equal(n, 6);
+    /* the peak_tf key frame is step 2 (von Mises 12 of 16): plasma(0.75) at the insert centre */
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    double px, py;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_VONMISES, 0, KB_BODY_INSERT, 2, (double[3]){0, 0, 0}, &px, &py, &err), &err);
+    kb_renderer_destroy(&r);
+    kb_cv_image *img = NULL;
+    snprintf(path, sizeof path, "%s/render/keyframe_vonmises_peak_tf.png", dir);
+    KB_ASSERT_OK(kb_cv_image_read(path, &img, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, (int)py), kb_render_stress_colormap(0.75), 1);
+    kb_cv_image_destroy(&img);
+    snprintf(path, sizeof path, "%s/render/manifest.csv", dir);
+    char *text = NULL;
+    KB_ASSERT_OK(kb_read_file(path, &text, NULL, &err), &err);
+    KB_ASSERT_CONTAINS(text, "video,overview,,,,render/overview.mp4\nvideo,vonmises,,,,render/vonmises.mp4\n");
+    KB_ASSERT_CONTAINS(text, "keyframe,vonmises,peak_pf,3,30,render/keyframe_vonmises_peak_pf.png\n");
+    KB_ASSERT_CONTAINS(text, "keyframe,vonmises,peak_tf,2,20,render/keyframe_vonmises_peak_tf.png\n");
+    KB_ASSERT_CONTAINS(text, "keyframe,vonmises,max_flexion,5,60,render/keyframe_vonmises_max_flexion.png\n");
+    kb_free(text);
 }
 
 /* The command line: exit codes and messages. */
@@ -704,7 +929,12 @@ static void test_command_line(void **state)
     snprintf(args, sizeof args, "render '%s' --font /no/such.ttf", dir);
     assert_int_equal(run_cli(args, NULL, out, sizeof out), 2);
     KB_ASSERT_CONTAINS(out, "/no/such.ttf");
+    snprintf(args, sizeof args, "render '%s' --views vonmises", dir);
+    assert_int_equal(run_cli(args, NULL, out, sizeof out), 2);
+    KB_ASSERT_CONTAINS(out, "'vonmises'");
+    KB_ASSERT_CONTAINS(out, "rigid");
     assert_int_equal(run_cli("render --help", NULL, out, sizeof out), 0);
+    KB_ASSERT_CONTAINS(out, "vonmises");
     KB_ASSERT_CONTAINS(out, "--pressure-scale MPa");
     KB_ASSERT_CONTAINS(out, "frames per second");
 }
@@ -720,6 +950,10 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_every_view_draws),
         cmocka_unit_test(test_videos_and_manifest),
         cmocka_unit_test(test_incomplete_and_no_patella),
+        cmocka_unit_test(test_von_mises_view),
+        cmocka_unit_test(test_yield_from_study),
+        cmocka_unit_test(test_von_mises_rigid),
+        cmocka_unit_test(test_von_mises_video),
         cmocka_unit_test(test_failures),
         cmocka_unit_test(test_command_line),
     };
