@@ -11,7 +11,8 @@
 #include "kb_util.h"
 
 static const char help[] =
-    "Usage: kneebench report DIR [--out OUTDIR] [--no-pdf] [--templates TDIR] [--date EPOCH]\n\n"
+    "Usage: kneebench report DIR [--out OUTDIR] [--no-pdf] [--templates TDIR] [--date EPOCH]\n"
+    "                            [--rigid RIGID_DIR]\n\n"
     "Writes the validation report of the results in DIR:\n"
     "  OUTDIR/report.html  open it in a browser (file://, no network needed)\n"
     "  OUTDIR/assets/      its plots, videos, key frames and stylesheet\n"
@@ -32,6 +33,15 @@ static const char help[] =
     "and patellar kinematics; ligament and tendon forces; contact areas and pressures;\n"
     "Newton iterations and residuals), videos and key frames from render/ (or \"not\n"
     "rendered\"); verification; solver statistics; version, git revision and hashes.\n\n"
+    "Rigid vs deformable insert: a deformable run (study solver.mode: deformable) is\n"
+    "compared with the rigid solution of the same study and cycle, which 'kneebench\n"
+    "run' writes to DIR/rigid/<cycle>/ (or the run directory or job directory given\n"
+    "with --rigid): moment curves Mx, My, Mz (RMS and largest difference in % of the\n"
+    "rigid range), peak PF force (N), contact area and peak pressure per compartment,\n"
+    "the insert's peak von Mises stress and plastic strain, marked against the\n"
+    "paper's rigid-vs-deformable agreement (< 4 %, 42 N), with an overlay plot. A\n"
+    "missing or mismatched baseline (another cycle, another number of steps, other\n"
+    "loads) is no error: the section says why the comparison is absent.\n\n"
     "Honesty rules: runs on SYNTHETIC loads carry a banner on the first page and their\n"
     "comparisons are called plausibility checks, never validation. A run that stopped\n"
     "early (INCOMPLETE) is reported with what converged, flagged on the first page.\n\n"
@@ -44,10 +54,14 @@ static const char help[] =
     "                       built-in copies of templates/\n"
     "      --date EPOCH     the report's date, seconds since 1970 UTC (default:\n"
     "                       $SOURCE_DATE_EPOCH, else now); with a fixed date the PDF is\n"
-    "                       byte-for-byte reproducible\n\n"
+    "                       byte-for-byte reproducible\n"
+    "      --rigid RIGID_DIR the rigid baselines: a rigid run directory, or a job\n"
+    "                       directory holding RIGID_DIR/<cycle>/ (default: DIR/rigid,\n"
+    "                       or the run's ../rigid/<cycle> when DIR is one run)\n\n"
     "Examples:\n"
     "  kneebench report out/default                 # the default job's three cycles\n"
     "  kneebench report out/default/kneebend        # one run\n"
+    "  kneebench report out/fe --rigid out/default  # a deformable job vs a rigid one\n"
     "  SOURCE_DATE_EPOCH=1700000000 kneebench report out/default   # reproducible PDF\n";
 
 /* The command line as one string, for the report's reproducibility section. */
@@ -70,6 +84,7 @@ int kb_cmd_report(int argc, char **argv, kb_error *err)
         {"no-pdf", no_argument, NULL, 'P'},
         {"templates", required_argument, NULL, 'T'},
         {"date", required_argument, NULL, 'D'},
+        {"rigid", required_argument, NULL, 'R'},
         KB_CLI_COMMON_LONGOPTS,
         {NULL, 0, NULL, 0},
     };
@@ -91,6 +106,7 @@ int kb_cmd_report(int argc, char **argv, kb_error *err)
         case 'o': out = optarg; break;
         case 'P': desc.no_pdf = 1; break;
         case 'T': desc.template_dir = optarg; break;
+        case 'R': desc.rigid_dir = optarg; break;
         case 'D': {
             char *end = NULL;
             long long v = strtoll(optarg, &end, 10);
@@ -115,6 +131,11 @@ int kb_cmd_report(int argc, char **argv, kb_error *err)
             return kb_cli_usage_error(err, "report",
                                       "--out: the study report of a sweep directory is written "
                                       "into it (%s)", argv[optind]);
+        if (desc.rigid_dir)
+            return kb_cli_usage_error(err, "report",
+                                      "--rigid: the study report of a sweep directory (%s) has no "
+                                      "rigid-vs-deformable section; report a deformable job",
+                                      argv[optind]);
         KB_CALL(kb_report_study_build(argv[optind], &desc, &res, err));
         printf("%s\n", res.html_path);
         if (res.pdf_path[0])
@@ -138,5 +159,12 @@ int kb_cmd_report(int argc, char **argv, kb_error *err)
         kb_log_warn("SYNTHETIC loads: the report is a plausibility check, not a validation");
     if (res.any_incomplete)
         kb_log_warn("some runs are INCOMPLETE: the report shows what converged");
+    if (res.n_rigid_compared)
+        kb_log_info("rigid vs deformable insert: %d run(s) compared with their rigid baseline",
+                    res.n_rigid_compared);
+    if (res.n_rigid_absent)
+        kb_log_warn("rigid vs deformable insert: %d run(s) without a usable rigid baseline "
+                    "(the report's section says why)",
+                    res.n_rigid_absent);
     return KB_OK;
 }

@@ -23,6 +23,7 @@ add_custom_command(
 
 add_library(kb_report STATIC
   kb_report.c
+  kb_report_compare.c
   kb_report_data.c
   kb_report_doc.c
   kb_report_figures.c

@@ -73,12 +73,18 @@ int kb_report_create(const kb_report_desc *desc, kb_report **out, kb_error *err)
              "report: font directory path too long");
     KB_CHECK(err, desc->n_timings >= 0 && (desc->n_timings == 0 || desc->timings), KB_EINPUT,
              "report: %d timings without an array", desc->n_timings);
+    KB_CHECK(err, !desc->rigid_dir || strlen(desc->rigid_dir) < KB_REPORT_PATH_MAX - 300, KB_EINPUT,
+             "report: rigid baseline path too long");
+    KB_CHECK(err, !desc->rigid_dir || !desc->rigid_dir[0] || is_dir(desc->rigid_dir), KB_EINPUT,
+             "%s: the rigid baseline is not a directory (expected a rigid run or job directory)",
+             desc->rigid_dir);
     kb_report *r = kb_calloc(1, sizeof *r);
     KB_CHECK(err, r != NULL, KB_EFAIL, "report: out of memory");
     snprintf(r->template_dir, sizeof r->template_dir, "%s", desc->template_dir ? desc->template_dir : "");
     snprintf(r->font_dir, sizeof r->font_dir, "%s", desc->font_dir ? desc->font_dir : DEFAULT_FONT_DIR);
     r->creation_time = t;
     r->no_pdf = desc->no_pdf;
+    snprintf(r->rigid_dir, sizeof r->rigid_dir, "%s", desc->rigid_dir ? desc->rigid_dir : "");
     int oom = 0;
     if (desc->command_line) {
         r->command_line = dup_string(desc->command_line);
@@ -107,8 +113,10 @@ void kb_report_destroy(kb_report **rp)
     if (!rp || !*rp)
         return;
     kb_report *r = *rp;
-    for (int i = 0; i < r->n_runs; i++)
+    for (int i = 0; i < r->n_runs; i++) {
         kb__run_free(&r->runs[i]);
+        kb__compare_free(&r->compare[i]);
+    }
     for (int i = 0; i < r->n_timings; i++)
         kb_free((void *)r->timings[i].label);
     kb_free(r->timings);
@@ -142,6 +150,13 @@ int kb_report_add_run(kb_report *r, const char *run_dir, kb_error *err)
             memcpy(run->media[m].rel, rel, sizeof rel);
         }
     }
+    kb__compare *cmp = NULL;
+    int rc = kb__compare_load(run, r->rigid_dir, &cmp, err);
+    if (rc) {
+        kb__run_free(&run);
+        return rc;
+    }
+    r->compare[r->n_runs] = cmp;
     r->runs[r->n_runs++] = run;
     r->load_s += kb_now() - t0;
     return KB_OK;
@@ -308,6 +323,11 @@ static int doc_build(const kb_report *r, kb__doc **out, kb_error *err)
         d->any_incomplete |= st[0] != '\0';
         d->any_synthetic |= r->runs[i]->synthetic;
         d->all_synthetic &= r->runs[i]->synthetic;
+        const kb__compare *c = r->compare[i];
+        if (c) {
+            d->has_rigid = 1;
+            d->rigid_synthetic |= r->runs[i]->synthetic || (c->rigid && c->rigid->synthetic);
+        }
     }
     int cap = 32 * (r->n_runs > 0 ? r->n_runs : 1);
     d->targets = kb_calloc((size_t)cap, sizeof *d->targets);
@@ -422,8 +442,13 @@ int kb_report_write(kb_report *r, const char *out_dir, kb_report_result *res, kb
 
     double t1 = kb_now();
     KB_CALL_GOTO(rc, done, kb__figures_write(d, assets, err));
-    for (int i = 0; i < r->n_runs; i++)
-        res->n_plots += d->n_plots[i];
+    for (int i = 0; i < r->n_runs; i++) {
+        res->n_plots += d->n_plots[i] + d->has_compare_plot[i];
+        if (r->compare[i] && r->compare[i]->status == KB__CMP_OK)
+            res->n_rigid_compared++;
+        else if (r->compare[i])
+            res->n_rigid_absent++;
+    }
     double t2 = kb_now();
     KB_CALL_GOTO(rc, done, kb__html_write(d, tmp, err));
     double t3 = kb_now();

@@ -9,6 +9,11 @@
  *                               relative to the run directory), optional;
  *   <job>/verify.csv            `check,measured,tolerance,judged,passed`,
  *                               optional (the verification table);
+ *   <job>/rigid/<run>/state.h5  for a deformable run (solver.mode:
+ *                               deformable): the rigid baseline of the same
+ *                               study and cycle, optional (or the runs of
+ *                               kb_report_desc.rigid_dir); fills the section
+ *                               "Rigid vs deformable insert";
  *   the templates               report.html and report.css: the copies built
  *                               into the library from templates/, or the files
  *                               of kb_report_desc.template_dir.
@@ -73,6 +78,16 @@ typedef struct kb_report_desc {
     int no_pdf;                 /* 1: write report.html and assets/ only */
     const kb_report_timing *timings; /* optional, n_timings entries */
     int n_timings;
+    /* The rigid baselines of deformable runs: a run directory (state.h5),
+     * or a job directory holding <run>/ (the run directory's name, else its
+     * cycle name). NULL = <parent of each run>/rigid/<run> (else
+     * .../rigid/<cycle>), i.e.
+     * <job>/rigid/<cycle>/ as `kneebench run` writes it for a deformable
+     * study. A missing, unreadable or mismatched baseline (another cycle,
+     * another number of steps, other loads, itself deformable) is no error:
+     * the section says why the comparison is absent. Only a rigid_dir that
+     * is not a directory fails (kb_report_create, KB_EINPUT). */
+    const char *rigid_dir;
 } kb_report_desc;
 
 /* What kb_report_write produced: absolute or caller-relative paths as given,
@@ -87,6 +102,9 @@ typedef struct kb_report_result {
     int pdf_pages;               /* 0 with no_pdf */
     int any_synthetic;           /* 1 if a run is flagged synthetic */
     int any_incomplete;          /* 1 if a run did not converge through every step */
+    int n_rigid_compared;        /* deformable runs compared with their rigid baseline */
+    int n_rigid_absent;          /* deformable runs (or, with rigid_dir, rigid runs) without
+                                    a usable baseline: the report says why */
     double load_s, plots_s, html_s, pdf_s, total_s;
 } kb_report_result;
 
@@ -97,7 +115,9 @@ typedef struct kb_report kb_report;
 int kb_report_create(const kb_report_desc *desc, kb_report **out, kb_error *err);
 
 /* Adds the run in run_dir: reads its state.h5 (every row written so far),
- * its INCOMPLETE note and render/manifest.csv if present. Runs appear in the
+ * its INCOMPLETE note and render/manifest.csv if present, and for a
+ * deformable run its rigid baseline (kb_report_desc.rigid_dir; a missing or
+ * mismatched one is reported, not an error). Runs appear in the
  * report in the order they are added. Fails with KB_EINPUT for a missing or
  * unreadable state (message from the state reader), a corrupt manifest
  * (file and line), more than KB_REPORT_MAX_RUNS runs, or a media file the

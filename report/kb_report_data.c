@@ -474,10 +474,29 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err)
         rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "report: out of memory");
         goto done;
     }
+    run->insert_elements = in->insert_volume.n_elements;
+    run->peak_von_mises_MPa = run->peak_von_mises_flexion = NAN;
+    run->max_eqps = run->max_eqps_flexion = NAN;
     for (int i = 0; i < run->rows; i++) {
-        KB_CALL_GOTO(rc, done, kb_state_reader_read_step(rd, i, &run->steps[i], err));
-        run->steps[i].insert_pressure_MPa = NULL;
-        run->steps[i].patella_pressure_MPa = NULL;
+        kb_step_state *s = &run->steps[i];
+        KB_CALL_GOTO(rc, done, kb_state_reader_read_step(rd, i, s, err));
+        /* the per-face fields of a deformable run: only their peaks are kept */
+        for (size_t f = 0; s->reason > 0 && f < in->n_insert_faces; f++) {
+            double vm = s->insert_von_mises_MPa ? s->insert_von_mises_MPa[f] : NAN;
+            double ep = s->insert_eqps ? s->insert_eqps[f] : NAN;
+            if (vm > run->peak_von_mises_MPa || (isnan(run->peak_von_mises_MPa) && isfinite(vm))) {
+                run->peak_von_mises_MPa = vm;
+                run->peak_von_mises_flexion = s->flexion_deg;
+            }
+            if (ep > run->max_eqps || (isnan(run->max_eqps) && isfinite(ep))) {
+                run->max_eqps = ep;
+                run->max_eqps_flexion = s->flexion_deg;
+            }
+        }
+        s->insert_pressure_MPa = NULL;
+        s->patella_pressure_MPa = NULL;
+        s->insert_von_mises_MPa = NULL;
+        s->insert_eqps = NULL;
     }
     kb__metrics_compute(run->steps, run->rows, &run->m);
 

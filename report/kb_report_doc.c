@@ -31,11 +31,20 @@ const char *kb__section_title(const kb__doc *d, int section)
     case KB__SEC_LOADS: return "Load data and provenance";
     case KB__SEC_RESULTS: return "Results per cycle";
     case KB__SEC_METRICS: return kb__metrics_title(d);
+    case KB__SEC_RIGID: return "Rigid vs deformable insert";
     case KB__SEC_VERIFY: return "Verification";
     case KB__SEC_SOLVER: return "Solver statistics and wall times";
     case KB__SEC_REPRO: return "Reproducibility";
     default: return "";
     }
+}
+
+int kb__section_number(const kb__doc *d, int section)
+{
+    int n = section + 1;
+    if (section > KB__SEC_RIGID && !d->has_rigid)
+        n--;
+    return n;
 }
 
 const char *kb__mark_name(int mark)
@@ -405,6 +414,12 @@ int kb__run_key_values(const kb__run *run, kb__kv *kv, int cap)
         KV("max patellar tendon / quadriceps force", "%.0f / %.0f N", m->max_tendon_N,
            m->max_quadriceps_N);
     KV("max MCL / LCL force", "%.0f / %.0f N", m->max_mcl_N, m->max_lcl_N);
+    if (run->insert_elements > 0) {
+        kb__fmt(a, sizeof a, run->peak_von_mises_MPa, 1, "MPa");
+        kb__fmt(b, sizeof b, run->max_eqps, 4, NULL);
+        KV("deformable insert: peak von Mises stress / largest plastic strain", "%s / %s (%zu elements)",
+           a, b, run->insert_elements);
+    }
 #undef KV
     return n;
 }

@@ -249,6 +249,70 @@ done:
     return rc;
 }
 
+/* The overlay of the moment curves of a deformable run (solid) and its rigid
+ * baseline (dashed), the RMS and largest difference under each title. */
+static int compare_figure(fig_ctx *c, kb_error *err)
+{
+    const kb__run *run = c->d->r->runs[c->ri];
+    const kb__compare *cmp = c->d->r->compare[c->ri];
+    const kb__run *rigid = cmp->rigid;
+    const int n = run->rows, nr = rigid->rows;
+    double *mem = kb_malloc((size_t)(n + nr + 2) * 4 * sizeof *mem);
+    KB_CHECK(err, mem != NULL, KB_EFAIL, "report: out of memory");
+    double *xd = mem, *yd = xd + n + 1, *xr = yd + 3 * ((size_t)n + 1), *yr = xr + nr + 1;
+    for (int i = 0; i < n; i++) {
+        const kb_step_state *s = &run->steps[i];
+        xd[i] = s->cycle_pct;
+        for (int k = 0; k < 3; k++)
+            yd[(size_t)k * (n + 1) + i] = s->reason > 0 ? s->M[k] : NAN;
+    }
+    for (int i = 0; i < nr; i++) {
+        const kb_step_state *s = &rigid->steps[i];
+        xr[i] = s->cycle_pct;
+        for (int k = 0; k < 3; k++)
+            yr[(size_t)k * (nr + 1) + i] = s->reason > 0 ? s->M[k] : NAN;
+    }
+    static const char *const mtitle[3] = {"Mx, sagittal plane", "My, frontal plane (varus-valgus)",
+                                          "Mz, axial"};
+    kb__panel mp[3];
+    char notes[3][160], cap[256];
+    memset(mp, 0, sizeof mp);
+    for (int k = 0; k < 3; k++) {
+        char a[32], b[32];
+        kb__fmt(a, sizeof a, cmp->rms_pct[k], 2, "%");
+        kb__fmt(b, sizeof b, cmp->max_pct[k], 2, "%");
+        snprintf(notes[k], sizeof notes[k], "difference RMS %s, max %s of range", a, b);
+        mp[k].title = mtitle[k];
+        mp[k].note = notes[k];
+        mp[k].xlabel = "cycle (%)";
+        mp[k].ylabel = "moment (Nm)";
+        mp[k].fix_x = 1;
+        mp[k].x_lo = 0;
+        mp[k].x_hi = 100;
+        mp[k].zero_y = 1;
+        mp[k].series[0] = line(xd, yd + (size_t)k * (n + 1), n, 0, 0, "deformable insert");
+        mp[k].series[1] = line(xr, yr + (size_t)k * (nr + 1), nr, 1, 1, "rigid insert");
+        mp[k].n_series = 2;
+    }
+    snprintf(cap, sizeof cap,
+             "Tibial moments with the deformable insert (solid) and the rigid insert (dashed), %s; "
+             "the paper's rigid-vs-deformable agreement is < 4 %%.%s",
+             run->cycle, run->synthetic || rigid->synthetic ? " SYNTHETIC loads: model-to-model, not a validation." : "");
+    kb__plot_file *pf = &c->d->compare_plot[c->ri];
+    snprintf(pf->rel, sizeof pf->rel, "assets/%s/rigid_vs_deformable.png", run->id);
+    snprintf(pf->caption, sizeof pf->caption, "%s", cap);
+    pf->width = 1000;
+    pf->height = 380;
+    char path[KB_REPORT_PATH_MAX + 300];
+    snprintf(path, sizeof path, "%s/%s/rigid_vs_deformable.png", c->assets, run->id);
+    kb__figure f = {mp, 3, 3, pf->width, pf->height, c->banner};
+    int rc = kb__plot_write(c->pl, &f, path, err);
+    kb_free(mem);
+    KB_CALL(rc);
+    c->d->has_compare_plot[c->ri] = 1;
+    return KB_OK;
+}
+
 int kb__figures_write(kb__doc *d, const char *assets_dir, kb_error *err)
 {
     kb__plotter pl;
@@ -273,6 +337,9 @@ int kb__figures_write(kb__doc *d, const char *assets_dir, kb_error *err)
         fig_ctx c = {d, &pl, i, assets_dir, banner[0] ? banner : NULL};
         d->n_plots[i] = 0;
         rc = run_figures(&c, err);
+        d->has_compare_plot[i] = 0;
+        if (rc == KB_OK && d->r->compare[i] && d->r->compare[i]->status == KB__CMP_OK)
+            rc = compare_figure(&c, err);
     }
     kb__plotter_close(&pl);
     return rc;

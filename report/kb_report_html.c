@@ -131,6 +131,65 @@ static void fill_run(const kb__doc *d, int ri, kb__tpl *c, int *figure_no)
     kb__tpl_setf(c, "wall_time", "%.1f s", run->wall_time_s);
 }
 
+/* The "Rigid vs deformable insert" section: one item per run with a
+ * comparison (made or absent). */
+static void fill_compare(const kb__doc *d, kb__tpl *root, int *figure_no)
+{
+    const kb_report *r = d->r;
+    char buf[512];
+    kb__tpl_flag(root, "has_rigid", d->has_rigid);
+    kb__tpl_set(root, "rigid_intro", kb__compare_intro());
+    kb__tpl_flag(root, "rigid_synthetic", d->rigid_synthetic);
+    kb__tpl_set(root, "rigid_synthetic_note", kb__compare_synthetic_note);
+    kb__tpl_section(root, "comparisons");
+    int index = 0;
+    for (int i = 0; i < r->n_runs; i++) {
+        const kb__compare *c = r->compare[i];
+        const kb__run *run = r->runs[i];
+        if (!c)
+            continue;
+        kb__tpl *it = kb__tpl_add(root, "comparisons");
+        if (!it)
+            return;
+        kb__tpl_set(it, "id", run->id);
+        kb__tpl_setf(it, "index", "%d", ++index);
+        kb__tpl_set(it, "cycle", run->cycle);
+        kb__tpl_set(it, "dir", run->dir);
+        kb__tpl_set(it, "rigid_dir", c->rigid_dir);
+        kb__tpl_flag(it, "compared", c->status == KB__CMP_OK);
+        kb__tpl_set(it, "absent", c->why);
+        kb__compare_extent(c, buf, sizeof buf);
+        kb__tpl_set(it, "extent", buf);
+        kb__tpl_section(it, "rows");
+        kb__compare_row rows[24];
+        int n = c->status == KB__CMP_OK ? kb__compare_rows(c, run, rows, 24) : 0;
+        for (int k = 0; k < n; k++) {
+            kb__tpl *ri = kb__tpl_add(it, "rows");
+            if (!ri)
+                return;
+            kb__tpl_set(ri, "quantity", rows[k].quantity);
+            kb__tpl_set(ri, "rigid", rows[k].rigid);
+            kb__tpl_set(ri, "deformable", rows[k].deformable);
+            kb__tpl_set(ri, "difference", rows[k].difference);
+            kb__tpl_set(ri, "criterion", rows[k].criterion);
+            kb__tpl_set(ri, "mark", kb__mark_name(rows[k].mark));
+            kb__tpl_set(ri, "mark_class", mark_class(rows[k].mark));
+        }
+        const kb__plot_file *p = &d->compare_plot[i];
+        kb__tpl_section(it, "plot");
+        if (d->has_compare_plot[i]) {
+            kb__tpl *pi = kb__tpl_add(it, "plot");
+            if (!pi)
+                return;
+            kb__tpl_set(pi, "src", p->rel);
+            kb__tpl_set(pi, "caption", p->caption);
+            kb__tpl_setf(pi, "width", "%d", p->width);
+            kb__tpl_setf(pi, "height", "%d", p->height);
+            kb__tpl_setf(pi, "number", "%d", ++*figure_no);
+        }
+    }
+}
+
 static int build_context(const kb__doc *d, kb__tpl *root)
 {
     const kb_report *r = d->r;
@@ -140,11 +199,15 @@ static int build_context(const kb__doc *d, kb__tpl *root)
     kb__tpl_set(root, "kb_version", kb_version());
     kb__tpl_set(root, "kb_git", kb_git_revision());
     kb__tpl_set(root, "css", "assets/report.css");
-    static const char *const sec_names[KB__SEC_COUNT] = {"sec_summary", "sec_model", "sec_loads",
-                                                         "sec_results", "sec_metrics", "sec_verify",
-                                                         "sec_solver", "sec_repro"};
-    for (int s = 0; s < KB__SEC_COUNT; s++)
-        kb__tpl_set(root, sec_names[s], kb__section_title(d, s));
+    static const char *const sec_names[KB__SEC_COUNT] = {
+        "summary", "model", "loads", "results", "metrics", "rigid", "verify", "solver", "repro"};
+    for (int s = 0; s < KB__SEC_COUNT; s++) {
+        char name[32];
+        snprintf(name, sizeof name, "sec_%s", sec_names[s]);
+        kb__tpl_set(root, name, kb__section_title(d, s));
+        snprintf(name, sizeof name, "no_%s", sec_names[s]);
+        kb__tpl_setf(root, name, "%d", kb__section_number(d, s));
+    }
     kb__run_list(r, 1, buf, sizeof buf);
     kb__tpl_set(root, "study_list", buf);
     kb__run_list(r, 0, buf, sizeof buf);
@@ -238,6 +301,7 @@ static int build_context(const kb__doc *d, kb__tpl *root)
     }
 
     kb__tpl_set(root, "metrics_intro", kb__metrics_intro(d));
+    fill_compare(d, root, &figure_no);
 
     kb__tpl_flag(root, "verify_run", r->verify_present);
     kb__tpl_set(root, "verify_missing", kb__verify_missing);

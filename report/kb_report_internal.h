@@ -230,6 +230,13 @@ typedef struct kb__run {
     kb__media *media;
     int n_media;
     kb__metrics m;
+    /* deformable runs (solver.mode: deformable): the insert volume's element
+     * count (0 = rigid run) and, over the converged rows, the largest
+     * per-face von Mises stress (MPa) and equivalent plastic strain (1) with
+     * the flexion (deg) where each occurs; NaN for a rigid run */
+    size_t insert_elements;
+    double peak_von_mises_MPa, peak_von_mises_flexion;
+    double max_eqps, max_eqps_flexion;
 } kb__run;
 
 /* Reads a run (state, INCOMPLETE, manifest) into a new kb__run, computing
@@ -281,6 +288,69 @@ int kb__targets_for_run(const kb__run *run, kb__target *rows, int cap);
 /* "PASS", "WARN" or "n/a". */
 const char *kb__mark_name(int mark);
 
+/* ------------------------------------------------------------ rigid vs deformable */
+
+/* The paper's rigid-vs-deformable agreement (MODEL.md section 7): a rigid PE
+ * changed the moment curves by < 4 % and the peak PF force by 42 N. */
+#define KB__RIGID_MOMENT_PCT 4.0
+#define KB__RIGID_PF_N 42.0
+
+enum { KB__CMP_NONE = 0, KB__CMP_OK = 1, KB__CMP_ABSENT = 2 };
+
+/* A deformable run against its rigid baseline, step by step over the rows
+ * where both converged. Moment differences are % of the rigid curve's range
+ * (max - min over those rows): rms_pct = 100 sqrt(mean (M_def - M_rig)^2) /
+ * range, max_pct = 100 max |M_def - M_rig| / range. Peaks (PF force N,
+ * contact area mm², peak pressure MPa per compartment medial, lateral, PF)
+ * are over the same rows; *_pct = 100 (def - rig) / rig. NaN = undefined
+ * (zero range, zero rigid value, no patella). */
+typedef struct kb__compare {
+    int status;                      /* KB__CMP_OK, or KB__CMP_ABSENT with why */
+    char why[KB_REPORT_PATH_MAX + 512];
+    char rigid_dir[KB_REPORT_PATH_MAX + 300];   /* the baseline looked for / used */
+    kb__run *rigid;                  /* the baseline (owned), NULL when absent */
+    int n_compared, n_planned;       /* rows compared of n_steps + 1 */
+    double range_Nm[3], range_deformable_Nm[3];   /* max - min of each moment curve */
+    double rms_pct[3], max_pct[3];
+    double pf_rigid_N, pf_deformable_N, pf_diff_N;     /* diff = deformable - rigid */
+    double area_rigid[3], area_deformable[3], area_pct[3];
+    double pmax_rigid[3], pmax_deformable[3], pmax_pct[3];
+    int moment_mark[3], pf_mark;     /* KB__MARK_*: against the paper's figures */
+} kb__compare;
+
+/* Fills c's numbers and marks from the rows of the two runs (same n rows,
+ * step i in row i); the marks are WARN when fewer than n_planned rows were
+ * compared (an incomplete run) and n/a when undefined. with_patella = 0
+ * leaves the PF force n/a. Leaves status, why, rigid_dir and rigid alone. */
+void kb__compare_compute(const kb_step_state *rigid, const kb_step_state *deformable, int n,
+                         int n_planned, int with_patella, kb__compare *c);
+
+/* Finds, reads and checks the rigid baseline of run (rigid_dir as in
+ * kb_report_desc, "" = default) into a new *out: KB__CMP_OK with the
+ * numbers, KB__CMP_ABSENT with the reason (missing, unreadable, another
+ * cycle, another number of steps, other loads, itself deformable, or the
+ * run is rigid while rigid_dir was given), or *out = NULL for a rigid run
+ * without rigid_dir (nothing to compare). Fails only when out of memory. */
+int kb__compare_load(const kb__run *run, const char *rigid_dir, kb__compare **out, kb_error *err);
+/* Releases a comparison and its baseline; NULL-safe, sets *c to NULL. */
+void kb__compare_free(kb__compare **c);
+
+/* One printed row of a comparison table (HTML and PDF print the same). */
+typedef struct kb__compare_row {
+    char quantity[96], rigid[96], deformable[96], difference[128], criterion[128];
+    int mark;
+} kb__compare_row;
+
+/* The table rows of one comparison (status OK); returns the count (<= cap). */
+int kb__compare_rows(const kb__compare *c, const kb__run *deformable, kb__compare_row *rows,
+                     int cap);
+/* "61 of 61 steps compared (both converged)" and the like. */
+void kb__compare_extent(const kb__compare *c, char *buf, size_t size);
+/* The section's introduction (names the paper's figures and MODEL.md) and
+ * the notice printed when the compared loads are synthetic. */
+const char *kb__compare_intro(void);
+extern const char kb__compare_synthetic_note[];
+
 /* The report handle. */
 struct kb_report {
     char template_dir[KB_REPORT_PATH_MAX];
@@ -297,6 +367,8 @@ struct kb_report {
     kb__verify_row *verify;
     int n_verify;
     double load_s;                 /* time spent reading runs (s) */
+    char rigid_dir[KB_REPORT_PATH_MAX];   /* kb_report_desc.rigid_dir, "" = default */
+    kb__compare *compare[KB_REPORT_MAX_RUNS];   /* per run; NULL = nothing to compare */
 };
 
 /* One figure as written for a run: assets-relative path and caption. */
@@ -321,6 +393,10 @@ typedef struct kb__doc {
     int n_params[KB_REPORT_MAX_RUNS];
     int study_of[KB_REPORT_MAX_RUNS];        /* index of the first run with the same study */
     char font_regular[KB_REPORT_PATH_MAX + 32], font_bold[KB_REPORT_PATH_MAX + 32];
+    int has_rigid;                 /* the "Rigid vs deformable insert" section is shown */
+    int rigid_synthetic;           /* a compared run or its baseline has synthetic loads */
+    kb__plot_file compare_plot[KB_REPORT_MAX_RUNS];   /* overlay of the moment curves */
+    int has_compare_plot[KB_REPORT_MAX_RUNS];
 } kb__doc;
 
 /* Draws every plot of every run into dir/assets/<run id>/. */
@@ -366,10 +442,12 @@ extern const char kb__builtin_study_html[];
 extern const char kb__synthetic_banner[];
 const char *kb__report_title(const kb__doc *d);
 const char *kb__metrics_title(const kb__doc *d);
-/* Section titles, in order (HTML and PDF). */
+/* Section titles, in order (HTML and PDF). KB__SEC_RIGID is shown only when
+ * d->has_rigid; kb__section_number numbers the sections that are shown. */
 enum { KB__SEC_SUMMARY, KB__SEC_MODEL, KB__SEC_LOADS, KB__SEC_RESULTS, KB__SEC_METRICS,
-       KB__SEC_VERIFY, KB__SEC_SOLVER, KB__SEC_REPRO, KB__SEC_COUNT };
+       KB__SEC_RIGID, KB__SEC_VERIFY, KB__SEC_SOLVER, KB__SEC_REPRO, KB__SEC_COUNT };
 const char *kb__section_title(const kb__doc *d, int section);
+int kb__section_number(const kb__doc *d, int section);
 /* "187 of 601 steps converged (steps 0..186); stopped: <note>" or "" when complete. */
 void kb__run_status(const kb__run *run, char *buf, size_t size);
 /* Formats a double with decimals, "n/a" for NaN. */

@@ -563,7 +563,8 @@ static void sec_summary(pdf *p)
 {
     const kb__doc *d = p->d;
     char title[128];
-    snprintf(title, sizeof title, "1 %s", kb__section_title(d, KB__SEC_SUMMARY));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_SUMMARY),
+             kb__section_title(d, KB__SEC_SUMMARY));
     heading(p, 1, title);
     para(p, kb__summary_intro(d), 8.5, 0, INK, 0);
     table t = {7, {96, 42, 96, 66, 68, 92, 35}, {"quantity", "cycle", "this model", "target",
@@ -598,7 +599,8 @@ static void sec_model(pdf *p)
     const kb__doc *d = p->d;
     const kb_report *r = d->r;
     char title[160];
-    snprintf(title, sizeof title, "2 %s", kb__section_title(d, KB__SEC_MODEL));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_MODEL),
+             kb__section_title(d, KB__SEC_MODEL));
     heading(p, 1, title);
     para(p, "Quasi-static rigid-body model of femoral component, PE insert and patellar button with "
             "elastic-foundation contact (docs/model.md). Units are in the key names; the unit "
@@ -639,7 +641,8 @@ static void sec_loads(pdf *p)
     const kb__doc *d = p->d;
     const kb_report *r = d->r;
     char title[160];
-    snprintf(title, sizeof title, "3 %s", kb__section_title(d, KB__SEC_LOADS));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_LOADS),
+             kb__section_title(d, KB__SEC_LOADS));
     heading(p, 1, title);
     if (d->any_synthetic)
         banner(p, "SYNTHETIC: synthetic stand-in shaped after published peaks, not measured data.", RED, 8.5);
@@ -667,7 +670,8 @@ static void sec_results(pdf *p, int *figure_no)
     const kb__doc *d = p->d;
     const kb_report *r = d->r;
     char title[160];
-    snprintf(title, sizeof title, "4 %s", kb__section_title(d, KB__SEC_RESULTS));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_RESULTS),
+             kb__section_title(d, KB__SEC_RESULTS));
     heading(p, 1, title);
     for (int i = 0; i < r->n_runs && !p->rc; i++) {
         const kb__run *run = r->runs[i];
@@ -720,7 +724,8 @@ static void sec_metrics(pdf *p)
     const kb_report *r = d->r;
     char title[200];
     page_break(p);
-    snprintf(title, sizeof title, "5 %s", kb__section_title(d, KB__SEC_METRICS));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_METRICS),
+             kb__section_title(d, KB__SEC_METRICS));
     heading(p, 1, title);
     para(p, kb__metrics_intro(d), 8.5, 0, INK, 0);
     table t = {7, {60, 35, 70, 90, 60, 45, 135}, {"cycle", "axis", "RMSE", "nRMSE (% of reference range)",
@@ -747,12 +752,69 @@ static void sec_metrics(pdf *p)
     table_draw(p, &t, cells, n, cols, 1);
 }
 
+static void sec_rigid(pdf *p, int *figure_no)
+{
+    const kb__doc *d = p->d;
+    const kb_report *r = d->r;
+    char title[200];
+    page_break(p);
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_RIGID),
+             kb__section_title(d, KB__SEC_RIGID));
+    heading(p, 1, title);
+    para(p, kb__compare_intro(), 8.5, 0, INK, 0);
+    if (d->rigid_synthetic) {
+        char b[512];
+        snprintf(b, sizeof b, "MODEL-TO-MODEL, NOT A VALIDATION: %s", kb__compare_synthetic_note);
+        banner(p, b, RED, 8.5);
+    }
+    int index = 0;
+    for (int i = 0; i < r->n_runs && !p->rc; i++) {
+        const kb__compare *c = r->compare[i];
+        const kb__run *run = r->runs[i];
+        if (!c)
+            continue;
+        char h[160], line[2 * KB_REPORT_PATH_MAX + 600];
+        snprintf(h, sizeof h, "%d.%d %s", kb__section_number(d, KB__SEC_RIGID), ++index, run->cycle);
+        heading(p, 2, h);
+        if (c->status != KB__CMP_OK) {
+            snprintf(line, sizeof line, "Comparison absent: %s.", c->why);
+            para(p, line, 8.5, 0, MUTED, 0);
+            continue;
+        }
+        char extent[256];
+        kb__compare_extent(c, extent, sizeof extent);
+        snprintf(line, sizeof line, "Deformable run %s against the rigid baseline %s: %s.", run->dir,
+                 c->rigid_dir, extent);
+        para(p, line, 8.5, 0, INK, 0);
+        kb__compare_row rows[24];
+        int n = kb__compare_rows(c, run, rows, 24);
+        const char *cells[24 * 6];
+        const rgb *cols[24];
+        for (int k = 0; k < n; k++) {
+            const char *row[6] = {rows[k].quantity, rows[k].rigid, rows[k].deformable,
+                                  rows[k].difference, rows[k].criterion, kb__mark_name(rows[k].mark)};
+            memcpy(cells + 6 * k, row, sizeof row);
+            cols[k] = rows[k].mark == KB__MARK_PASS ? &GREEN
+                      : rows[k].mark == KB__MARK_WARN ? &AMBER
+                                                      : &MUTED;
+        }
+        table t = {6, {105, 62, 78, 100, 115, 35},
+                   {"quantity", "rigid insert", "deformable insert", "difference (deformable - rigid)",
+                    "criterion (the paper's agreement)", "mark"},
+                   {0, 1, 1, 1, 0, 0}, 7.2};
+        table_draw(p, &t, cells, n, cols, 1);
+        if (d->has_compare_plot[i])
+            figure(p, &d->compare_plot[i], ++*figure_no);
+    }
+}
+
 static void sec_verify(pdf *p)
 {
     const kb__doc *d = p->d;
     const kb_report *r = d->r;
     char title[160], buf[KB_REPORT_PATH_MAX + 200];
-    snprintf(title, sizeof title, "6 %s", kb__section_title(d, KB__SEC_VERIFY));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_VERIFY),
+             kb__section_title(d, KB__SEC_VERIFY));
     heading(p, 1, title);
     if (!r->verify_present) {
         para(p, kb__verify_missing, 8.5, 0, MUTED, 0);
@@ -788,7 +850,8 @@ static void sec_solver(pdf *p)
     const kb__doc *d = p->d;
     const kb_report *r = d->r;
     char title[160];
-    snprintf(title, sizeof title, "7 %s", kb__section_title(d, KB__SEC_SOLVER));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_SOLVER),
+             kb__section_title(d, KB__SEC_SOLVER));
     heading(p, 1, title);
     table t = {7, {60, 62, 60, 55, 65, 133, 60}, {"cycle", "converged", "mean iterations", "max iterations",
                                                   "max residual", "step reasons", "wall time"},
@@ -830,7 +893,8 @@ static void sec_repro(pdf *p)
     const kb__doc *d = p->d;
     const kb_report *r = d->r;
     char title[160], ver[200];
-    snprintf(title, sizeof title, "8 %s", kb__section_title(d, KB__SEC_REPRO));
+    snprintf(title, sizeof title, "%d %s", kb__section_number(d, KB__SEC_REPRO),
+             kb__section_title(d, KB__SEC_REPRO));
     heading(p, 1, title);
     snprintf(ver, sizeof ver, "kneebench %s (git %s)", kb_version(), kb_git_revision());
     const char *kv[6] = {"report written by", ver, "command line",
@@ -872,6 +936,7 @@ static void document(pdf *p)
         sec_results(p, &figure_no);
     }
     if (!p->rc) sec_metrics(p);
+    if (!p->rc && p->d->has_rigid) sec_rigid(p, &figure_no);
     if (!p->rc) sec_verify(p);
     if (!p->rc) sec_solver(p);
     if (!p->rc) sec_repro(p);

@@ -21,6 +21,11 @@ static const double patella_v[] = {0, 0, 0, 5, 0, 0, 0, 5, 0};
 static const int32_t patella_tri[] = {0, 1, 2};
 static const int32_t patella_faces[] = {0};
 
+/* the insert volume of a deformable run: one hexahedron under the insert */
+static const double volume_nodes[] = {-20, -20, -9, 20, -20, -9, 20, 20, -9, -20, 20, -9,
+                                      -20, -20, 0,  20, -20, 0,  20, 20, 0,  -20, 20, 0};
+static const int32_t volume_hexahedra[] = {0, 1, 2, 3, 4, 5, 6, 7};
+
 static const char study_yaml[] =
     "name: \"%s\"\n"
     "design:\n"
@@ -39,7 +44,37 @@ static const char study_yaml[] =
     "    - cycle: %s\n"
     "      sheet: \"Dat_HIGH100\"\n"
     "  ground_reaction_N: 490.5\n"
-    "  steps: %d\n";
+    "  steps: %d\n"
+    "%s";
+
+void fixture_moments(int i, int n, double M[3])
+{
+    double t = (double)i / n;
+    M[0] = 4.0 * sin(2 * PI * t) + 1.0 + 0.5;
+    M[1] = -6.0 * sin(PI * t) - 0.25;
+    M[2] = 2.0 * cos(2 * PI * t) + 1.0;
+}
+
+/* The deformable run's changes to a rigid step (report_fixture.h). */
+static void make_deformable(kb_step_state *s, int i, int n, int with_patella, float vm[2], float eq[2])
+{
+    double t = (double)i / n, sp = sin(PI * t);
+    s->M[0] += FIXTURE_DEF_MX_OFFSET_NM;
+    s->M[1] *= FIXTURE_DEF_MY_SCALE;
+    s->M[2] *= FIXTURE_DEF_MZ_SCALE;
+    if (with_patella)
+        s->F_pf[2] += FIXTURE_DEF_PF_EXTRA_N * sp * sp;
+    for (int k = 0; k < 3; k++) {
+        s->area_mm2[k] *= FIXTURE_DEF_AREA_SCALE;
+        s->p_max_MPa[k] *= FIXTURE_DEF_PMAX_SCALE;
+    }
+    for (int f = 0; f < 2; f++) {
+        vm[f] = (float)((18 + 4 * f) * sp);
+        eq[f] = (float)(0.002 * (f + 1) * sp * sp);
+    }
+    s->insert_von_mises_MPa = vm;
+    s->insert_eqps = eq;
+}
 
 static void fill_step(kb_step_state *s, int i, int n, double peak_pf)
 {
@@ -151,7 +186,8 @@ int fixture_write_run(const char *dir, const fixture_desc *d, kb_error *err)
     const double peak = d->peak_pf_N > 0 ? d->peak_pf_N : 2701.0;
     KB_CALL(kb_mkdir_p(dir, err));
     char study[2048];
-    snprintf(study, sizeof study, study_yaml, d->study_name ? d->study_name : "fixture", cycle, n);
+    snprintf(study, sizeof study, study_yaml, d->study_name ? d->study_name : "fixture", cycle, n,
+             d->deformable ? "solver:\n  mode: deformable\n" : "");
     kb_run_info in = {0};
     in.program_version = "0.1.0-fixture";
     in.git_revision = "f1x7u2e0ab12";
@@ -173,12 +209,17 @@ int fixture_write_run(const char *dir, const fixture_desc *d, kb_error *err)
         in.n_patella_faces = 1;
         in.patella_faces = patella_faces;
     }
+    if (d->deformable)
+        in.insert_volume = (kb_state_volume){8, 1, volume_nodes, volume_hexahedra};
     kb_state_writer *w = NULL;
     KB_CALL(kb_state_writer_create(dir, &in, &w, err));
     int rc = KB_OK;
     for (int i = 0; i < rows && rc == KB_OK; i++) {
         kb_step_state s;
+        float vm[2], eq[2];
         fill_step(&s, i, n, d->no_patella ? 0.0 : peak);
+        if (d->deformable)
+            make_deformable(&s, i, n, !d->no_patella, vm, eq);
         rc = kb_state_writer_append(w, &s, err);
     }
     if (rc == KB_OK)

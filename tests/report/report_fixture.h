@@ -28,7 +28,27 @@ typedef struct fixture_desc {
     int n_videos;             /* videos when rendering (views insert, patella, overview); 0 = 2 */
     const char *study_name;   /* NULL = "fixture" */
     int no_patella;           /* 1: the no-patella model (walking, stairs): no PF force */
+    int deformable;           /* 1: a deformable run (below) */
 } fixture_desc;
+
+/* A deformable run (solver.mode: deformable in the study, a one-hexahedron
+ * insert volume, per-face von Mises stress and plastic strain) is the rigid
+ * run above with, at every step:
+ *   Mx           + FIXTURE_DEF_MX_OFFSET_NM (2 % of the 8 Nm range of Mx);
+ *   My           * FIXTURE_DEF_MY_SCALE, Mz * FIXTURE_DEF_MZ_SCALE;
+ *   F_pf z       + FIXTURE_DEF_PF_EXTRA_N sin^2(pi t) (the peak + 30 N);
+ *   area_mm2     * FIXTURE_DEF_AREA_SCALE, p_max * FIXTURE_DEF_PMAX_SCALE;
+ *   von Mises    (18 + 4 f) sin(pi t) MPa on insert face f (peak 22 MPa at
+ *                98 deg flexion), eqps 0.002 (f + 1) sin^2(pi t) (max 0.004). */
+#define FIXTURE_DEF_MX_OFFSET_NM 0.16
+#define FIXTURE_DEF_MY_SCALE 1.02
+#define FIXTURE_DEF_MZ_SCALE 1.10
+#define FIXTURE_DEF_PF_EXTRA_N 30.0
+#define FIXTURE_DEF_AREA_SCALE 1.25
+#define FIXTURE_DEF_PMAX_SCALE 0.8
+
+/* The moments of the rigid fixture at step i of n (the closed form above). */
+void fixture_moments(int i, int n, double M[3]);
 
 /* Creates dir (and parents) and writes the run into it. */
 int fixture_write_run(const char *dir, const fixture_desc *d, kb_error *err);

@@ -451,6 +451,208 @@ static void test_targets(void **state)
 
 /* ------------------------------------------------------------ plots */
 
+/* ------------------------------------------------------------ rigid vs deformable */
+
+/* RMS and largest |difference| of scale * M_k against M_k (plus offset), in %
+ * of the rigid curve's range, from the fixture's closed form (own loop). */
+static void expected_moment_diff(int k, double scale, double offset, int n, double *rms,
+                                 double *max)
+{
+    double lo = INFINITY, hi = -INFINITY, sdd = 0, md = 0;
+    for (int i = 0; i <= n; i++) {
+        double M[3];
+        fixture_moments(i, n, M);
+        double d = (scale * M[k] + offset) - M[k];
+        sdd += d * d;
+        md = fmax(md, fabs(d));
+        lo = fmin(lo, M[k]);
+        hi = fmax(hi, M[k]);
+    }
+    *rms = 100.0 * sqrt(sdd / (n + 1)) / (hi - lo);
+    *max = 100.0 * md / (hi - lo);
+}
+
+/* A job as `kneebench run` writes it for a deformable study: JOB/kneebend
+ * (deformable) and JOB/rigid/kneebend (its rigid baseline); rigid_steps
+ * other than 0 give the baseline another number of steps. */
+static void make_compare_job(const char *job, int def_rows, int rigid_steps, kb_error *err)
+{
+    char dir[600];
+    fixture_desc def = {.deformable = 1, .rows = def_rows};
+    fixture_desc rig = {.n_steps = rigid_steps};
+    snprintf(dir, sizeof dir, "%s/kneebend", job);
+    KB_ASSERT_OK(fixture_write_run(dir, &def, err), err);
+    snprintf(dir, sizeof dir, "%s/rigid/kneebend", job);
+    KB_ASSERT_OK(fixture_write_run(dir, &rig, err), err);
+}
+
+static void test_compare(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    kb_error err = {0};
+    char job[400], dir[600];
+    tmp_path(job, sizeof job, "compare_job");
+    make_compare_job(job, 0, 0, &err);
+    snprintf(dir, sizeof dir, "%s/kneebend", job);
+    kb__run *run = NULL;
+    KB_ASSERT_OK(kb__run_load(dir, &run, &err), &err);
+    assert_int_equal(run->insert_elements, 1);
+    /* the per-face fields' peaks: 22 MPa on face 1 at sin(pi t) = 1 (98 deg), eqps 0.004 */
+    KB_ASSERT_NEAR(run->peak_von_mises_MPa, 22.0, 1e-5);
+    KB_ASSERT_NEAR(run->peak_von_mises_flexion, 98.0, 1e-9);
+    KB_ASSERT_NEAR(run->max_eqps, 0.004, 1e-8);
+    KB_ASSERT_NEAR(run->max_eqps_flexion, 98.0, 1e-9);
+
+    kb__compare *c = NULL;
+    KB_ASSERT_OK(kb__compare_load(run, "", &c, &err), &err);
+    assert_non_null(c);
+    if (c->status != KB__CMP_OK)
+        print_error("absent: %s\n", c->why);
+    assert_int_equal(c->status, KB__CMP_OK);
+    assert_int_equal(c->n_compared, 61);
+    assert_int_equal(c->n_planned, 61);
+    snprintf(dir, sizeof dir, "%s/rigid/kneebend", job);
+    assert_string_equal(c->rigid_dir, dir);
+    /* Mx + 0.16 Nm on an 8 Nm range: RMS and largest difference are 2 % exactly */
+    KB_ASSERT_NEAR(c->range_Nm[0], 8.0, 1e-12);
+    KB_ASSERT_NEAR(c->rms_pct[0], 2.0, 1e-6);
+    KB_ASSERT_NEAR(c->max_pct[0], 2.0, 1e-6);
+    /* My * 1.02 and Mz * 1.10: 2 and 10 % of the curve's RMS over its range,
+     * not of the range itself (the curves do not span 0..range) */
+    double rms, max;
+    expected_moment_diff(1, FIXTURE_DEF_MY_SCALE, 0, 60, &rms, &max);
+    KB_ASSERT_NEAR(c->rms_pct[1], rms, 1e-9);
+    KB_ASSERT_NEAR(c->max_pct[1], max, 1e-9);
+    KB_ASSERT_NEAR(max, 2.0 * 6.25 / 6.0, 1e-9); /* |My| peaks at 6.25 Nm, range 6 Nm */
+    expected_moment_diff(2, FIXTURE_DEF_MZ_SCALE, 0, 60, &rms, &max);
+    KB_ASSERT_NEAR(c->rms_pct[2], rms, 1e-9);
+    KB_ASSERT_NEAR(c->max_pct[2], 7.5, 1e-9);    /* 0.1 * 3 Nm on a 4 Nm range */
+    KB_ASSERT_NEAR(c->max_pct[2], max, 1e-9);
+    assert_int_equal(c->moment_mark[0], KB__MARK_PASS);
+    assert_int_equal(c->moment_mark[1], KB__MARK_PASS);
+    assert_int_equal(c->moment_mark[2], KB__MARK_WARN);
+    /* the PF peak: + 30 N exactly as constructed, within the paper's 42 N */
+    KB_ASSERT_NEAR(c->pf_rigid_N, 2701.0, 1e-9);
+    KB_ASSERT_NEAR(c->pf_deformable_N, 2731.0, 1e-9);
+    KB_ASSERT_NEAR(c->pf_diff_N, FIXTURE_DEF_PF_EXTRA_N, 1e-9);
+    assert_int_equal(c->pf_mark, KB__MARK_PASS);
+    for (int k = 0; k < 3; k++) {
+        KB_ASSERT_NEAR(c->area_rigid[k], 180.0 + 50 * k, 1e-9);
+        KB_ASSERT_NEAR(c->area_deformable[k], 1.25 * (180.0 + 50 * k), 1e-9);
+        KB_ASSERT_NEAR(c->area_pct[k], 25.0, 1e-9);
+        KB_ASSERT_NEAR(c->pmax_rigid[k], 22.0 + 5 * k, 1e-9);
+        KB_ASSERT_NEAR(c->pmax_pct[k], -20.0, 1e-9);
+    }
+    kb__compare_row rows[24];
+    int n = kb__compare_rows(c, run, rows, 24);
+    assert_int_equal(n, 3 + 1 + 3 + 3 + 2);
+    assert_string_equal(rows[0].difference, "RMS 2.00 %, max 2.00 % of the rigid range");
+    assert_string_equal(rows[3].quantity, "Peak PF force");
+    assert_string_equal(rows[3].difference, "+30 N");
+    assert_string_equal(rows[4].difference, "+25.0 %");
+    assert_string_equal(rows[7].difference, "-20.0 %");
+    assert_string_equal(rows[10].deformable, "22.0 MPa at 98.0 deg");
+    assert_string_equal(rows[11].deformable, "0.0040 at 98.0 deg");
+    kb__compare_free(&c);
+    assert_null(c);
+
+    /* an incomplete deformable run: what both converged, never a PASS */
+    tmp_path(job, sizeof job, "compare_incomplete");
+    make_compare_job(job, 40, 0, &err);
+    snprintf(dir, sizeof dir, "%s/kneebend", job);
+    kb__run *part = NULL;
+    KB_ASSERT_OK(kb__run_load(dir, &part, &err), &err);
+    KB_ASSERT_OK(kb__compare_load(part, NULL, &c, &err), &err);
+    assert_int_equal(c->status, KB__CMP_OK);
+    assert_int_equal(c->n_compared, 40);
+    assert_int_equal(c->moment_mark[0], KB__MARK_WARN);
+    assert_int_equal(c->pf_mark, KB__MARK_WARN);
+    kb__compare_free(&c);
+    kb__run_free(&part);
+
+    /* another number of steps */
+    tmp_path(job, sizeof job, "compare_steps");
+    make_compare_job(job, 0, 30, &err);
+    snprintf(dir, sizeof dir, "%s/kneebend", job);
+    KB_ASSERT_OK(kb__run_load(dir, &part, &err), &err);
+    KB_ASSERT_OK(kb__compare_load(part, NULL, &c, &err), &err);
+    assert_int_equal(c->status, KB__CMP_ABSENT);
+    assert_null(c->rigid);
+    KB_ASSERT_CONTAINS(c->why, "has 30 planned steps, this run 60");
+    kb__compare_free(&c);
+
+    /* an explicit baseline of another cycle, a deformable one, a missing one */
+    snprintf(dir, sizeof dir, "%s/sitdown", job);
+    fixture_desc sit = {.cycle = "sitdown"};
+    KB_ASSERT_OK(fixture_write_run(dir, &sit, &err), &err);
+    KB_ASSERT_OK(kb__compare_load(part, dir, &c, &err), &err);
+    assert_int_equal(c->status, KB__CMP_ABSENT);
+    KB_ASSERT_CONTAINS(c->why, "is of cycle 'sitdown', this run of cycle 'kneebend'");
+    kb__compare_free(&c);
+    snprintf(dir, sizeof dir, "%s", job); /* holds the deformable kneebend itself */
+    KB_ASSERT_OK(kb__compare_load(part, dir, &c, &err), &err);
+    assert_int_equal(c->status, KB__CMP_ABSENT);
+    KB_ASSERT_CONTAINS(c->why, "is itself a deformable run (insert volume of 1 elements)");
+    kb__compare_free(&c);
+    tmp_path(dir, sizeof dir, "compare_nothing_here");
+    KB_ASSERT_OK(kb_mkdir_p(dir, &err), &err);
+    KB_ASSERT_OK(kb__compare_load(part, dir, &c, &err), &err);
+    assert_int_equal(c->status, KB__CMP_ABSENT);
+    KB_ASSERT_CONTAINS(c->why, "no rigid baseline for cycle kneebend in");
+    kb__compare_free(&c);
+    kb__run_free(&part);
+
+    /* no baseline where `kneebench run` puts it */
+    tmp_path(dir, sizeof dir, "compare_alone/kneebend");
+    fixture_desc def = {.deformable = 1};
+    KB_ASSERT_OK(fixture_write_run(dir, &def, &err), &err);
+    KB_ASSERT_OK(kb__run_load(dir, &part, &err), &err);
+    KB_ASSERT_OK(kb__compare_load(part, NULL, &c, &err), &err);
+    assert_int_equal(c->status, KB__CMP_ABSENT);
+    KB_ASSERT_CONTAINS(c->why, "compare_alone/rigid/kneebend/state.h5 does not exist");
+    kb__compare_free(&c);
+    kb__run_free(&part);
+
+    /* a rigid run: nothing to compare, unless a baseline was asked for */
+    tmp_path(dir, sizeof dir, "compare_job/rigid/kneebend");
+    KB_ASSERT_OK(kb__run_load(dir, &part, &err), &err);
+    assert_int_equal(part->insert_elements, 0);
+    assert_true(isnan(part->peak_von_mises_MPa));
+    KB_ASSERT_OK(kb__compare_load(part, NULL, &c, &err), &err);
+    assert_null(c);
+    KB_ASSERT_OK(kb__compare_load(part, dir, &c, &err), &err);
+    assert_int_equal(c->status, KB__CMP_ABSENT);
+    KB_ASSERT_CONTAINS(c->why, "is a rigid run");
+    kb__compare_free(&c);
+    kb__run_free(&part);
+
+    /* undefined numbers: a flat rigid curve has no range */
+    kb_step_state a[3], b[3];
+    memset(a, 0, sizeof a);
+    memset(b, 0, sizeof b);
+    for (int i = 0; i < 3; i++) {
+        a[i].reason = b[i].reason = 1;
+        a[i].M[0] = 1.0;
+        b[i].M[0] = 1.5;
+        a[i].M[1] = i;
+        b[i].M[1] = 1.02 * i;
+    }
+    kb__compare h;
+    memset(&h, 0, sizeof h);
+    kb__compare_compute(a, b, 3, 3, 0, &h);
+    assert_true(isnan(h.rms_pct[0]) && isnan(h.max_pct[0]));
+    assert_int_equal(h.moment_mark[0], KB__MARK_NA);
+    assert_true(isnan(h.pf_diff_N));          /* no patella */
+    assert_int_equal(h.pf_mark, KB__MARK_NA);
+    /* My = 0, 1, 2 scaled by 1.02: differences 0, 0.02, 0.04 on a range of 2 */
+    KB_ASSERT_NEAR(h.rms_pct[1], 100.0 * sqrt((0.02 * 0.02 + 0.04 * 0.04) / 3) / 2.0, 1e-9);
+    KB_ASSERT_NEAR(h.max_pct[1], 2.0, 1e-9);
+
+    kb__run_free(&run);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
 static void test_plot_pixels(void **state)
 {
     (void)state;
@@ -524,6 +726,7 @@ int main(void)
         cmocka_unit_test(test_verify_csv),
         cmocka_unit_test(test_run_and_manifest),
         cmocka_unit_test(test_targets),
+        cmocka_unit_test(test_compare),
         cmocka_unit_test(test_plot_pixels),
     };
     int failed = cmocka_run_group_tests(tests, NULL, NULL);

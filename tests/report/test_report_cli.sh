@@ -21,6 +21,19 @@ $out/report.pdf" ] || fail "report printed '$stdout', expected the two paths"
 grep -q "kneebench report $job --out $out --date 1700000000 -q" "$out/report.html" ||
   fail "the command line is not in the reproducibility section"
 
+grep -q -- "--rigid RIGID_DIR" "$out.help" || fail "report --help does not explain --rigid"
+
+# --rigid: a rigid job against itself builds and says why nothing is compared
+stdout=$("$kb" report "$job" --out "$out" --date 1700000000 -q --rigid "$job") ||
+  fail "report --rigid exited $?"
+grep -q "Rigid vs deformable insert" "$out/report.html" || fail "no rigid-vs-deformable section"
+grep -q "is a rigid run (its state has no insert volume)" "$out/report.html" ||
+  fail "the section does not say why nothing is compared"
+"$kb" report "$job" --out "$out" --rigid /nonexistent/rigid > /dev/null 2> "$out.err"
+[ $? -eq 2 ] || fail "a --rigid directory that does not exist should exit 2"
+grep -q "/nonexistent/rigid: the rigid baseline is not a directory" "$out.err" ||
+  fail "unclear message: $(cat "$out.err")"
+
 "$kb" report "$job" --out "$out.nopdf-missing" > /dev/null 2> "$out.err"
 [ $? -eq 2 ] || fail "a missing --out directory should exit 2"
 grep -q "the report directory does not exist" "$out.err" || fail "unclear message: $(cat "$out.err")"

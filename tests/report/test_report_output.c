@@ -295,6 +295,7 @@ static void test_measured_job(void **state)
     assert_null(strstr(html, "SYNTHETIC"));
     assert_null(strstr(html, "INCOMPLETE"));
     assert_null(strstr(html, "Not rendered"));
+    assert_null(strstr(html, "Rigid vs deformable insert")); /* rigid runs only */
     /* the kneebend section comes before the sitdown one (pipeline order) */
     assert_true(strstr(html, "id=\"run-kneebend\"") < strstr(html, "id=\"run-sitdown\""));
     kb_free(html);
@@ -612,6 +613,157 @@ static void test_tiny_runs(void **state)
     assert_int_equal(kb_alloc_live(), live);
 }
 
+/* RMS and largest difference (% of the rigid range) of scale * M_k against
+ * M_k, from the fixture's closed form, printed as the report prints them. */
+static void expected_moment_text(int k, double scale, char *buf, size_t size)
+{
+    double lo = INFINITY, hi = -INFINITY, sdd = 0, md = 0;
+    for (int i = 0; i <= 60; i++) {
+        double M[3];
+        fixture_moments(i, 60, M);
+        double d = (scale - 1.0) * M[k];
+        sdd += d * d;
+        md = fmax(md, fabs(d));
+        lo = fmin(lo, M[k]);
+        hi = fmax(hi, M[k]);
+    }
+    snprintf(buf, size, "RMS %.2f %%, max %.2f %% of the rigid range",
+             100.0 * sqrt(sdd / 61) / (hi - lo), 100.0 * md / (hi - lo));
+}
+
+/* A deformable job as `kneebench run` writes it (JOB/<cycle> deformable,
+ * JOB/rigid/<cycle> rigid): kneebend with its baseline, sitdown with a
+ * baseline of 30 steps (mismatched), standup without one. */
+static void test_rigid_vs_deformable(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    kb_error err = {0};
+    char job[1200], dir[1400], path[1500];
+    path_of(job, sizeof job, "deformable", NULL);
+    static const char *const cycles[3] = {"kneebend", "sitdown", "standup"};
+    for (int k = 0; k < 3; k++) {
+        fixture_desc def = {.cycle = cycles[k], .deformable = 1};
+        fixture_desc rig = {.cycle = cycles[k], .n_steps = k == 1 ? 30 : 0};
+        FMT(dir, "%s/%s", job, cycles[k]);
+        KB_ASSERT_OK(fixture_write_run(dir, &def, &err), &err);
+        FMT(dir, "%s/rigid/%s", job, cycles[k]);
+        if (k < 2)
+            KB_ASSERT_OK(fixture_write_run(dir, &rig, &err), &err);
+    }
+    kb_report_desc desc = {.creation_time = DATE};
+    kb_report_result res;
+    KB_ASSERT_OK(kb_report_build(job, &desc, NULL, &res, &err), &err);
+    assert_int_equal(kb_alloc_live(), live);
+    assert_int_equal(res.n_runs, 3); /* rigid/ is not a run of the job */
+    assert_int_equal(res.n_rigid_compared, 1);
+    assert_int_equal(res.n_rigid_absent, 2);
+    assert_int_equal(res.n_plots, 3 * 7 + 1);
+    FMT(path, "%s/assets/kneebend/rigid_vs_deformable.png", job);
+    assert_true(exists(path));
+    check_html(job);
+
+    char my[96], mz[96];
+    expected_moment_text(1, FIXTURE_DEF_MY_SCALE, my, sizeof my);
+    expected_moment_text(2, FIXTURE_DEF_MZ_SCALE, mz, sizeof mz);
+    KB_ASSERT_CONTAINS(mz, "max 7.50 %");
+    FMT(path, "%s/report.html", job);
+    char *html = slurp(path);
+    const char *sec = strstr(html, "<h2>6 Rigid vs deformable insert</h2>");
+    assert_non_null(sec);
+    const char *end = strstr(sec, "</section>");
+    assert_non_null(end);
+    char *section = strndup(sec, (size_t)(end - sec));
+    KB_ASSERT_CONTAINS(html, "<a href=\"#rigid\">Rigid vs deformable insert</a>");
+    KB_ASSERT_CONTAINS(html, "<h2>7 Verification</h2>");
+    KB_ASSERT_CONTAINS(html, "<h2>9 Reproducibility</h2>");
+    KB_ASSERT_CONTAINS(section, "MODEL.md section 7");
+    KB_ASSERT_CONTAINS(section, "the peak PF force by 42 N");
+    KB_ASSERT_CONTAINS(section, "<td class=\"num\">RMS 2.00 %, max 2.00 % of the rigid range</td>");
+    KB_ASSERT_CONTAINS(section, my);
+    KB_ASSERT_CONTAINS(section, mz);
+    KB_ASSERT_CONTAINS(section, "<td class=\"num\">2701 N</td><td class=\"num\">2731 N</td>"
+                                "<td class=\"num\">+30 N</td>");
+    KB_ASSERT_CONTAINS(section, "<td class=\"num\">180 mm²</td><td class=\"num\">225 mm²</td>"
+                                "<td class=\"num\">+25.0 %</td>");
+    KB_ASSERT_CONTAINS(section, "<td class=\"num\">22.0 MPa</td><td class=\"num\">17.6 MPa</td>"
+                                "<td class=\"num\">-20.0 %</td>");
+    KB_ASSERT_CONTAINS(section, "22.0 MPa at 98.0 deg");
+    KB_ASSERT_CONTAINS(section, "0.0040 at 98.0 deg");
+    KB_ASSERT_CONTAINS(section, "61 of 61 steps compared");
+    KB_ASSERT_CONTAINS(section, "src=\"assets/kneebend/rigid_vs_deformable.png\"");
+    /* Mx, My and the PF force pass, Mz (10 %) warns */
+    KB_ASSERT_CONTAINS(section, "<tr class=\"warn\"><td>Mz moment curve (axial)</td>");
+    KB_ASSERT_CONTAINS(section, "<tr class=\"pass\"><td>Peak PF force</td>");
+    KB_ASSERT_CONTAINS(section, "Comparison absent: the baseline ");
+    KB_ASSERT_CONTAINS(section, "has 30 planned steps, this run 60");
+    char expect_missing[1600];
+    FMT(expect_missing, "Comparison absent: no rigid baseline: %s/rigid/standup/state.h5 does not exist",
+        job);
+    KB_ASSERT_CONTAINS(section, expect_missing);
+    assert_null(strstr(section, "MODEL-TO-MODEL")); /* measured loads */
+    free(section);
+    kb_free(html);
+
+    FMT(path, "%s/report.pdf", job);
+    assert_int_equal(pdf_pages(path), res.pdf_pages);
+    char *text = pdf_text(path, 0, 0);
+    KB_ASSERT_CONTAINS(text, "6 Rigid vs deformable insert");
+    KB_ASSERT_CONTAINS(text, "7 Verification");
+    KB_ASSERT_CONTAINS(text, "9 Reproducibility");
+    KB_ASSERT_CONTAINS(text, "+30 N");
+    KB_ASSERT_CONTAINS(text, "2731 N");
+    KB_ASSERT_CONTAINS(text, "RMS 2.00 %");
+    KB_ASSERT_CONTAINS(text, "has 30 planned steps, this run 60");
+    KB_ASSERT_CONTAINS(text, "rigid/standup/state.h5 does not exist");
+    KB_ASSERT_CONTAINS(text, "MODEL.md section 7");
+    free(text);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+/* One synthetic deformable run against a baseline given explicitly
+ * (`kneebench report RUN --rigid RIGID_JOB`): model-to-model, said so. */
+static void test_rigid_explicit_synthetic(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    kb_error err = {0};
+    char run[1200], rigid_job[1200], dir[1400], path[1500];
+    path_of(run, sizeof run, "fe_synthetic", "kneebend");
+    path_of(rigid_job, sizeof rigid_job, "rigid_elsewhere", NULL);
+    fixture_desc def = {.deformable = 1, .synthetic = 1};
+    fixture_desc rig = {.synthetic = 1};
+    KB_ASSERT_OK(fixture_write_run(run, &def, &err), &err);
+    FMT(dir, "%s/kneebend", rigid_job);
+    KB_ASSERT_OK(fixture_write_run(dir, &rig, &err), &err);
+    kb_report_desc desc = {.creation_time = DATE, .rigid_dir = rigid_job};
+    kb_report_result res;
+    KB_ASSERT_OK(kb_report_build(run, &desc, NULL, &res, &err), &err);
+    assert_int_equal(res.n_rigid_compared, 1);
+    assert_int_equal(res.n_rigid_absent, 0);
+    check_html(run);
+    FMT(path, "%s/report.html", run);
+    char *html = slurp(path);
+    KB_ASSERT_CONTAINS(html, "<strong>MODEL-TO-MODEL, NOT A VALIDATION:</strong> The loads are "
+                             "SYNTHETIC stand-ins: this is a model-to-model comparison");
+    KB_ASSERT_CONTAINS(html, dir); /* the baseline used */
+    KB_ASSERT_CONTAINS(html, "+30 N");
+    kb_free(html);
+    FMT(path, "%s/report.pdf", run);
+    char *text = pdf_text(path, 0, 0);
+    KB_ASSERT_CONTAINS(text, "6 Rigid vs deformable insert");
+    KB_ASSERT_CONTAINS(text, "MODEL-TO-MODEL, NOT A VALIDATION");
+    KB_ASSERT_CONTAINS(text, "model-to-model comparison");
+    KB_ASSERT_CONTAINS(text, "not a validation");
+    free(text);
+
+    /* a baseline directory that does not exist is a bad argument */
+    desc.rigid_dir = "/nonexistent/rigid";
+    KB_ASSERT_STATUS(kb_report_build(run, &desc, NULL, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "/nonexistent/rigid: the rigid baseline is not a directory");
+    assert_int_equal(kb_alloc_live(), live);
+}
+
 /* The site the Chromium checks load: a synthetic job with three videos. */
 static int make_site(const char *dir)
 {
@@ -658,6 +810,8 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_bad_inputs),
         cmocka_unit_test(test_no_patella_run),
         cmocka_unit_test(test_tiny_runs),
+        cmocka_unit_test(test_rigid_vs_deformable),
+        cmocka_unit_test(test_rigid_explicit_synthetic),
     };
     int failed = cmocka_run_group_tests(tests, NULL, NULL);
     if (!failed)
