@@ -542,13 +542,10 @@ static void patella_peaks(const char *run_dir, double peaks[4])
     int n = kb_state_reader_steps(r);
     kb_step_state *rows = n > 0 ? kb_calloc((size_t)n, sizeof *rows) : NULL;
     int got = 0;
-    for (int i = 0; rows && i < n; i++) {
-        if (kb_state_reader_read_step(r, i, &rows[got], &e) != KB_OK)
-            break;
-        rows[got].insert_pressure_MPa = rows[got].patella_pressure_MPa = NULL;
-        if (rows[got].reason == KB_STEP_CONVERGED)
-            got++;
-    }
+    if (rows && kb_state_reader_read_steps(r, 0, n, rows, &e) == KB_OK)
+        for (int i = 0; i < n; i++)
+            if (rows[i].reason == KB_STEP_CONVERGED)
+                rows[got++] = rows[i];
     if (info->with_patella && got > 0) {
         int imax = 0;
         for (int i = 1; i < got; i++)

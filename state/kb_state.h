@@ -173,6 +173,13 @@ double kb_state_reader_wall_time(const kb_state_reader *r);
  * until the next read or destroy; the volume fields are left NULL. */
 int kb_state_reader_read_step(kb_state_reader *r, int i, kb_step_state *s, kb_error *err);
 
+/* Reads the per-step quantities (/steps: everything but the fields) of rows
+ * first .. first + n - 1 into rows[0 .. n-1], one read per quantity: for
+ * whole-cycle series much faster than n read_step calls. The field pointers
+ * are set to NULL. Fails with KB_EINPUT for rows out of range. */
+int kb_state_reader_read_steps(kb_state_reader *r, int first, int n, kb_step_state *rows,
+                               kb_error *err);
+
 void kb_state_reader_destroy(kb_state_reader **r);
 
 #endif

@@ -333,13 +333,18 @@ int kb__h5_open_dataset(hid_t loc, const char *file, const char *name, int rank,
 herr_t kb__h5_read_row(hid_t dset, hsize_t row, int rank, const hsize_t *dims,
                        hid_t mem_type, void *values)
 {
-    hsize_t start[3] = {row, 0, 0}, count[3] = {1, 1, 1}, n = 1;
-    for (int d = 1; d < rank; d++) {
+    return kb__h5_read_rows(dset, row, 1, rank, dims, mem_type, values);
+}
+
+herr_t kb__h5_read_rows(hid_t dset, hsize_t row, hsize_t rows, int rank, const hsize_t *dims,
+                        hid_t mem_type, void *values)
+{
+    hsize_t start[3] = {row, 0, 0}, count[3] = {rows, 1, 1};
+    for (int d = 1; d < rank; d++)
         count[d] = dims[d];
-        n *= dims[d];
-    }
     hid_t space = H5Dget_space(dset);
-    hid_t mem = H5Screate_simple(1, &n, NULL);
+    /* the selection's own shape: whole rows are copied, not element by element */
+    hid_t mem = H5Screate_simple(rank, count, NULL);
     herr_t rc = H5Sselect_hyperslab(space, H5S_SELECT_SET, start, NULL, count, NULL);
     if (rc >= 0)
         rc = H5Dread(dset, mem_type, mem, space, H5P_DEFAULT, values);

@@ -96,6 +96,9 @@ int kb__h5_open_dataset(hid_t loc, const char *file, const char *name, int rank,
 /* Reads row of a dataset of the given rank and shape into values (mem_type). */
 herr_t kb__h5_read_row(hid_t dset, hsize_t row, int rank, const hsize_t *dims,
                        hid_t mem_type, void *values);
+/* Reads rows row .. row + rows - 1 (same shape rules) into values. */
+herr_t kb__h5_read_rows(hid_t dset, hsize_t row, hsize_t rows, int rank, const hsize_t *dims,
+                        hid_t mem_type, void *values);
 
 /* ---- timeseries.csv (streamed: header at create, one row per append) ---- */
 int kb__csv_write_header(FILE *f, const kb_run_info *info);

@@ -324,6 +324,50 @@ int kb_state_reader_read_step(kb_state_reader *r, int i, kb_step_state *s, kb_er
     return rc;
 }
 
+static int read_steps_impl(kb_state_reader *r, int first, int n, kb_step_state *rows,
+                           kb_error *err)
+{
+    KB_CHECK(err, r && rows && n >= 0, KB_EINPUT, "state: read_steps without a reader or rows");
+    KB_CHECK(err, first >= 0 && first + n <= r->rows, KB_EINPUT,
+             "%s: steps %d..%d out of range: %d steps written (0..%d)", r->path, first,
+             first + n - 1, r->rows, r->rows - 1);
+    memset(rows, 0, (size_t)n * sizeof *rows);
+    if (n == 0)
+        return KB_OK;
+    double *buf = kb_malloc((size_t)n * 16 * sizeof(double));
+    KB_CHECK(err, buf, KB_EFAIL, "%s: out of memory", r->path);
+    int rc = KB_OK;
+    for (int q = 0; q < kb__state_n_quantities && rc == KB_OK; q++) {
+        const kb__state_quantity *d = &kb__state_quantities[q];
+        size_t width = kb__quantity_count(d);
+        size_t elem = d->type == KB__Q_INT ? sizeof(int) : sizeof(double);
+        hsize_t dims[3] = {0, d->dims[0], d->dims[1]};
+        hid_t mem = d->type == KB__Q_INT ? H5T_NATIVE_INT : H5T_NATIVE_DOUBLE;
+        if (width > 16 || kb__h5_read_rows(r->steps[q], (hsize_t)first, (hsize_t)n, d->rank, dims,
+                                           mem, buf) < 0) {
+            rc = kb__h5_error(err, KB_EFAIL, __FILE__, __LINE__,
+                              "%s: cannot read steps %d..%d of /steps/%s", r->path, first,
+                              first + n - 1, d->name);
+            break;
+        }
+        for (int k = 0; k < n; k++)
+            memcpy((char *)&rows[k] + d->offset, (const char *)buf + (size_t)k * width * elem,
+                   width * elem);
+    }
+    kb_free(buf);
+    return rc;
+}
+
+int kb_state_reader_read_steps(kb_state_reader *r, int first, int n, kb_step_state *rows,
+                               kb_error *err)
+{
+    kb__h5_quiet quiet;
+    kb__h5_quiet_begin(&quiet);
+    int rc = read_steps_impl(r, first, n, rows, err);
+    kb__h5_quiet_end(&quiet);
+    return rc;
+}
+
 void kb_state_reader_destroy(kb_state_reader **pr)
 {
     if (!pr || !*pr)

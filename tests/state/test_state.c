@@ -291,6 +291,25 @@ static void round_trip(int with_patella)
         KB_ASSERT_OK(kb_state_reader_read_step(r, i, &got, &err), &err);
         expect_step_equal(&got, &d.s, with_patella);
     }
+    /* the bulk read gives the same per-step quantities, without fields */
+    kb_step_state bulk[N_ROWS - 1];
+    KB_ASSERT_OK(kb_state_reader_read_steps(r, 1, N_ROWS - 1, bulk, &err), &err);
+    for (int i = 1; i < N_ROWS; i++) {
+        step_data d;
+        fill_step(&d, i, with_patella);
+        kb_step_state *b = &bulk[i - 1];
+        assert_null(b->insert_pressure_MPa);
+        assert_null(b->patella_pressure_MPa);
+        b->insert_pressure_MPa = d.s.insert_pressure_MPa; /* compare the rest */
+        kb_step_state one;
+        KB_ASSERT_OK(kb_state_reader_read_step(r, i, &one, &err), &err);
+        b->insert_pressure_MPa = one.insert_pressure_MPa;
+        b->patella_pressure_MPa = one.patella_pressure_MPa;
+        expect_step_equal(b, &d.s, with_patella);
+    }
+    KB_ASSERT_STATUS(kb_state_reader_read_steps(r, 2, N_ROWS - 1, bulk, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "steps 2..5 out of range");
+    kb_error_clear(&err);
     kb_step_state got;
     KB_ASSERT_STATUS(kb_state_reader_read_step(r, N_ROWS, &got, &err), KB_EINPUT, &err);
     KB_ASSERT_CONTAINS(err.message, "step 5 out of range");
