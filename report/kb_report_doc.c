@@ -72,6 +72,7 @@ const char *kb__view_title(const char *view)
     if (!strcmp(view, "patella")) return "patella contact pressure";
     if (!strcmp(view, "tracking")) return "patella tracking";
     if (!strcmp(view, "overview")) return "knee overview";
+    if (!strcmp(view, "vonmises")) return "insert von Mises stress";
     return view;
 }
 
