@@ -21,7 +21,14 @@
  *              step, as a state writer would, and time them.
  * --hertz:      instead of the cycle, the Hertz check on finer meshes than
  *              the unit test (rigid sphere R 20 mm on a quarter block, E 600,
- *              nu 0.45, contact radius 1 mm). */
+ *              nu 0.45, contact radius 1 mm).
+ * --knee:       instead of the stand-alone cycle, the knee model itself
+ *              (solver.mode: deformable, kb_model): the default synthetic
+ *              knee bend (600 steps) on the 12 rigid-body unknowns with the FE
+ *              insert (--element, --layers, --elastic, --frictionless apply;
+ *              --no-fields skips the per-step stress fields a state writer
+ *              needs), then the same cycle in rigid mode, and the comparison
+ *              (issue 7: <= 2 min wall, <= 4 GB). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
@@ -31,6 +38,8 @@
 
 #include "kb_fe.h"
 #include "kb_geometry.h"
+#include "kb_loads.h"
+#include "kb_model.h"
 #include "kb_log.h"
 #include "kb_util.h"
 #include "kb_vec.h"
@@ -248,9 +257,220 @@ static void predict(const kb_implant *imp, const double R[9], double indentation
     t[2] = 0.5 * (m[2] + l[2]) + indentation;
 }
 
+/* ---------------------------------------------------------- --knee */
+
+typedef struct knee_series {
+    int n, converged, iterations;
+    double (*M)[3], *pf, (*tf)[2], (*area)[3], (*p_max)[3], *flex;
+    double max_equilibrium_N, wall_s, setup_s;
+    double step0_s, slowest_s;   /* the first step (from the neutral pose), the slowest other */
+    int step0_iterations, slowest_step;
+    kb_model_fe_info fe;
+    kb_model_counters counters;
+} knee_series;
+
+static void series_free(knee_series *s)
+{
+    free(s->M);
+    free(s->pf);
+    free(s->tf);
+    free(s->area);
+    free(s->p_max);
+    free(s->flex);
+}
+
+static int knee_run(const kb_study *st, const kb_implant *imp, const kb_load_cycle *cy,
+                    const kb_fe_mesh_options *mo, int fields, knee_series *s, kb_error *err)
+{
+    memset(s, 0, sizeof *s);
+    int n = (int)cy->n;
+    s->n = n;
+    s->M = calloc((size_t)n, sizeof *s->M);
+    s->pf = calloc((size_t)n, sizeof *s->pf);
+    s->tf = calloc((size_t)n, sizeof *s->tf);
+    s->area = calloc((size_t)n, sizeof *s->area);
+    s->p_max = calloc((size_t)n, sizeof *s->p_max);
+    s->flex = calloc((size_t)n, sizeof *s->flex);
+    double t0 = kb_now();
+    kb_model *m = NULL;
+    int rc = kb_model_create(st, imp, 1, &m, err);
+    if (rc == KB_OK && st->solver.mode == KB_MODE_DEFORMABLE) {
+        rc = kb_model_set_fe_mesh(m, mo, err);
+        kb_model_set_fe_fields(m, fields);
+    }
+    if (rc == KB_OK)
+        rc = kb_model_set_cycle(m, cy, err);
+    s->setup_s = kb_now() - t0;
+    for (int i = 0; rc == KB_OK && i < n; i++) {
+        kb_step_stats ss;
+        double ts = kb_now();
+        rc = kb_model_solve_step(m, i, &ss, err);
+        ts = kb_now() - ts;
+        if (i == 0) {
+            s->step0_s = ts;
+            s->step0_iterations = ss.iterations;
+        } else if (ts > s->slowest_s) {
+            s->slowest_s = ts;
+            s->slowest_step = i;
+        }
+        if (rc != KB_OK || ss.reason != KB_STEP_CONVERGED) {
+            fprintf(stderr, "bench_fe --knee: step %d (%.1f deg): %s\n", i, cy->flexion_deg[i],
+                    rc != KB_OK ? err->message : kb_step_reason_name(ss.reason));
+            continue;
+        }
+        s->converged++;
+        s->iterations += ss.iterations;
+        kb_step_state o;
+        kb_model_step_state(m, i, &ss, &o);
+        double d[3] = {o.F_tf[0] - o.FB[0], o.F_tf[1] - o.FB[1], o.F_tf[2] - o.FB[2]};
+        s->max_equilibrium_N = fmax(s->max_equilibrium_N, kb__v_norm(d));
+        memcpy(s->M[i], o.M, sizeof o.M);
+        s->pf[i] = kb__v_norm(o.F_pf);
+        s->tf[i][0] = kb__v_norm(o.F_tf_medial);
+        s->tf[i][1] = kb__v_norm(o.F_tf_lateral);
+        memcpy(s->area[i], o.area_mm2, sizeof o.area_mm2);
+        memcpy(s->p_max[i], o.p_max_MPa, sizeof o.p_max_MPa);
+        s->flex[i] = o.flexion_deg;
+    }
+    s->wall_s = kb_now() - t0;
+    if (m) {
+        kb_model_get_fe_info(m, &s->fe);
+        kb_model_get_counters(m, &s->counters);
+    }
+    kb_model_destroy(&m);
+    return rc;
+}
+
+static int knee_bend(const kb_study *st0, const kb_fe_mesh_options *mo, int fields)
+{
+    kb_error err = {0};
+    kb_study st = *st0;
+    double t0 = kb_now();
+    kb_implant *imp = NULL;
+    if (kb_implant_create(&st, &imp, &err) != KB_OK) {
+        fprintf(stderr, "bench_fe: %s\n", err.message);
+        return 1;
+    }
+    double t_implant = kb_now() - t0;
+    kb_load_cycle cy = {0};
+    if (kb_load_cycle_synth(KB_CYCLE_KNEEBEND, (size_t)st.loads.steps + 1, &cy, &err) != KB_OK) {
+        fprintf(stderr, "bench_fe: %s\n", err.message);
+        return 1;
+    }
+    double load_avg[3] = {0, 0, 0};
+    FILE *la = fopen("/proc/loadavg", "r");
+    if (la) {
+        if (fscanf(la, "%lf %lf %lf", &load_avg[0], &load_avg[1], &load_avg[2]) != 3)
+            load_avg[0] = -1;
+        fclose(la);
+    }
+    printf("bench_fe --knee: the knee model in deformable mode, synthetic knee bend, %d steps; "
+           "FE insert %.2f mm contact-zone elements, %s, friction %.2f; load average at start "
+           "%.2f %.2f %.2f\n", st.loads.steps, mo->contact_element_mm ? mo->contact_element_mm : 1.0,
+           st.materials.pe_yield_stress_MPa > 0 ? "elastoplastic" : "elastic", st.materials.friction,
+           load_avg[0], load_avg[1], load_avg[2]);
+    printf("  implant build: %.1f s\n", t_implant);
+    knee_series d, r;
+    st.solver.mode = KB_MODE_DEFORMABLE;
+    int rc = knee_run(&st, imp, &cy, mo, fields, &d, &err);
+    double rss_def = max_rss_mb();
+    if (rc != KB_OK) {
+        fprintf(stderr, "bench_fe --knee: %s\n", err.message);
+        return 1;
+    }
+    const kb_model_fe_info *fe = &d.fe;
+    double steps = d.n;
+    double rest = d.wall_s - fe->t_create_s - fe->t_solve_s - fe->t_accept_s - fe->t_fields_s;
+    printf("deformable: %d/%d steps converged, %.2f Newton iterations/step\n", d.converged, d.n,
+           d.iterations / steps);
+    printf("  wall: %.1f s = setup %.1f s + cycle %.1f s (target <= 120 s incl. setup); "
+           "implant build %.1f s not included\n", d.wall_s, d.setup_s, d.wall_s - d.setup_s, t_implant);
+    printf("  first step (from the neutral pose): %.1f s, %d Newton iterations; slowest other step "
+           "%d: %.2f s; mean of the others %.3f s\n", d.step0_s, d.step0_iterations, d.slowest_step,
+           d.slowest_s, (d.wall_s - d.setup_s - d.step0_s) / (steps - 1));
+    printf("  unknowns: 12 rigid-body; FE %ld free displacement components, %ld contact candidate "
+           "nodes, factor %.1f M entries\n", fe->fe.unknowns, fe->fe.surface_nodes,
+           fe->fe.factor_nonzeros / 1e6);
+    printf("  sparse factorizations: %ld; sparse solves %ld; FE solves per step %.2f (+%.2f "
+           "evaluations reusing a solve), FE Newton iterations per solve %.2f, dense LU per solve "
+           "%.2f, largest condensed system %ld blocks\n", fe->fe.sparse_factorizations,
+           fe->fe.sparse_solves, fe->pose_solves / steps, fe->pose_reuses / steps,
+           fe->fe.solves ? (double)fe->fe.newton_iterations / fe->fe.solves : 0.0,
+           fe->fe.solves ? (double)fe->fe.dense_factorizations / fe->fe.solves : 0.0,
+           fe->fe.max_working_set);
+    printf("  yield: %ld full-field checks (%ld skipped by the screen), %ld steps re-solved for new "
+           "yielding, %ld failed FE solves (line search backed off)\n", fe->fe.yield_checks,
+           fe->fe.yield_checks_skipped, fe->yield_resolves, fe->failed_solves);
+    printf("  time split: setup (assembly, factorization, surface inverse) %.1f s | FE solves %.1f s "
+           "(dense %.1f, contact %.1f, yield checks %.1f) | validate + commit %.1f s | state fields "
+           "%.1f s | rest of the model (EF patella, tissues, Newton, outputs) %.1f s\n",
+           fe->t_create_s, fe->t_solve_s, fe->fe.t_dense_s, fe->fe.t_contact_s, fe->fe.t_plastic_s,
+           fe->t_accept_s, fe->t_fields_s, rest);
+    printf("  memory: FE solver %.2f GB (peak %.2f GB), process max RSS %.0f MB (target <= 4 GB)\n",
+           fe->fe.bytes / 1e9, fe->fe.peak_bytes / 1e9, rss_def);
+    printf("  equilibrium max |F_tf - FB| %.3g N; max uncovered penetration %.3g mm\n",
+           d.max_equilibrium_N, fe->max_uncovered_mm);
+
+    st.solver.mode = KB_MODE_RIGID;
+    rc = knee_run(&st, imp, &cy, mo, fields, &r, &err);
+    if (rc != KB_OK) {
+        fprintf(stderr, "bench_fe --knee: rigid: %s\n", err.message);
+        return 1;
+    }
+    printf("rigid: %d/%d steps converged, %.2f Newton iterations/step, %.1f s\n", r.converged, r.n,
+           r.iterations / (double)r.n, r.wall_s);
+    printf("rigid vs deformable (difference deformable - rigid):\n");
+    const char *ax[3] = {"Mx", "My", "Mz"};
+    for (int k = 0; k < 3; k++) {
+        double lo = INFINITY, hi = -INFINITY, mx = 0, ss = 0;
+        int imx = 0;
+        for (int i = 0; i < r.n; i++) {
+            lo = fmin(lo, r.M[i][k]);
+            hi = fmax(hi, r.M[i][k]);
+            double e = d.M[i][k] - r.M[i][k];
+            if (fabs(e) > mx) {
+                mx = fabs(e);
+                imx = i;
+            }
+            ss += e * e;
+        }
+        printf("  moment %s: rigid range %.2f Nm; difference RMS %.2f %% of range, max %.2f %% "
+               "(%.2f Nm at %.1f deg)\n", ax[k], hi - lo, 100 * sqrt(ss / r.n) / (hi - lo),
+               100 * mx / (hi - lo), mx, r.flex[imx]);
+    }
+    double pd = 0, pr = 0, fd = 0, fr = 0;
+    for (int i = 0; i < r.n; i++) {
+        if (d.pf[i] > pd) { pd = d.pf[i]; fd = d.flex[i]; }
+        if (r.pf[i] > pr) { pr = r.pf[i]; fr = r.flex[i]; }
+    }
+    printf("  peak PF force: deformable %.1f N at %.1f deg, rigid %.1f N at %.1f deg: %+.1f N (the "
+           "PF contact is elastic foundation in both modes)\n", pd, fd, pr, fr, pd - pr);
+    const char *cn[2] = {"medial", "lateral"};
+    for (int c = 0; c < 2; c++) {
+        double tmax = 0, tdd = 0, ad = 0, ar = 0, pkd = 0, pkr = 0;
+        for (int i = 0; i < r.n; i++) {
+            tdd = fmax(tdd, fabs(d.tf[i][c] - r.tf[i][c]));
+            tmax = fmax(tmax, r.tf[i][c]);
+            ad = fmax(ad, d.area[i][c]);
+            ar = fmax(ar, r.area[i][c]);
+            pkd = fmax(pkd, d.p_max[i][c]);
+            pkr = fmax(pkr, r.p_max[i][c]);
+        }
+        printf("  %-7s TF force: max difference %.1f N (peak %.0f N); largest contact area "
+               "deformable %.0f mm2, rigid %.0f mm2; peak pressure deformable %.1f MPa, rigid %.1f "
+               "MPa\n", cn[c], tdd, tmax, ad, ar, pkd, pkr);
+    }
+    series_free(&d);
+    series_free(&r);
+    kb_load_cycle_free(&cy);
+    kb_implant_destroy(&imp);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     int steps = 600, layers = 0, elastic = 0, frictionless = 0, full_check = 0, fd_step = -1, fields = 0;
+    int knee = 0, no_fields = 0;
     double load = 500.0, peak_load = -1.0, max_flex = 120.0, element = 1.0;
     for (int a = 1; a < argc; a++) {
         if (!strcmp(argv[a], "--steps") && a + 1 < argc) steps = atoi(argv[++a]);
@@ -266,10 +486,12 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--fd-step") && a + 1 < argc) fd_step = atoi(argv[++a]);
         else if (!strcmp(argv[a], "--fields")) fields = 1;
         else if (!strcmp(argv[a], "--hertz")) return hertz();
+        else if (!strcmp(argv[a], "--knee")) knee = 1;
+        else if (!strcmp(argv[a], "--no-fields")) no_fields = 1;
         else {
             fprintf(stderr, "usage: bench_fe [--steps N] [--load N] [--peak-load N] [--max-flexion DEG] "
                             "[--element MM] [--layers N] [--elastic] [--frictionless] [--full-check] "
-                            "[--fields] [--hertz] [--verbose]\n");
+                            "[--fields] [--hertz] [--knee [--no-fields]] [--verbose]\n");
             return 2;
         }
     }
@@ -282,6 +504,13 @@ int main(int argc, char **argv)
         st.materials.pe_yield_stress_MPa = 0.0;
     if (frictionless)
         st.materials.friction = 0.0;
+    if (knee) {
+        kb_fe_mesh_options kmo = {0};
+        kmo.contact_element_mm = element;
+        kmo.layers = layers;
+        st.loads.steps = steps; /* --steps: the knee bend's steps (default 600) */
+        return knee_bend(&st, &kmo, !no_fields);
+    }
     double t0 = kb_now();
     kb_implant *imp = NULL;
     if (kb_implant_create(&st, &imp, &err) != KB_OK) {

@@ -8,12 +8,16 @@
 #include "kb_render.h"
 #include "kb_run.h"
 #include "kb_study.h"
+#include "kb_util.h"
 
 static const char help[] =
     "Usage: kneebench run [STUDY.yaml] [--cycle NAME|all] [--out DIR] [--force] [--no-render]\n\n"
-    "Solves the quasi-static knee model (rigid elastic-foundation contact) for every\n"
-    "step of each load cycle and writes, per cycle, DIR/<cycle>/state.h5, state.xdmf\n"
-    "(opens in ParaView) and timeseries.csv (one row per step, units in the header).\n"
+    "Solves the quasi-static knee model (rigid elastic-foundation contact, or the\n"
+    "finite-element insert with solver.mode: deformable) for every step of each load\n"
+    "cycle and writes, per cycle, DIR/<cycle>/state.h5, state.xdmf (opens in\n"
+    "ParaView) and timeseries.csv (one row per step, units in the header). A\n"
+    "deformable study also solves the rigid baseline into DIR/rigid/<cycle>/, which\n"
+    "`kneebench report DIR` compares with the deformable runs.\n"
     "Without STUDY the built-in default study is used (generic UC implant, synthetic\n"
     "loads). At the end a summary table is printed.\n\n"
     "Options:\n"
@@ -28,7 +32,8 @@ static const char help[] =
     "Examples:\n"
     "  kneebench run                                 # default study, 3 cycles\n"
     "  kneebench run examples/stiff-tendon.yaml --cycle kneebend --force\n"
-    "  kneebench run --cycle walking --out out/nopatella\n\n"
+    "  kneebench run --cycle walking --out out/nopatella\n"
+    "  kneebench run examples/deformable.yaml --cycle kneebend   # FE insert + rigid baseline\n\n"
     "A step that does not converge stops its cycle: the converged steps are written,\n"
     "the directory holds a file INCOMPLETE, and the exit code is 3.\n";
 
@@ -66,6 +71,28 @@ static int pick_cycles(const kb_study *study, const char *cycle, kb_cycle_spec *
         if (study->loads.cycles[i].kind == kind)
             s = study->loads.cycles[i];
     specs[(*n)++] = s;
+    return KB_OK;
+}
+
+/* A deformable study also solves the same cycles with the rigid insert into
+ * OUT/rigid/<cycle>/ (a second of solve per cycle): the report compares the
+ * two as the paper did. Not rendered. */
+static int run_rigid_baseline(const kb_study *study, const kb_implant *imp,
+                              const kb_cycle_spec *specs, int n, const char *out, int force,
+                              kb_error *err)
+{
+    kb_study rigid = *study;
+    rigid.solver.mode = KB_MODE_RIGID;
+    char dir[KB_PATH_MAX + 16];
+    snprintf(dir, sizeof dir, "%s/rigid", out);
+    KB_CALL(kb_mkdir_p(dir, err));
+    kb_log_info("rigid baseline of the same study for the comparison: %s", dir);
+    for (int i = 0; i < n; i++) {
+        kb_run_options opt = {.out_dir = dir, .force = force, .write_state = 1, .quiet_progress = 1};
+        kb_cycle_summary s;
+        KB_CALL(kb_run_cycle(&rigid, imp, &specs[i], &opt, &s, err));
+        kb_log_info("%s (rigid): wrote %s (%.1f s)", s.cycle, s.dir, s.wall_s);
+    }
     return KB_OK;
 }
 
@@ -110,6 +137,8 @@ int kb__run_study(const kb_study *study, const char *cycle, const char *out, int
                 break;
         }
     }
+    if (rc == KB_OK && study->solver.mode == KB_MODE_DEFORMABLE)
+        rc = run_rigid_baseline(study, imp, specs, n, out, force, err);
     kb_implant_destroy(&imp);
     return rc;
 }

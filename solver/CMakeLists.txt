@@ -47,6 +47,7 @@ add_library(kb_model STATIC
   kb_model_solve.c
   kb_model_clusters.c
   kb_model_output.c
+  kb_model_fe.c
   kb_run.c
   kb_verify.c
 )

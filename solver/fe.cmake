@@ -29,3 +29,9 @@ target_link_libraries(kb_fe PUBLIC kb_geometry kb_core
 if(KB_METIS_LIBRARY)
   target_link_libraries(kb_fe PUBLIC ${KB_METIS_LIBRARY})
 endif()
+
+# The knee model's deformable mode (solver/kb_model_fe.c, in kb_model) uses
+# kb_fe; kb_model is defined before this file is included.
+if(TARGET kb_model)
+  target_link_libraries(kb_model PUBLIC kb_fe)
+endif()

@@ -201,13 +201,15 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
     fe->triangle_pressure = kb__fe_calloc(fe, m->n_triangles, sizeof(double));
     fe->vm = kb__fe_calloc(fe, m->n_elements, sizeof(double));
     fe->eqps_el = kb__fe_calloc(fe, m->n_elements, sizeof(double));
+    fe->geom = kb__fe_alloc(fe, sizeof(kb__fe_hex_geom) * m->n_elements);
+    fe->geom_state = kb__fe_calloc(fe, m->n_elements, 1);
     double *face_count = kb_calloc(M, sizeof(double));
     if (!fe->cand_node || !fe->node_cand || !fe->node_vol || !fe->node_pblock || !fe->cand_X ||
         !fe->cand_area || !fe->cand_eps || !fe->cand_region || !fe->cand_dof || !fe->ccol ||
         !fe->cand_block || !fe->u_cand || !fe->u0_cand || !fe->ref_xi || !fe->watch_list ||
         !fe->hist || !fe->elem_has_plastic || !fe->elem_in_en || !fe->u0 || !fe->u_full ||
         !fe->node_pressure || !fe->face_pressure || !fe->triangle_pressure || !fe->vm ||
-        !fe->eqps_el || !face_count) {
+        !fe->eqps_el || !fe->geom || !fe->geom_state || !face_count) {
         kb_free(face_count);
         kb_free(is_cand);
         kb_fe_destroy(&fe);
@@ -306,6 +308,18 @@ void kb_fe_set_reference_pose(kb_fe *fe, const kb_fe_indenter *ind)
     }
 }
 
+const kb__fe_hex_geom *kb__fe_element_geom(kb_fe *fe, size_t e)
+{
+    if (fe->geom_state[e] == 0) {
+        double X[24];
+        kb__fe_element_coords(&fe->mesh, e, X);
+        fe->geom_state[e] = kb__fe_hex_setup(X, fe->geom + e) == 0 ? 1 : 2;
+    }
+    return fe->geom_state[e] == 1 ? fe->geom + e : NULL;
+}
+
+void kb_fe_set_compute_derivative(kb_fe *fe, int on) { fe->opt.compute_derivative = on != 0; }
+
 void kb_fe_get_stats(const kb_fe *fe, kb_fe_stats *out)
 {
     *out = fe->stats;
@@ -332,7 +346,7 @@ void kb_fe_destroy(kb_fe **p)
                       fe->u_cand, fe->watch_list, fe->Css, fe->G, fe->J, fe->LU,
                       fe->ipiv, fe->ce, fe->gam, fe->u_full, fe->node_pressure,
                       fe->face_pressure, fe->triangle_pressure, fe->vm, fe->eqps_el, fe->ychk_y,
-                      fe->dzdq};
+                      fe->dzdq, fe->geom, fe->geom_state};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; k++)
         kb_free(arrays[k]);
     if (fe->cm_started) {

@@ -382,6 +382,28 @@ typedef struct kb_fe_fields {
  * the default insert). */
 int kb_fe_fields_get(kb_fe *fe, kb_fe_fields *out, kb_error *err);
 
+/* One surface node of the contact working set at the last solve
+ * (kb_fe_contact_nodes): the forces of these nodes sum to the wrench of
+ * kb_fe_result exactly. */
+typedef struct kb_fe_contact_node {
+    int32_t node;                  /* mesh node id */
+    int region;                    /* enum kb_region of the node (the most frequent of its faces') */
+    int active;                    /* 1: in contact (pressure >= 0 is the multiplier), 0: separated */
+    double x[3];                   /* deformed position, T frame, mm */
+    double force_N[3];             /* contact force on the insert (normal and friction), N */
+    double pressure_MPa;           /* normal contact pressure (0 when not active) */
+    double area_mm2;               /* nodal area */
+} kb_fe_contact_node;
+
+/* Copies the contact nodes of the last solve into out (at most capacity;
+ * stats.surface_nodes always suffices) and sets *count. Cheap (no field
+ * computation): what a caller needs per evaluation for per-region forces,
+ * areas, peak pressures, centres of pressure and, with the mesh's triangle
+ * weights, the per-triangle pressure. Fails with KB_EINPUT when there is no
+ * solve or capacity is too small. */
+int kb_fe_contact_nodes(const kb_fe *fe, kb_fe_contact_node *out, size_t capacity, size_t *count,
+                        kb_error *err);
+
 /* Accepts the last solve as a converged load step: the plastic history of
  * every point (and the eigenstrain load that it implies), and the friction
  * reference (each surface node's position relative to the indenter) that the
@@ -399,6 +421,12 @@ int kb_fe_commit(kb_fe *fe, kb_error *err);
  * identity rotation, zero translation, undeformed insert: the knee's neutral
  * pose at full extension). */
 void kb_fe_set_reference_pose(kb_fe *fe, const kb_fe_indenter *indenter);
+
+/* Switches the wrench derivative (options.compute_derivative) for the
+ * following solves: a caller iterating with an older Jacobian (a chord
+ * method) skips it, which also spares the solve its fresh LU (the chord
+ * steps reuse the last one). Without it kb_fe_result.dwrench is zero. */
+void kb_fe_set_compute_derivative(kb_fe *fe, int on);
 
 /* Copies the counters (bytes: memory held now). */
 void kb_fe_get_stats(const kb_fe *fe, kb_fe_stats *out);

@@ -189,9 +189,18 @@ struct kb_fe {
     int ychk_cap;
     double last_peak_pressure;
 
+    /* element geometry (B-bar gradients, weights), computed on first use:
+     * geom_state 0 = not yet, 1 = valid, 2 = non-positive Jacobian */
+    kb__fe_hex_geom *geom;
+    unsigned char *geom_state;
+
     kb_fe_stats stats;
     size_t own_bytes;
 };
+
+/* The cached geometry of element e (kb__fe_hex_setup of its reference
+ * coordinates on first use), or NULL when its Jacobian is not positive. */
+const kb__fe_hex_geom *kb__fe_element_geom(kb_fe *fe, size_t e);
 
 /* Linear algebra (kb_fe_linear.c). */
 int kb__fe_assemble_factor(kb_fe *fe, kb_error *err);

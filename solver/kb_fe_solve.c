@@ -264,18 +264,17 @@ static int plastic_forces(kb_fe *fe, const double *z, plastic_map *pm, int want_
     for (int k = 0; k < fe->n_en; k++) {
         int32_t e = fe->en[k];
         const int32_t *en = fe->mesh.elements + 8 * (size_t)e;
-        double X[24], u[24], g[24], dK[576];
+        double u[24], g[24], dK[576];
         int bl[8];
-        kb__fe_element_coords(&fe->mesh, (size_t)e, X);
         for (int a = 0; a < 8; a++) {
             bl[a] = fe->node_pblock[en[a]];
             for (int r = 0; r < 3; r++)
                 u[3 * a + r] = bl[a] >= 0 ? z[3 * bl[a] + r] : 0.0;
         }
-        kb__fe_hex_geom geom;
-        if (kb__fe_hex_setup(X, &geom) != 0)
+        const kb__fe_hex_geom *geom = kb__fe_element_geom(fe, (size_t)e);
+        if (!geom)
             return -1;
-        int np = kb__fe_hex_plastic(&geom, u, &fe->mat, fe->D, fe->hist + 8 * (size_t)e, g,
+        int np = kb__fe_hex_plastic(geom, u, &fe->mat, fe->D, fe->hist + 8 * (size_t)e, g,
                                     with_dK ? dK : NULL, NULL, NULL);
         if (np == 0)
             continue;
@@ -733,17 +732,16 @@ static int yield_check(kb_fe *fe, const double *y, kb_error *err)
             size_t e = (size_t)k * (nx - 1) * (ny - 1) + col;
             if (fe->elem_in_en[e] || (!near[col] && !fe->elem_has_plastic[e]))
                 continue;
-            double X[24], u[24];
-            kb__fe_element_coords(m, e, X);
+            double u[24];
             for (int a = 0; a < 8; a++)
                 memcpy(u + 3 * a, fe->u_full + 3 * (size_t)m->elements[8 * e + a], 3 * sizeof(double));
-            kb__fe_hex_geom g;
-            if (kb__fe_hex_setup(X, &g) != 0)
+            const kb__fe_hex_geom *g = kb__fe_element_geom(fe, e);
+            if (!g)
                 continue;
             int yielding = 0;
             for (int q = 0; q < 8 && !yielding; q++) {
                 double eps[6], s[6];
-                kb__fe_hex_strain(&g, q, u, eps);
+                kb__fe_hex_strain(g, q, u, eps);
                 yielding = kb_fe_material_update(&fe->mat, eps, fe->hist + 8 * e + q, s, NULL, NULL);
                 double sy = fe->mat.yield_stress_MPa +
                             fe->mat.youngs_modulus_MPa * fe->mat.tangent_modulus_MPa /
@@ -1205,6 +1203,11 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
             }
             memcpy(res->dwrench, dW, sizeof dW);
         }
+    } else if (!fe->opt.compute_derivative && reason == KB_FE_CONVERGED && fe->dzdq &&
+               fe->dz_version == fe->block_version && fe->dz_nb == fe->nb) {
+        /* no derivative this time: the next predictor starts from this
+         * solution with the last derivative (first order, an older tangent) */
+        fe->dz_pose = *ind;
     }
     plastic_map_free(&pm);
     ws_free(&w);
@@ -1592,18 +1595,17 @@ int kb_fe_fields_get(kb_fe *fe, kb_fe_fields *out, kb_error *err)
         fe->triangle_pressure[t] = s;
     }
     for (size_t e = 0; e < m->n_elements; e++) {
-        double X[24], u[24];
-        kb__fe_element_coords(m, e, X);
+        double u[24];
         for (int a = 0; a < 8; a++)
             memcpy(u + 3 * a, fe->u_full + 3 * (size_t)m->elements[8 * e + a], 3 * sizeof(double));
-        kb__fe_hex_geom g;
         fe->vm[e] = fe->eqps_el[e] = 0.0;
-        if (kb__fe_hex_setup(X, &g) != 0)
+        const kb__fe_hex_geom *g = kb__fe_element_geom(fe, e);
+        if (!g)
             continue;
         for (int q = 0; q < 8; q++) {
             double eps[6], s[6];
             kb_fe_point_state upd;
-            kb__fe_hex_strain(&g, q, u, eps);
+            kb__fe_hex_strain(g, q, u, eps);
             kb_fe_material_update(&fe->mat, eps, fe->hist + 8 * e + q, s, NULL, &upd);
             fe->vm[e] = fmax(fe->vm[e], kb_fe_von_mises(s));
             fe->eqps_el[e] = fmax(fe->eqps_el[e], upd.eqps);
@@ -1615,5 +1617,34 @@ int kb_fe_fields_get(kb_fe *fe, kb_fe_fields *out, kb_error *err)
     out->triangle_pressure = m->n_triangles ? fe->triangle_pressure : NULL;
     out->von_mises = fe->vm;
     out->eqps = fe->eqps_el;
+    return KB_OK;
+}
+
+int kb_fe_contact_nodes(const kb_fe *fe, kb_fe_contact_node *out, size_t capacity, size_t *count,
+                        kb_error *err)
+{
+    KB_CHECK(err, fe && count && (out || capacity == 0), KB_EINPUT,
+             "kb_fe_contact_nodes: solver, output and count expected");
+    *count = 0;
+    KB_CHECK(err, fe->solved, KB_EINPUT, "kb_fe_contact_nodes: no solve yet");
+    size_t k = 0;
+    for (int b = 0; b < fe->nb; b++) {
+        const kb__fe_block *B = &fe->blocks[b];
+        if (B->type != KB__FE_CONTACT)
+            continue;
+        KB_CHECK(err, k < capacity, KB_EINPUT,
+                 "kb_fe_contact_nodes: capacity %zu too small (stats.surface_nodes = %d suffices)",
+                 capacity, fe->m);
+        const kb__fe_contact_eval *ce = &fe->ce[b];
+        kb_fe_contact_node *o = out + k++;
+        o->node = B->node;
+        o->region = fe->cand_region[B->cand];
+        o->active = ce->active;
+        memcpy(o->x, ce->x, sizeof o->x);
+        memcpy(o->force_N, fe->z + 3 * b, sizeof o->force_N);
+        o->pressure_MPa = ce->active ? fmax(ce->pressure, 0.0) : 0.0;
+        o->area_mm2 = fe->cand_area[B->cand];
+    }
+    *count = k;
     return KB_OK;
 }

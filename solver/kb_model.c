@@ -229,7 +229,7 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
     f_out[0] = f_out[1] = f_out[2] = 0.0;
     double dd = 0.0, lower = lazy_lower_bound(stored, y, &dd);
     *phi_lb = lower;
-    if (lower > 0.0)
+    if (lower > 0.0 && !m->debug_exact)
         return 0.0; /* cannot touch the femur: skipped without evaluating the field */
     kb__distance_eval_below(m->implant->femur_distance, y, 0.0, &phi, g, J ? H : NULL);
     *phi_lb = phi;
@@ -677,7 +677,7 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
     const kb__clusters *cl = &m->cl_insert;
     for (size_t c = 0; c < cl->n; c++) {
         double *st = cl->store + KB__CLUSTER_STRIDE * c;
-        if (cluster_skipped(st, A, b, cl->centre + 3 * c, cl->radius[c])) {
+        if (!m->debug_exact && cluster_skipped(st, A, b, cl->centre + 3 * c, cl->radius[c])) {
             m->counters.clusters_skipped++;
             continue;
         }
@@ -721,7 +721,7 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
     cl = &m->cl_patella;
     for (size_t c = 0; c < cl->n; c++) {
         double *st = cl->store + KB__CLUSTER_STRIDE * c;
-        if (cluster_skipped(st, RtQ, b, cl->centre + 3 * c, cl->radius[c])) {
+        if (!m->debug_exact && cluster_skipped(st, RtQ, b, cl->centre + 3 * c, cl->radius[c])) {
             m->counters.clusters_skipped++;
             continue;
         }
@@ -777,6 +777,10 @@ static int model_eval(kb_model *m, const kb_pose *p, double *R, double *J, int c
             memset(m->p_patella, 0, sizeof(float) * m->implant->patella_surface.n);
     }
     add_contacts(m, &k, R, J, collect);
+    /* --- deformable mode (kb_model_fe.c): the FE insert's contact wrench
+     * (add_contacts has no insert clusters then, only the patella) --- */
+    if (m->fe && kb__model_fe_contact(m, p, R, J, collect) != 0)
+        return -1;
 
     double FCz = 0.0, FPz = 0.0, dFCz[KB_NQ] = {0}, dFPz[KB_NQ] = {0};
     add_collaterals(m, &k, R, J, collect, &FCz, dFCz);

@@ -19,6 +19,13 @@
  * and the tendon equation F_z^P + F_z^C + F^G - F_z^B = 0 (N) of MODEL.md
  * section 5 (or F^Q = preload when the tendon cannot carry the target).
  *
+ * Deformable mode (solver.mode: deformable, docs/deformable.md): the
+ * tibiofemoral contact is the finite-element insert of kb_fe.h (its base tied
+ * to the tibia) instead of the elastic foundation; the unknowns, residual
+ * rows and outputs are the same; the patellofemoral contact stays elastic
+ * foundation. kb_model_solve_step then also validates the step's yielding
+ * (re-solving the step when it grew) and commits it.
+ *
  * Lifecycle: kb_model_create / kb_model_set_cycle / kb_model_solve_step /
  * kb_model_destroy(&m). The model borrows the study, implant and cycle
  * (they must outlive it).
@@ -27,6 +34,7 @@
 #define KB_MODEL_H
 
 #include "kb_error.h"
+#include "kb_fe.h"
 #include "kb_geometry.h"
 #include "kb_loads.h"
 #include "kb_state.h"
@@ -99,6 +107,44 @@ void kb_model_pose_add(const kb_model *m, kb_pose *p, const double *dq, double s
 
 /* Scaled residual norm used for convergence (moments divided by 50 mm). */
 double kb_model_residual_norm(const kb_model *m, const double *R);
+
+/* Deformable mode only: the finite-element mesh of the insert for the next
+ * kb_model_set_cycle (NULL or zero fields = the kb_fe_mesh_options defaults,
+ * 1 mm contact-zone elements). The study has no key for it; tests use a
+ * coarser mesh. Fails with KB_EINPUT in rigid mode. */
+int kb_model_set_fe_mesh(kb_model *m, const kb_fe_mesh_options *mesh, kb_error *err);
+
+/* Work and time of the deformable mode since kb_model_create (all zero in
+ * rigid mode). The FE object is rebuilt by every kb_model_set_cycle, so
+ * `fe` (the kb_fe counters) covers the current cycle only. */
+typedef struct kb_model_fe_info {
+    int active;                   /* 1 in deformable mode */
+    long pose_solves;             /* kb_fe_solve calls made for residual evaluations */
+    long pose_reuses;             /* evaluations at the pose of the last solve (no solve) */
+    long failed_solves;           /* FE solves that did not converge (the evaluation failed) */
+    long validations;             /* kb_fe_validate calls (one per accepted step or ramp increment) */
+    long yield_resolves;          /* steps solved again because new elements yielded */
+    long commits;
+    long uncovered_steps;         /* accepted steps with contact outside the FE contact zones */
+    double max_uncovered_mm;      /* the largest such penetration */
+    double t_create_s;            /* mesh, assembly, factorization, surface inverse (all cycles) */
+    double t_solve_s;             /* inside kb_fe_solve */
+    double t_accept_s;            /* kb_fe_validate + kb_fe_commit */
+    double t_fields_s;            /* state fields (kb_fe_fields_get: displacement, stresses) */
+    kb_fe_stats fe;               /* the FE solver's counters (current cycle) */
+} kb_model_fe_info;
+void kb_model_get_fe_info(const kb_model *m, kb_model_fe_info *out);
+
+/* Deformable mode: compute the stress and plastic-strain fields at every
+ * accepted step (on = 1, the default; kb_model_step_state then points
+ * kb_step_state's insert_von_mises_MPa, insert_eqps and volume_* arrays at
+ * them; ~15-50 ms per step for the default mesh). No-op in rigid mode. */
+void kb_model_set_fe_fields(kb_model *m, int on);
+
+/* Deformable mode: the FE insert's hexahedral mesh for kb_run_info
+ * (pointers owned by the model, valid until the next kb_model_set_cycle or
+ * destroy); all zero in rigid mode or before kb_model_set_cycle. */
+void kb_model_insert_volume(const kb_model *m, kb_state_volume *out);
 
 /* Releases the model; accepts NULL, sets *m to NULL. */
 void kb_model_destroy(kb_model **m);

@@ -51,6 +51,10 @@ typedef struct kb__summary {
     double quad_dir[2][3];   /* unit direction of each quadriceps half at the pole, T frame */
 } kb__summary;
 
+/* Deformable mode (solver.mode: deformable, kb_model_fe.c): the FE insert
+ * and its bookkeeping. NULL in rigid mode. */
+typedef struct kb__model_fe kb__model_fe;
+
 struct kb_model {
     const kb_study *study;
     const kb_implant *implant;
@@ -92,6 +96,11 @@ struct kb_model {
      * evaluation (phi0 NAN: none) and its Hessian bound K; cand_valid 0 resets them (new cycle) */
     double *lazy_insert, *lazy_patella; /* KB__LAZY_STRIDE doubles per triangle */
     kb__clusters cl_insert, cl_patella;
+    /* chord (modified Newton) iterations: the Jacobian of the last step that
+     * converged with a fresh one, its clamp state; valid 0 = none (new cycle) */
+    double chord_J[KB_NQ * KB_NQ];
+    int chord_valid, chord_clamped;
+    int debug_exact; /* KB_DEBUG_EXACT_CONTACT set: no lazy or cluster skip (checks the bounds) */
     int cand_valid;
 
     /* outputs of the last evaluation with collection on */
@@ -103,6 +112,8 @@ struct kb_model {
     int collected_valid, collected_clamped;
     kb_pose collected_pose;
     double collected_flex;
+    /* deformable mode (kb_model_fe.c); NULL in rigid mode */
+    kb__model_fe *fe;
 };
 
 /* Evaluates R (and J when not NULL) at pose p for the prescribed flexion
@@ -119,6 +130,33 @@ void kb__clusters_free(kb__clusters *c);
  * otherwise does nothing. p is unused. */
 void kb__model_build_candidates(kb_model *m, const kb_pose *p);
 
+
+/* ---- deformable mode (kb_model_fe.c) ----
+ * kb__model_fe_create: allocates m->fe (the FE solver itself is built by
+ * kb__model_fe_begin_cycle). kb__model_fe_destroy releases it (NULL ok).
+ * kb__model_fe_begin_cycle: (re)builds the FE insert (new cycle: virgin
+ * material, neutral friction reference).
+ * kb__model_fe_contact: the tibiofemoral contact of one evaluation at pose p
+ * (m->flex prescribed): solves the FE insert at the pose (or reuses the last
+ * solve at the same pose), adds the wrench to the tibia and femur rows of R
+ * and its chain-ruled derivative to J (when not NULL); with collect, fills
+ * the insert part of m->sum and m->p_insert. Returns 0, or -1 when the FE
+ * solve did not converge or failed (a software error is kept for
+ * kb__model_fe_take_error).
+ * kb__model_fe_validate: after a step converged at m->pose: the exact yield
+ * check; *changed = 1 means the step must be solved again.
+ * kb__model_fe_commit: accepts the step (plastic history, friction reference).
+ * kb__model_fe_take_error: KB_OK, or the software error an evaluation hit
+ * (copied into err and cleared). */
+int kb__model_fe_create(kb_model *m, kb_error *err);
+void kb__model_fe_destroy(kb_model *m);
+int kb__model_fe_begin_cycle(kb_model *m, kb_error *err);
+int kb__model_fe_contact(kb_model *m, const kb_pose *p, double *R, double *J, int collect);
+int kb__model_fe_validate(kb_model *m, int *changed, kb_error *err);
+int kb__model_fe_commit(kb_model *m, int step, kb_error *err);
+int kb__model_fe_take_error(kb_model *m, kb_error *err);
+/* The deformable fields of the last accepted step into s (kb_model_step_state). */
+void kb__model_fe_step_state(const kb_model *m, kb_step_state *s);
 
 /* Femur rotation R_f = R_z(ie) R_y(vv) R_x(flex). */
 void kb__femur_rotation(double R[9], double flex, double vv, double ie);

@@ -126,4 +126,6 @@ void kb_model_step_state(kb_model *m, int i, const kb_step_stats *st, kb_step_st
     }
     s->insert_pressure_MPa = m->p_insert;
     s->patella_pressure_MPa = m->with_patella ? m->p_patella : NULL;
+    if (m->fe) /* deformable mode (kb_model_fe.c): von Mises, plastic strain, displacement */
+        kb__model_fe_step_state(m, s);
 }

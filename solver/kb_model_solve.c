@@ -18,9 +18,6 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
 {
     *out = NULL;
     KB_CHECK(err, implant && implant->femur_distance, KB_EFAIL, "internal: implant has no distance field");
-    KB_CHECK(err, study->solver.mode == KB_MODE_RIGID, KB_EINPUT,
-             "solver.mode: value 'deformable': the deformable insert is not coupled to the knee "
-             "model yet (docs/deformable.md); expected 'rigid'");
     KB_CHECK(err, !with_patella || implant->patella_surface.n > 0, KB_EINPUT,
              "the patella model needs a patellar button mesh");
     kb_model *m = kb_calloc(1, sizeof *m);
@@ -52,7 +49,15 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
         kb_model_destroy(&m);
         KB_FAIL(err, KB_EFAIL, "out of memory");
     }
-    int rc = kb__clusters_build(&m->cl_insert, implant->insert_surface.centroid, ni, err);
+    /* --- deformable mode (kb_model_fe.c): the FE insert replaces the EF
+     * insert contact, so the insert gets no contact clusters and the EF loop
+     * of add_contacts skips it --- */
+    m->debug_exact = getenv("KB_DEBUG_EXACT_CONTACT") != NULL;
+    int rc = KB_OK;
+    if (study->solver.mode == KB_MODE_DEFORMABLE)
+        rc = kb__model_fe_create(m, err);
+    if (rc == KB_OK)
+        rc = kb__clusters_build(&m->cl_insert, implant->insert_surface.centroid, m->fe ? 0 : ni, err);
     if (rc == KB_OK)
         rc = kb__clusters_build(&m->cl_patella, implant->patella_surface.centroid, np, err);
     if (rc != KB_OK) {
@@ -70,6 +75,7 @@ void kb_model_destroy(kb_model **pm)
     if (!pm || !*pm)
         return;
     kb_model *m = *pm;
+    kb__model_fe_destroy(m); /* deformable mode */
     kb_free(m->lazy_insert);
     kb_free(m->lazy_patella);
     kb__clusters_free(&m->cl_insert);
@@ -148,7 +154,10 @@ int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err)
     m->have_prev2 = 0;
     m->have_prev3 = 0;
     m->cand_valid = 0;
+    m->chord_valid = 0;
     m->clamped = 0;
+    if (m->fe) /* deformable mode: a fresh FE insert for the cycle */
+        KB_CALL(kb__model_fe_begin_cycle(m, err));
     return KB_OK;
 }
 
@@ -310,9 +319,59 @@ static void limit_step(const kb_model *m, double *dq)
 
 /* Newton from m->pose at the prescribed flexion/load already set.
  * ptc > 0 adds pseudo-transient damping. Returns a kb_step_reason. */
+/* Chord (modified Newton) iterations from m->pose with the Jacobian saved at
+ * an earlier converged step (m->chord_J): residual-only evaluations, which
+ * skip the distance Hessians and the whole Jacobian assembly, at about half
+ * the cost of a full one. Steps are 0.2-0.4 deg apart, so that Jacobian is
+ * close to the current one and each chord step contracts the residual
+ * almost as a Newton step does. A step is accepted only if it at least
+ * halves |R|; otherwise the chord gives up (keeping the better pose) and the
+ * caller continues with full Newton, which also refreshes the saved
+ * Jacobian. Returns KB_STEP_CONVERGED, or -1 to fall back. */
+#define KB__CHORD_MAX_ITERATIONS 4
+static int chord(kb_model *m, int *iters, double *res)
+{
+    const int n = m->n;
+    double R[KB_NQ], Rt[KB_NQ], A[KB_NQ * KB_NQ], dq[KB_NQ];
+    if (kb__model_eval(m, &m->pose, R, NULL, 1) != 0)
+        return -1;
+    double nr = kb_model_residual_norm(m, R);
+    for (int k = 0;; k++) {
+        *res = nr;
+        if (nr < m->tol)
+            return KB_STEP_CONVERGED;
+        if (k == KB__CHORD_MAX_ITERATIONS)
+            return -1;
+        memcpy(A, m->chord_J, sizeof(double) * (size_t)n * (size_t)n);
+        for (int i = 0; i < n; i++)
+            dq[i] = -R[i];
+        if (dense_solve(n, A, dq) != 0)
+            return -1;
+        limit_step(m, dq);
+        kb_pose trial = m->pose;
+        kb_model_pose_add(m, &trial, dq, 1.0);
+        (*iters)++;
+        if (kb__model_eval(m, &trial, Rt, NULL, 1) != 0)
+            return -1;
+        double nt = kb_model_residual_norm(m, Rt);
+        if (!(nt <= 0.5 * nr)) {
+            if (nt < nr)
+                m->pose = trial;
+            return -1;
+        }
+        m->pose = trial;
+        memcpy(R, Rt, sizeof(double) * (size_t)n);
+        nr = nt;
+    }
+}
+
 static int newton(kb_model *m, int *iters, double *res, int ptc)
 {
     const int n = m->n;
+    /* rigid mode, a saved Jacobian of the same clamp state: chord first */
+    if (!ptc && !m->fe && m->chord_valid && m->chord_clamped == m->clamped && !getenv("KB_NO_CHORD") &&
+        chord(m, iters, res) == KB_STEP_CONVERGED)
+        return KB_STEP_CONVERGED;
     double R[KB_NQ], J[KB_NQ * KB_NQ], dq[KB_NQ], Rt[KB_NQ], Jt[KB_NQ * KB_NQ];
     double tau_inv = 1.0;
     int max_it = ptc ? 4 * m->max_iter : m->max_iter;
@@ -329,8 +388,14 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
             fprintf(stderr, "  it %d ptc %d |R| %.3e R=[%.2e %.2e %.2e | %.2e %.2e | %.2e %.2e %.2e | %.2e %.2e %.2e | %.2e] evals %ld\n", it, ptc, nr,
                     R[0], R[1], R[2], R[3], R[4], n > 5 ? R[5] : 0, n > 5 ? R[6] : 0, n > 5 ? R[7] : 0,
                     n > 5 ? R[8] : 0, n > 5 ? R[9] : 0, n > 5 ? R[10] : 0, n > 5 ? R[11] : 0, m->counters.contact_evaluations);
-        if (nr < m->tol)
+        if (nr < m->tol) {
+            if (!ptc) { /* J is this pose's own: keep it for the chord iterations */
+                memcpy(m->chord_J, J, sizeof(double) * (size_t)n * (size_t)n);
+                m->chord_valid = 1;
+                m->chord_clamped = m->clamped;
+            }
             return KB_STEP_CONVERGED;
+        }
         if (it == max_it)
             break;
         (*iters)++;
@@ -536,6 +601,38 @@ static void push_history(kb_model *m)
 
 static int solve_here(kb_model *m, int *iters, double *res, int ptc);
 
+/* --- deformable mode (kb_model_fe.c) --- A step (or ramp increment) whose
+ * Newton converged at m->pose: the exact yield check of the FE insert; when
+ * new elements yield the step is solved again from its pose (at most
+ * KB__FE_YIELD_ROUNDS times), then the outputs are collected at the pose and
+ * the step is committed (plastic history, friction reference). Returns
+ * KB_OK with *reason the step's outcome, or a software error. */
+#define KB__FE_YIELD_ROUNDS 8
+static int fe_accept_step(kb_model *m, int step, int *reason, int *iters, double *res, kb_error *err)
+{
+    for (int round = 0; *reason == KB_STEP_CONVERGED; round++) {
+        int changed = 0;
+        KB_CALL(kb__model_fe_validate(m, &changed, err));
+        if (!changed)
+            break;
+        if (round == KB__FE_YIELD_ROUNDS) {
+            *reason = KB_STEP_MAX_ITERATIONS;
+            break;
+        }
+        *reason = solve_here(m, iters, res, 0);
+        KB_CALL(kb__model_fe_take_error(m, err));
+    }
+    if (*reason != KB_STEP_CONVERGED)
+        return KB_OK;
+    if (!m->collected_valid || memcmp(&m->collected_pose, &m->pose, sizeof m->pose) != 0 ||
+        m->collected_flex != m->flex || m->clamped != m->collected_clamped) {
+        double R[KB_NQ];
+        kb__model_eval(m, &m->pose, R, NULL, 1);
+        KB_CALL(kb__model_fe_take_error(m, err));
+    }
+    return kb__model_fe_commit(m, step, err);
+}
+
 /* A cycle that starts flexed (stand up starts at ~95 deg): reach the first
  * step from the neutral pose at full extension in 1-degree increments,
  * the load going linearly from that of the cycle's sample nearest full
@@ -567,6 +664,11 @@ static double ramp_to_first_step(kb_model *m, kb_step_stats *st)
             m->pose = before;
             if (solve_here(m, &st->iterations, &res, 1) == KB_STEP_CONVERGED)
                 reason = solve_here(m, &st->iterations, &res, 0);
+        }
+        if (reason == KB_STEP_CONVERGED && m->fe) { /* deformable mode */
+            kb_error e = {0};
+            if (fe_accept_step(m, -1, &reason, &st->iterations, &res, &e) != KB_OK)
+                reason = KB_STEP_DIVERGED;
         }
         if (reason != KB_STEP_CONVERGED)
             break;
@@ -666,13 +768,36 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         }
         prescribe(m, i);
     }
-    /* Pseudo-transient continuation as the last resort. */
+    /* Pseudo-transient continuation. */
     if (reason != KB_STEP_CONVERGED) {
         m->pose = start;
         transport_patella(m, &m->pose, flex0, m->flex);
         reason = solve_here(m, &st->iterations, &st->residual, 1);
         if (reason == KB_STEP_CONVERGED)
             reason = solve_here(m, &st->iterations, &st->residual, 0);
+    }
+    /* The first step has nothing converged to bisect from: when continuation
+     * failed too, a load ramp from the neutral pose, F^B in ten increments at
+     * the step's flexion, each increment solved from the last (with
+     * continuation if needed). */
+    if (reason != KB_STEP_CONVERGED && !m->have_prev) {
+        double FBt[3] = {m->FB[0], m->FB[1], m->FB[2]};
+        m->pose = start;
+        reason = KB_STEP_CONVERGED;
+        for (int k = 1; k <= 10 && reason == KB_STEP_CONVERGED; k++) {
+            for (int j = 0; j < 3; j++)
+                m->FB[j] = FBt[j] * k / 10.0;
+            reason = solve_here(m, &st->iterations, &st->residual, 0);
+            if (reason != KB_STEP_CONVERGED &&
+                solve_here(m, &st->iterations, &st->residual, 1) == KB_STEP_CONVERGED)
+                reason = solve_here(m, &st->iterations, &st->residual, 0);
+        }
+        memcpy(m->FB, FBt, sizeof FBt);
+    }
+    if (m->fe) { /* deformable mode: a software error of an FE solve is an error */
+        KB_CALL(kb__model_fe_take_error(m, err));
+        if (reason == KB_STEP_CONVERGED)
+            KB_CALL(fe_accept_step(m, i, &reason, &st->iterations, &st->residual, err));
     }
     st->reason = reason;
     if (reason != KB_STEP_CONVERGED) {

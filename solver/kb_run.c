@@ -160,6 +160,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         info.insert_faces = imp->insert_surface.mesh_triangle;
         info.n_patella_faces = s->with_patella ? imp->patella_surface.n : 0;
         info.patella_faces = imp->patella_surface.mesh_triangle;
+        kb_model_insert_volume(model, &info.insert_volume); /* deformable mode; zero if rigid */
         KB_CALL_GOTO(rc, done, kb_state_writer_create(od.tmp_path, &info, &writer, err));
     }
 

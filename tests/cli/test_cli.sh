@@ -62,9 +62,6 @@ check "a non-converged run is marked INCOMPLETE" "[ -f $work/nc/kneebend/INCOMPL
 printf 'name: x\nsoft_tissue:\n  patellar_tendon_stiffness_N_per_mm: -5\n' > "$work/badrun.yaml"
 "$kb" run "$work/badrun.yaml" --out "$work/bad" > /dev/null 2> "$work/e"; rc=$?
 check "run with a bad study exits 2 naming the key, and writes nothing" "[ $rc -eq 2 ] && grep -q 'patellar_tendon_stiffness' $work/e && [ ! -e $work/bad ]"
-printf 'name: d\nsolver:\n  mode: deformable\n' > "$work/def.yaml"
-"$kb" run "$work/def.yaml" --cycle walking --out "$work/def" --no-render > /dev/null 2> "$work/e"; rc=$?
-check "deformable mode is refused with a message, not solved rigid" "[ $rc -eq 2 ] && grep -q 'solver.mode' $work/e && [ ! -e $work/def/walking ]"
 "$kb" verify --out > /dev/null 2> "$work/e"; rc=$?
 check "verify --out without a directory is a usage error" "[ $rc -eq 2 ]"
 echo "$pass passed, $fail failed"
