@@ -105,6 +105,8 @@ typedef struct cycle_result {
     int complete, steps, converged, with_patella;
     double peak_pf_N, medial_share, max_ap_medial_mm, max_ap_lateral_mm, max_tib_rot_deg;
     double nrmse[3], wall_s;
+    double patella_peaks[4];   /* from the member's solve; have_peaks 0: read the state */
+    int have_peaks;
 } cycle_result;
 
 typedef struct member {
@@ -158,10 +160,11 @@ static int write_member_file(const sweep_ctx *c, int i, const member *m, kb_erro
         const cycle_result *r = &m->cycles[k];
         fprintf(f,
                 "cycle %s %d %d %d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
-                "%.17g\n",
+                "%.17g %.17g %.17g %.17g %.17g\n",
                 r->cycle, r->complete, r->steps, r->converged, r->with_patella, r->peak_pf_N,
                 r->medial_share, r->max_ap_medial_mm, r->max_ap_lateral_mm, r->max_tib_rot_deg,
-                r->nrmse[0], r->nrmse[1], r->nrmse[2], r->wall_s);
+                r->nrmse[0], r->nrmse[1], r->nrmse[2], r->wall_s, r->patella_peaks[0],
+                r->patella_peaks[1], r->patella_peaks[2], r->patella_peaks[3]);
     }
     int bad = ferror(f);
     bad |= fclose(f) != 0;
@@ -199,12 +202,19 @@ static void read_member_file(const sweep_ctx *c, int i, member *m, uint64_t *has
         }
         cycle_result r;
         memset(&r, 0, sizeof r);
-        if (m->n_cycles < KB_MAX_CYCLES &&
-            sscanf(line, "cycle %63s %d %d %d %d %lf %lf %lf %lf %lf %lf %lf %lf %lf", r.cycle,
-                   &r.complete, &r.steps, &r.converged, &r.with_patella, &r.peak_pf_N,
-                   &r.medial_share, &r.max_ap_medial_mm, &r.max_ap_lateral_mm,
-                   &r.max_tib_rot_deg, &r.nrmse[0], &r.nrmse[1], &r.nrmse[2], &r.wall_s) == 14)
+        int got = m->n_cycles < KB_MAX_CYCLES
+                      ? sscanf(line, "cycle %63s %d %d %d %d %lf %lf %lf %lf %lf %lf %lf %lf %lf "
+                                     "%lf %lf %lf %lf",
+                               r.cycle, &r.complete, &r.steps, &r.converged, &r.with_patella,
+                               &r.peak_pf_N, &r.medial_share, &r.max_ap_medial_mm,
+                               &r.max_ap_lateral_mm, &r.max_tib_rot_deg, &r.nrmse[0], &r.nrmse[1],
+                               &r.nrmse[2], &r.wall_s, &r.patella_peaks[0], &r.patella_peaks[1],
+                               &r.patella_peaks[2], &r.patella_peaks[3])
+                      : 0;
+        if (got == 14 || got == 18) { /* 14: written before the peaks were recorded */
+            r.have_peaks = got == 18;
             m->cycles[m->n_cycles++] = r;
+        }
     }
     fclose(f);
 }
@@ -269,6 +279,8 @@ static void run_member(const sweep_ctx *c, int i, const kb_implant *shared, memb
             cr->max_tib_rot_deg = sum.max_tibial_rotation_deg;
             memcpy(cr->nrmse, sum.moment_nrmse_pct, sizeof cr->nrmse);
             cr->wall_s = sum.wall_s;
+            memcpy(cr->patella_peaks, sum.patella_peaks_downward, sizeof cr->patella_peaks);
+            cr->have_peaks = 1;
         }
         if (r == KB_ENOCONV && m->status != M_FAILED) {
             m->status = M_NOCONV;
@@ -630,7 +642,10 @@ static int write_summary(sweep_ctx *c, char *path, size_t size, kb_error *err)
             char run[KB_PATH_MAX + 96];
             snprintf(run, sizeof run, "%s/member-%03d/%s", c->dir, i, name);
             double pk[4];
-            patella_peaks(run, pk);
+            if (r->have_peaks) /* computed by the member from the steps it wrote */
+                memcpy(pk, r->patella_peaks, sizeof pk);
+            else
+                patella_peaks(run, pk);
             for (int q = 0; q < 4; q++)
                 csv_number(f, pk[q]);
             csv_number(f, r->with_patella ? r->peak_pf_N : NAN);

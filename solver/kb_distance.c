@@ -241,6 +241,24 @@ static inline int locate(const kb_distance_field *f, const double p[3], const fl
     return 1;
 }
 
+void kb__distance_prefetch(const kb_distance_field *f, const double p[3])
+{
+    const float *q;
+    double ul[3], t[3];
+    if (!locate(f, p, &q, ul, t))
+        return;
+    const int DY = 4 * BN, DZ = 4 * BN * BN;
+    /* the 8 nodes: 4 pairs of 32 bytes, each pair within one or two lines */
+    const float *pairs[4] = {q, q + DY, q + DZ, q + DZ + DY};
+    for (int k = 0; k < 4; k++) {
+        __builtin_prefetch(pairs[k]);
+        __builtin_prefetch(pairs[k] + 7);
+    }
+}
+
+/* Built for AVX2+FMA and for the baseline; the loader picks the one the
+ * CPU runs (the v4d arithmetic is 256-bit wide with AVX2). */
+__attribute__((target_clones("arch=x86-64-v3", "default")))
 int kb__distance_eval_below(const kb_distance_field *f, const double p[3], double cutoff,
                             double *phi, double grad[3], double hess[9])
 {

@@ -120,6 +120,10 @@ int kb__distance_build(kb__sdf_fn fn, const void *ctx, const double lo[3], const
                        kb_error *err);
 void kb__distance_destroy(kb_distance_field **f);
 
+/* Prefetches the field nodes a query at p will read (no effect outside the
+ * stored bricks): issue it for a batch of points, then evaluate them, so
+ * that their cache misses overlap instead of queueing one after another. */
+void kb__distance_prefetch(const kb_distance_field *f, const double p[3]);
 /* kb_distance_eval that computes hess only where phi < cutoff (elsewhere it
  * is zeroed; grad is always computed when asked for): the contact loop needs
  * second derivatives only for penetrating points. Same return value as

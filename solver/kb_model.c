@@ -218,6 +218,7 @@ static double lazy_lower_bound(const double *stored, const double y[3], double *
  * the pressure (0 when not in contact); adds forces; writes the total force
  * on the PE in f_out and a lower bound of its distance (the exact one when it
  * was evaluated) in phi_lb. */
+__attribute__((target_clones("arch=x86-64-v3", "default")))
 static double contact_element(kb_model *m, const kin *k, int pe, const double X[3], double area,
                               double h, double *stored, double *R, double *J, double f_out[3],
                               double *phi_lb)
@@ -634,6 +635,25 @@ static int cluster_skipped(const double *st, const double A[9], const double b[3
     return st[0] - KB__CLUSTER_LIPSCHITZ * moved - KB__CLUSTER_MARGIN_MM > 0.0;
 }
 
+/* Prefetches the distance-field nodes of the cluster's triangles that the
+ * lazy test will not skip (y = A p + b), so that their cache misses overlap:
+ * the field queries are memory-latency bound otherwise. The lazy stores are
+ * kept in cluster order (index q of cl->order), so they stream. */
+static void prefetch_cluster(const kb_model *m, const kb__clusters *cl, size_t c,
+                             const double *centroid, const double *lazy, const double A[9],
+                             const double b[3])
+{
+    const kb_distance_field *f = m->implant->femur_distance;
+    for (size_t q = cl->start[c]; q < cl->start[c + 1]; q++) {
+        size_t e = (size_t)cl->order[q];
+        double y[3], dd;
+        kb__m_mul_v(y, A, centroid + 3 * e);
+        kb__v_add(y, y, b);
+        if (m->debug_exact || lazy_lower_bound(lazy + KB__LAZY_STRIDE * q, y, &dd) <= 0.0)
+            kb__distance_prefetch(f, y);
+    }
+}
+
 static void cluster_store(double *st, double phimin, const double A[9], const double b[3])
 {
     st[0] = phimin;
@@ -681,13 +701,14 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
             m->counters.clusters_skipped++;
             continue;
         }
+        prefetch_cluster(m, cl, c, ins->centroid, m->lazy_insert, A, b);
         double lb_min = INFINITY;
         for (size_t q = cl->start[c]; q < cl->start[c + 1]; q++) {
             size_t e = (size_t)cl->order[q];
             double X[3], lb;
             kb__v_add(X, ins->centroid + 3 * e, k->t);
             double p = contact_element(m, k, BODY_TIBIA, X, ins->area[e], ins->thickness[e],
-                                       m->lazy_insert + KB__LAZY_STRIDE * e, R, J, f, &lb);
+                                       m->lazy_insert + KB__LAZY_STRIDE * q, R, J, f, &lb);
             lb_min = fmin(lb_min, lb);
             if (!collect || p <= 0.0)
                 continue;
@@ -725,13 +746,14 @@ static void add_contacts(kb_model *m, const kin *k, double *R, double *J, int co
             m->counters.clusters_skipped++;
             continue;
         }
+        prefetch_cluster(m, cl, c, pat->centroid, m->lazy_patella, RtQ, b);
         double lb_min = INFINITY;
         for (size_t q = cl->start[c]; q < cl->start[c + 1]; q++) {
             size_t e = (size_t)cl->order[q];
             double X[3], lb;
             patella_point(k, pat->centroid + 3 * e, X);
             double p = contact_element(m, k, BODY_PATELLA, X, pat->area[e], pat->thickness[e],
-                                       m->lazy_patella + KB__LAZY_STRIDE * e, R, J, f, &lb);
+                                       m->lazy_patella + KB__LAZY_STRIDE * q, R, J, f, &lb);
             lb_min = fmin(lb_min, lb);
             if (!collect || p <= 0.0)
                 continue;

@@ -94,7 +94,8 @@ struct kb_model {
 
     /* lazy contact test: per PE triangle phi0, y0[3], g0[3] of its last exact
      * evaluation (phi0 NAN: none) and its Hessian bound K; cand_valid 0 resets them (new cycle) */
-    double *lazy_insert, *lazy_patella; /* KB__LAZY_STRIDE doubles per triangle */
+    double *lazy_insert, *lazy_patella; /* KB__LAZY_STRIDE doubles per triangle, in the
+                                           order of the clusters (kb__clusters.order) */
     kb__clusters cl_insert, cl_patella;
     /* chord (modified Newton) iterations: the Jacobian of the last step that
      * converged with a fresh one, its clamp state; valid 0 = none (new cycle) */

@@ -354,6 +354,8 @@ static int chord(kb_model *m, int *iters, double *res)
         if (kb__model_eval(m, &trial, Rt, NULL, 1) != 0)
             return -1;
         double nt = kb_model_residual_norm(m, Rt);
+        if (getenv("KB_DEBUG_CHORD"))
+            fprintf(stderr, "  chord %d |R| %.3e -> %.3e\n", k, nr, nt);
         if (!(nt <= 0.5 * nr)) {
             if (nt < nr)
                 m->pose = trial;
@@ -690,9 +692,15 @@ static int solve_here(kb_model *m, int *iters, double *res, int ptc)
     /* Tendon clamp: the quadriceps cannot go below the preload; if the
      * tendon target asks for less, hold F^Q at the preload (MODEL.md 5). */
     if (!m->clamped && m->pose.quadriceps_N < m->preload_N) {
+        /* the clamped equilibrium is near the unclamped one: start there,
+         * and from the step's start only if that fails */
         m->clamped = 1;
-        m->pose = start;
-        reason = newton(m, iters, res, ptc);
+        m->pose.quadriceps_N = m->preload_N;
+        reason = newton(m, iters, res, 0);
+        if (reason != KB_STEP_CONVERGED) {
+            m->pose = start;
+            reason = newton(m, iters, res, ptc);
+        }
     } else if (m->clamped) {
         /* Release the clamp when the target is above what the preload gives. */
         double R[KB_NQ];
@@ -749,7 +757,19 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
     kb_pose start = m->pose;
     if (!predict(m, flex0))
         transport_patella(m, &m->pose, flex0, m->flex);
-    int reason = solve_here(m, &st->iterations, &st->residual, 0);
+    /* The first step starts from the neutral pose, far from equilibrium:
+     * continuation first (plain Newton stalls there and wastes its line
+     * searches), plain Newton if that fails. */
+    int first = !m->have_prev && !m->fe;
+    int reason = solve_here(m, &st->iterations, &st->residual, first);
+    if (first && reason == KB_STEP_CONVERGED)
+        reason = solve_here(m, &st->iterations, &st->residual, 0);
+    else if (first) {
+        m->pose = start;
+        if (!predict(m, flex0))
+            transport_patella(m, &m->pose, flex0, m->flex);
+        reason = solve_here(m, &st->iterations, &st->residual, 0);
+    }
 
     /* Step bisection between the last converged and the target values. */
     if (reason != KB_STEP_CONVERGED && m->have_prev) {

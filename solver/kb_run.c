@@ -54,6 +54,29 @@ static void stats_finish(const moment_stats *m, kb_cycle_summary *s)
     }
 }
 
+/* Running patella peaks (largest |.|, signed) over all steps so far, and
+ * the flexion maximum at which they were last committed. */
+typedef struct patella_tracker {
+    double running[4], best[4], max_flexion;
+    int any;
+} patella_tracker;
+
+static void patella_add(patella_tracker *t, kb_cycle_summary *s, const kb_step_state *st)
+{
+    const double v[4] = {st->patella_flexion_deg, st->patella_spin_deg, st->patella_tilt_deg,
+                         st->patella_shift_mm};
+    for (int k = 0; k < 4; k++)
+        if (!t->any || fabs(v[k]) > t->best[k]) {
+            t->best[k] = fabs(v[k]);
+            t->running[k] = v[k];
+        }
+    if (!t->any || st->flexion_deg > t->max_flexion) {
+        t->max_flexion = st->flexion_deg;
+        memcpy(s->patella_peaks_downward, t->running, sizeof t->running);
+    }
+    t->any = 1;
+}
+
 static void summary_add(kb_cycle_summary *s, const kb_step_state *st, double *peak_tf)
 {
     double pf = vnorm(st->F_pf);
@@ -171,6 +194,9 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     if (opt->quiet_progress)
         bar.enabled = 0;
     moment_stats ms = {0};
+    patella_tracker pt = {0};
+    for (int k = 0; k < 4; k++)
+        s->patella_peaks_downward[k] = NAN;
     double peak_tf = 0.0, iters = 0.0;
     for (size_t i = 0; i < cycle.n; i++) {
         kb_step_stats st;
@@ -190,6 +216,8 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         s->converged++;
         iters += st.iterations;
         summary_add(s, &state, &peak_tf);
+        if (s->with_patella)
+            patella_add(&pt, s, &state);
         stats_add(&ms, state.M, state.Mref);
         if (opt->moments_Nm)
             memcpy(opt->moments_Nm + 3 * i, state.M, sizeof state.M);

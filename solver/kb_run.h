@@ -37,6 +37,11 @@ typedef struct kb_cycle_summary {
     kb_model_counters counters;   /* the solver's work (kb_model.h) */
     double mean_iterations;
     int clamped_steps;
+    /* patellar flexion, spin, tilt (deg) and shift (mm) in the downward half
+     * (the converged steps up to the first maximum of flexion): the signed
+     * value of the largest magnitude, the paper's patella-study peaks; NaN
+     * without a patella */
+    double patella_peaks_downward[4];
 } kb_cycle_summary;
 
 /* Options of kb_run_cycle. */
