@@ -55,6 +55,9 @@ int kb__model_fe_create(kb_model *m, kb_error *err)
     KB_CHECK(err, m->fe, KB_EFAIL, "out of memory");
     m->fe->info.active = 1;
     m->fe->want_fields = 1;
+    /* the study's mesh sizes (kb_model_set_fe_mesh may override them) */
+    m->fe->mesh.contact_element_mm = m->study->solver.fe_contact_element_mm;
+    m->fe->mesh.coarse_element_mm = m->study->solver.fe_coarse_element_mm;
     return KB_OK;
 }
 

@@ -141,6 +141,9 @@ typedef struct kb_solver_settings {
     double force_tolerance_N;        /* residual norm for convergence, default 0.1 */
     double friction_slip_mm;         /* regularisation of Coulomb friction, default 0.1 */
     int max_bisections;              /* step bisection depth, default 6 */
+    /* deformable mode: FE mesh of the insert */
+    double fe_contact_element_mm;    /* in-plane element size in the contact zones, default 1.0 */
+    double fe_coarse_element_mm;     /* largest in-plane element size elsewhere, default 3.0 */
 } kb_solver_settings;
 
 typedef struct kb_outputs {

@@ -73,6 +73,8 @@ void kb_study_defaults(kb_study *s)
     v->force_tolerance_N = 0.1;
     v->friction_slip_mm = 0.01;
     v->max_bisections = 6;
+    v->fe_contact_element_mm = 1.0;
+    v->fe_coarse_element_mm = 3.0;
 
     kb_outputs *o = &s->outputs;
     o->render = 1;

@@ -160,6 +160,10 @@ const kb__field kb__study_fields[] = {
         "slip at which friction is fully developed, mm"),
     NUM("solver.max_bisections", KB__INT, solver.max_bisections, KB__INCL, 0, KB__INCL, 20,
         "step bisection depth"),
+    NUM("solver.fe_contact_element_mm", KB__DOUBLE, solver.fe_contact_element_mm, KB__INCL, 0.25,
+        KB__INCL, 5, "deformable mode: FE element size in the insert's contact zones, mm"),
+    NUM("solver.fe_coarse_element_mm", KB__DOUBLE, solver.fe_coarse_element_mm, KB__INCL, 0.25,
+        KB__INCL, 10, "deformable mode: largest FE element size elsewhere, mm"),
 
     STR("outputs.dir", outputs.dir, NULL, 0,
         "output directory; \"\" = out/<name>; relative to the working directory"),
@@ -332,6 +336,8 @@ static const cyaml_schema_field_t solver_fields[] = {
     DBL("force_tolerance_N", kb_solver_settings, force_tolerance_N),
     DBL("friction_slip_mm", kb_solver_settings, friction_slip_mm),
     CYAML_FIELD_INT("max_bisections", OPT, kb_solver_settings, max_bisections),
+    DBL("fe_contact_element_mm", kb_solver_settings, fe_contact_element_mm),
+    DBL("fe_coarse_element_mm", kb_solver_settings, fe_coarse_element_mm),
     CYAML_FIELD_END};
 
 static const cyaml_schema_field_t outputs_fields[] = {
