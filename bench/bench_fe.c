@@ -44,24 +44,6 @@
 #include "kb_util.h"
 #include "kb_vec.h"
 
-typedef struct sphere {
-    double R;
-} sphere;
-
-static int sphere_distance(void *ctx, const double x[3], double *phi, double g[3], double H[9])
-{
-    const sphere *s = ctx;
-    double r = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
-    *phi = r - s->R;
-    for (int i = 0; i < 3; i++)
-        g[i] = x[i] / r;
-    if (H)
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++)
-                H[3 * i + j] = ((i == j) - g[i] * g[j]) / r;
-    return 1;
-}
-
 /* Hertz: quarter block [0, L]^2 x [-L, 0]; refinement level k scales every
  * element size by 1/k (fine zone [0, 1.3] mm at 0.65/k, growth 2.56^(1/k),
  * largest 80/k mm); sphere pressed 0.05 mm (a = 1 mm). */
@@ -74,47 +56,15 @@ static int hertz(void)
     double levels[] = {1.0, 1.5, 2.0, 3.0, 4.0};
     for (int k = 0; k < 5; k++) {
         kb_error err = {0};
-        double L = 120, h = 0.65 / levels[k], g = pow(2.56, 1.0 / levels[k]), hc = 80.0 / levels[k];
-        kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, hc, g}, {0, L, 0, 1.3, h, hc, g}, {-L, 0, -1.3, 0, h, hc, g}};
-        kb_fe_mesh m;
-        if (kb_fe_mesh_block(ax, &m, &err) != KB_OK)
-            return 1;
-        for (size_t v = 0; v < m.n_nodes; v++) {
-            if (m.nodes[3 * v] == 0)
-                m.fixed[3 * v] = 1;
-            if (m.nodes[3 * v + 1] == 0)
-                m.fixed[3 * v + 1] = 1;
-        }
-        kb_fe_material mat = {600.0, 0.45, 0.0, 0.0};
-        kb_fe_options o;
-        kb_fe_options_default(&o);
-        o.friction = 0.0;
-        kb_fe *fe = NULL;
-        double t0 = kb_now();
-        if (kb_fe_create(&m, &mat, &o, &fe, &err) != KB_OK) {
+        kb_fe_hertz h;
+        if (kb_fe_hertz_run(levels[k], &h, &err) != KB_OK) {
             fprintf(stderr, "bench_fe: %s\n", err.message);
-            kb_fe_mesh_free(&m);
             return 1;
         }
-        double tc = kb_now() - t0;
-        double R = 20.0, delta = 0.05;
-        sphere sp = {R};
-        kb_fe_indenter ind = {sphere_distance, &sp, 1, {1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, R - delta}};
-        kb_fe_result res;
-        t0 = kb_now();
-        kb_fe_solve(fe, &ind, &res, &err);
-        double ts = kb_now() - t0;
-        kb_fe_stats st;
-        kb_fe_get_stats(fe, &st);
-        double Es = 600.0 / (1 - 0.45 * 0.45), FH = 4.0 / 3.0 * Es * sqrt(R) * pow(delta, 1.5);
-        double F = -4.0 * res.force_N[2];
-        double p0 = pow(6.0 * F * Es * Es / (M_PI * M_PI * M_PI * R * R), 1.0 / 3.0);
-        double kH = 2.0 * Es * sqrt(R * delta), kF = 4.0 * res.dwrench[2 * 6 + 2];
-        printf("%6.1f %8.3f %10ld %10.3f %12.3f %+9.2f %10.3f %+9.2f %+12.2f %9.2f %8.3f\n", levels[k], h,
-               st.unknowns, F, FH, 100 * (F / FH - 1), res.peak_pressure_MPa,
-               100 * (res.peak_pressure_MPa / p0 - 1), 100 * (kF / kH - 1), tc, ts);
-        kb_fe_destroy(&fe);
-        kb_fe_mesh_free(&m);
+        printf("%6.1f %8.3f %10ld %10.3f %12.3f %+9.2f %10.3f %+9.2f %+12.2f %9.2f %8.3f\n", levels[k],
+               h.element_mm, h.unknowns, h.force_N, h.hertz_force_N, 100 * h.force_error,
+               h.peak_pressure_MPa, 100 * h.pressure_error, 100 * h.stiffness_error, h.setup_s,
+               h.solve_s);
     }
     printf("(p err: peak nodal pressure against the Hertz p0 of the computed force; dF/dd: the "
            "solver's wrench derivative against Hertz 2 E* a; the 120 mm block stiffens the "

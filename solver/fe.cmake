@@ -14,6 +14,7 @@ find_library(KB_BLAS_LIBRARY NAMES openblas blas REQUIRED)
 
 add_library(kb_fe STATIC
   kb_fe.c
+  kb_fe_hertz.c
   kb_fe_mesh.c
   kb_fe_element.c
   kb_fe_contact.c

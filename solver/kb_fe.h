@@ -434,4 +434,22 @@ void kb_fe_get_stats(const kb_fe *fe, kb_fe_stats *out);
 /* Releases a solver; accepts NULL and *p == NULL, sets *p to NULL. */
 void kb_fe_destroy(kb_fe **p);
 
+/* --------------------------------------------------------- verification */
+
+/* The Hertz problem: a rigid sphere (R 20 mm) pressed 0.05 mm (contact radius
+ * 1 mm) into a quarter of a 120 mm elastic block (E 600 MPa, nu 0.45, the two
+ * symmetry planes held, frictionless), the graded mesh refined uniformly by
+ * the factor `refinement` (fine zone at 0.65/refinement mm). Errors are
+ * relative: the force against Hertz, the peak pressure against the Hertz p0
+ * of the computed force, dF/d(delta) against 2 E* a. */
+typedef struct kb_fe_hertz {
+    double element_mm;             /* element size in the fine zone */
+    long unknowns;
+    double force_N, hertz_force_N, force_error;
+    double peak_pressure_MPa, hertz_p0_MPa, pressure_error;
+    double stiffness_error;
+    double setup_s, solve_s;
+} kb_fe_hertz;
+int kb_fe_hertz_run(double refinement, kb_fe_hertz *out, kb_error *err);
+
 #endif

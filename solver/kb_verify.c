@@ -449,76 +449,18 @@ void kb_verify_print(const kb_verify_report *r, FILE *out)
 
 /* ---- deformable insert: Hertz contact of a rigid sphere on an elastic block ---- */
 
-static int fe_sphere_distance(void *ctx, const double x[3], double *phi, double g[3], double H[9])
-{
-    const double R = *(const double *)ctx;
-    double r = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
-    *phi = r - R;
-    for (int i = 0; i < 3; i++)
-        g[i] = x[i] / r;
-    if (H)
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++)
-                H[3 * i + j] = ((i == j) - g[i] * g[j]) / r;
-    return 1;
-}
-
-/* The FE insert's solver on a quarter of a 120 mm block (E 600 MPa, nu 0.45,
- * symmetry planes held, frictionless) under a rigid sphere R = 20 mm pressed
- * 0.05 mm (contact radius 1 mm), the mesh refined by the factor k (fine zone
- * at 0.65/k mm, graded outwards): force and peak pressure against Hertz. */
-static int fe_hertz(double k, double *F_err, double *p_err, long *unknowns, kb_error *err)
-{
-    double L = 120, h = 0.65 / k, g = pow(2.56, 1.0 / k), hc = 80.0 / k;
-    kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, hc, g}, {0, L, 0, 1.3, h, hc, g}, {-L, 0, -1.3, 0, h, hc, g}};
-    kb_fe_mesh mesh;
-    KB_CALL(kb_fe_mesh_block(ax, &mesh, err));
-    for (size_t v = 0; v < mesh.n_nodes; v++) {
-        if (mesh.nodes[3 * v] == 0)
-            mesh.fixed[3 * v] = 1;
-        if (mesh.nodes[3 * v + 1] == 0)
-            mesh.fixed[3 * v + 1] = 1;
-    }
-    kb_fe_material mat = {600.0, 0.45, 0.0, 0.0};
-    kb_fe_options o;
-    kb_fe_options_default(&o);
-    o.friction = 0.0;
-    kb_fe *fe = NULL;
-    int rc = kb_fe_create(&mesh, &mat, &o, &fe, err);
-    kb_fe_mesh_free(&mesh);
-    KB_CALL(rc);
-    kb_fe_stats st;
-    kb_fe_get_stats(fe, &st);
-    *unknowns = st.unknowns;
-    double R = 20.0, delta = 0.05;
-    kb_fe_indenter ind;
-    memset(&ind, 0, sizeof ind);
-    ind.distance = fe_sphere_distance;
-    ind.ctx = &R;
-    ind.has_hessian = 1;
-    ind.rotation[0] = ind.rotation[4] = ind.rotation[8] = 1.0;
-    ind.translation[2] = R - delta;
-    kb_fe_result res;
-    rc = kb_fe_solve(fe, &ind, &res, err);
-    kb_fe_destroy(&fe);
-    KB_CALL(rc);
-    KB_CHECK(err, res.reason == KB_FE_CONVERGED, KB_EFAIL, "FE Hertz check: the solve did not converge");
-    double Es = 600.0 / (1 - 0.45 * 0.45);
-    double FH = 4.0 / 3.0 * Es * sqrt(R) * pow(delta, 1.5);
-    double F = -4.0 * res.force_N[2];
-    double p0 = pow(6.0 * F * Es * Es / (M_PI * M_PI * M_PI * R * R), 1.0 / 3.0);
-    *F_err = F / FH - 1.0;
-    *p_err = res.peak_pressure_MPa / p0 - 1.0;
-    return KB_OK;
-}
-
 static int check_fe_hertz(kb_verify_report *rep, kb_error *err)
 {
     double Fe[2], Pe[2];
     long n[2];
     const double level[2] = {1.5, 3.0};
-    for (int k = 0; k < 2; k++)
-        KB_CALL(fe_hertz(level[k], &Fe[k], &Pe[k], &n[k], err));
+    for (int k = 0; k < 2; k++) {
+        kb_fe_hertz h;
+        KB_CALL(kb_fe_hertz_run(level[k], &h, err));
+        Fe[k] = h.force_error;
+        Pe[k] = h.pressure_error;
+        n[k] = h.unknowns;
+    }
     int conv_F = fabs(Fe[1]) < fabs(Fe[0]), conv_p = fabs(Pe[1]) < fabs(Pe[0]);
     add_check(rep, "FE insert, Hertz sphere: force", 1, fabs(Fe[1]) <= 0.05 && conv_F,
               "<= 5 %, falls", "%+.2f %% (%ld unknowns) -> %+.2f %% (%ld unknowns), R 20 mm on E 600 MPa, nu 0.45",

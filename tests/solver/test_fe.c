@@ -359,44 +359,15 @@ static void test_patch(void **state)
 static void hertz(double k, double *F_err, double *p_err, long *unknowns)
 {
     kb_error err = {0};
-    double L = 120, h = 0.65 / k, g = pow(2.56, 1.0 / k), hc = 80.0 / k;
-    kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, hc, g}, {0, L, 0, 1.3, h, hc, g}, {-L, 0, -1.3, 0, h, hc, g}};
-    kb_fe_mesh m;
-    KB_ASSERT_OK(kb_fe_mesh_block(ax, &m, &err), &err);
-    for (size_t v = 0; v < m.n_nodes; v++) {
-        if (m.nodes[3 * v] == 0)
-            m.fixed[3 * v] = 1;
-        if (m.nodes[3 * v + 1] == 0)
-            m.fixed[3 * v + 1] = 1;
-    }
-    kb_fe_material mat = {600.0, 0.45, 0.0, 0.0};
-    kb_fe_options o;
-    kb_fe_options_default(&o);
-    o.friction = 0.0;
-    kb_fe *fe = NULL;
-    KB_ASSERT_OK(kb_fe_create(&m, &mat, &o, &fe, &err), &err);
-    kb_fe_stats st;
-    kb_fe_get_stats(fe, &st);
-    *unknowns = st.unknowns;
-    double R = 20.0, delta = 0.05;
-    sphere sp = {R};
-    kb_fe_indenter ind;
-    pose(&ind, sphere_distance, &sp, 0, 0, R - delta);
-    kb_fe_result res;
-    KB_ASSERT_OK(kb_fe_solve(fe, &ind, &res, &err), &err);
-    assert_int_equal(res.reason, KB_FE_CONVERGED);
-    double Es = 600.0 / (1 - 0.45 * 0.45);
-    double FH = 4.0 / 3.0 * Es * sqrt(R) * pow(delta, 1.5);
-    double F = -4.0 * res.force_N[2];
-    double p0 = pow(6.0 * F * Es * Es / (M_PI * M_PI * M_PI * R * R), 1.0 / 3.0);
-    *F_err = F / FH - 1.0;
-    *p_err = res.peak_pressure_MPa / p0 - 1.0;
+    kb_fe_hertz h;
+    KB_ASSERT_OK(kb_fe_hertz_run(k, &h, &err), &err);
+    *unknowns = h.unknowns;
+    *F_err = h.force_error;
+    *p_err = h.pressure_error;
     print_message("Hertz: level %.1f (h = %.3f mm = %.2f a), %ld unknowns: F %.3f N (Hertz %.3f, "
                   "%+.2f %%), peak pressure %.3f MPa (Hertz p0 for this F %.3f, %+.2f %%)\n",
-                  k, h, h / 1.0, st.unknowns, F, FH, 100 * *F_err, res.peak_pressure_MPa, p0,
-                  100 * *p_err);
-    kb_fe_destroy(&fe);
-    kb_fe_mesh_free(&m);
+                  k, h.element_mm, h.element_mm / 1.0, h.unknowns, h.force_N, h.hertz_force_N,
+                  100 * *F_err, h.peak_pressure_MPa, h.hertz_p0_MPa, 100 * *p_err);
 }
 
 static void test_hertz(void **state)
