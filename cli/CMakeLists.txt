@@ -17,6 +17,7 @@ target_link_libraries(kneebench PRIVATE
   # --- stage libraries (one line each) ---
   kb_geometry
   kb_model
+  kb_verify
   kb_loads
   kb_study
   kb_render

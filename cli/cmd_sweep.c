@@ -1,6 +1,6 @@
 /* cmd_sweep.c - `kneebench sweep STUDY`: a parameter study.
  *
- * The members of the study file's `sweep:` section (solver/kb_sweep.h) are
+ * The members of the study file's `sweep:` section (job/kb_sweep.h) are
  * solved in forked processes, --jobs at a time, each into
  * DIR/member-NNN/<cycle>/ (the usual run directories, kb_run_cycle with
  * write_state = 1). Processes, not threads: the serial HDF5 library is not

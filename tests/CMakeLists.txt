@@ -21,21 +21,23 @@ endfunction()
 kb_add_test(test_core SOURCES core/test_core.c)
 
 # --- study ---
-kb_add_test(test_study SOURCES solver/test_study.c LIBS kb_study)
+kb_add_test(test_study SOURCES solver/study/test_study.c LIBS kb_study)
 
 # --- loads ---
 pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)
-kb_add_test(test_loads SOURCES solver/test_loads.c LIBS kb_loads PkgConfig::XLSXWRITER)
+kb_add_test(test_loads SOURCES solver/loads/test_loads.c LIBS kb_loads PkgConfig::XLSXWRITER)
 
 # --- geometry ---
-kb_add_test(test_geometry SOURCES solver/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
+kb_add_test(test_geometry SOURCES solver/geometry/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
 
 # --- model ---
-kb_add_test(test_model SOURCES solver/test_model.c LIBS kb_model TIMEOUT 300)
+kb_add_test(test_model SOURCES solver/model/test_model.c LIBS kb_model TIMEOUT 300)
 
-# --- fe (tests/solver/fe.cmake, owned by the deformable insert) ---
-include(${CMAKE_CURRENT_SOURCE_DIR}/solver/fe.cmake OPTIONAL)
-include(${CMAKE_CURRENT_SOURCE_DIR}/solver/sweep.cmake OPTIONAL)
+# --- fe (tests/solver/fe/tests.cmake) ---
+include(${CMAKE_CURRENT_SOURCE_DIR}/solver/fe/tests.cmake)
+
+# --- job: parameter studies (tests/job/tests.cmake) ---
+include(${CMAKE_CURRENT_SOURCE_DIR}/job/tests.cmake)
 
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)

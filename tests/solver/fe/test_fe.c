@@ -1,4 +1,4 @@
-/* test_fe.c - the deformable insert (solver/kb_fe.h): material and element
+/* test_fe.c - the deformable insert (solver/fe/kb_fe.h): material and element
  * tangents against finite differences (elastic and plastic), patch tests
  * through the whole solver (elastic and on the bilinear plastic branch),
  * Hertz contact of a rigid sphere with refinement, the wrench derivative

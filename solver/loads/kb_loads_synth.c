@@ -163,7 +163,7 @@ int kb_load_cycle_synth(kb_cycle_kind kind, size_t n_samples, kb_load_cycle *out
     snprintf(out->name, sizeof out->name, "%s", kb_cycle_name(kind));
     snprintf(out->source, sizeof out->source, "built-in synthetic");
     snprintf(out->provenance, sizeof out->provenance,
-             "%s; kneebench synthetic recipe 1 (solver/kb_loads_synth.c, docs/loads.md), shaped "
+             "%s; kneebench synthetic recipe 1 (solver/loads/kb_loads_synth.c, docs/loads.md), shaped "
              "after Bergmann 2014 and Kutzner 2010 published peaks; shear 3-8 %% of the axial "
              "force; My from a medial/lateral split with a 22 mm half condylar distance",
              r->description);

@@ -1,6 +1,5 @@
-# solver/fe.cmake - the deformable insert (issue 7): kb_fe. Included from
-# solver/CMakeLists.txt. SuiteSparse 5.12 ships no pkg-config or CMake files
-# (../shared/ENVIRONMENT.md), so its headers and libraries are found by name.
+# solver/fe: the deformable (finite-element) insert, kb_fe. SuiteSparse 5.12 ships no pkg-config or CMake files
+# so its headers and libraries are found by name.
 # BLAS/LAPACK: the Debian alternatives (libblas.so/liblapack.so) point at
 # OpenBLAS when libopenblas0-pthread is installed.
 find_path(KB_SUITESPARSE_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
@@ -29,10 +28,4 @@ target_link_libraries(kb_fe PUBLIC kb_geometry kb_core
   ${KB_LAPACK_LIBRARY} ${KB_BLAS_LIBRARY} ${KB_LIBM})
 if(KB_METIS_LIBRARY)
   target_link_libraries(kb_fe PUBLIC ${KB_METIS_LIBRARY})
-endif()
-
-# The knee model's deformable mode (solver/kb_model_fe.c, in kb_model) uses
-# kb_fe; kb_model is defined before this file is included.
-if(TARGET kb_model)
-  target_link_libraries(kb_model PUBLIC kb_fe)
 endif()

@@ -1,5 +1,5 @@
 /* test_model_fe.c - the knee model's deformable mode (solver.mode:
- * deformable, solver/kb_model_fe.c): the FE insert's contact wrench coupled
+ * deformable, solver/model/kb_model_fe.c): the FE insert's contact wrench coupled
  * into the 12-unknown Newton.
  *  (a) the coupled analytic Jacobian (FE wrench derivative chain-ruled to
  *      the tibia translations and the femur rotations) against central

@@ -1,4 +1,4 @@
-/* test_sweep.c - the sweep section (solver/kb_sweep.h): parsing, grid and
+/* test_sweep.c - the sweep section (job/kb_sweep.h): parsing, grid and
  * Latin-hypercube members, key-path application and its errors with
  * file:line, the resolved-study hash, the study loader ignoring `sweep:`,
  * and implant sharing (landmarks of a view equal a fresh implant's). */

@@ -491,7 +491,7 @@ static int check_value(checker *c, const char *path, int key_line)
 }
 
 /* Skips the node whose start event comes next (the `sweep:` section, which
- * solver/kb_sweep.c reads). */
+ * job/kb_sweep.c reads). */
 static int skip_node(checker *c)
 {
     int depth = 0;
