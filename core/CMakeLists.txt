@@ -1,4 +1,5 @@
 add_library(kb_core STATIC
+  kb_csv.c
   kb_error.c
   kb_log.c
   kb_util.c

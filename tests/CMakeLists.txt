@@ -19,6 +19,7 @@ endfunction()
 
 # --- core ---
 kb_add_test(test_core SOURCES core/test_core.c)
+kb_add_test(test_csv SOURCES core/test_csv.c)
 
 # --- study ---
 kb_add_test(test_study SOURCES solver/study/test_study.c LIBS kb_study)

@@ -14,6 +14,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "kb_csv.h"
 #include "kb_loads_internal.h"
 #include "kb_util.h"
 
@@ -29,27 +30,7 @@ void kb__lower(const char *s, char *buf, size_t size)
 
 int kb__parse_number(const char *token, int decimal_comma, double *value)
 {
-    char buf[128];
-    while (*token == ' ' || *token == '\t')
-        token++;
-    size_t n = strlen(token);
-    while (n > 0 && (token[n - 1] == ' ' || token[n - 1] == '\t' || token[n - 1] == '\r'))
-        n--;
-    if (n == 0 || n >= sizeof buf)
-        return 0;
-    memcpy(buf, token, n);
-    buf[n] = '\0';
-    if (decimal_comma)
-        for (char *p = buf; *p; p++)
-            if (*p == ',')
-                *p = '.';
-    char *end = NULL;
-    errno = 0;
-    double v = strtod(buf, &end);
-    if (end == buf || *end != '\0' || !isfinite(v))
-        return 0;
-    *value = v;
-    return 1;
+    return kb_csv_parse_double(token, decimal_comma, value);
 }
 
 const char *kb__side_from_file_name(const char *path)
@@ -147,6 +128,15 @@ static int validate_raw(const kb__load_raw *raw, kb_error *err)
                  kb__load_raw_where(raw, raw->line[i], where, sizeof where), raw->time_col,
                  raw->time[i], raw->time[i - 1]);
     for (size_t i = 0; i < raw->n; i++) {
+        const double *F = raw->force + 3 * i, *M = raw->moment + 3 * i;
+        double largest = fabs(raw->time[i]);
+        for (int k = 0; k < 3; k++)
+            largest = fmax(largest, fmax(fabs(F[k]), fabs(M[k])));
+        KB_CHECK(err, largest <= KB__SAMPLE_ABS_MAX, KB_EINPUT,
+                 "%s: a time, force or moment value of magnitude %g: expected at most %g in the "
+                 "file's units (is the file damaged?)",
+                 kb__load_raw_where(raw, raw->line[i], where, sizeof where), largest,
+                 KB__SAMPLE_ABS_MAX);
         double f = raw->flexion_deg[i];
         KB_CHECK(err, f >= KB__FLEXION_MIN_DEG && f <= KB__FLEXION_MAX_DEG, KB_EINPUT,
                  "%s: %s: flexion %g deg is implausible: expected %g..%g deg (is the column in radians?)",

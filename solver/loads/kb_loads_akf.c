@@ -80,8 +80,10 @@ static void cp1252_to_utf8(const char *in, char *out, size_t size)
     out[n] = '\0';
 }
 
-/* "BodyWeight [N]: 981,0" -> 981.0 */
-static int parse_body_weight(const char *line, double *bw)
+/* "BodyWeight [N]: 981,0" -> 981.0. Returns 1 for a usable body weight, 0
+ * when line states none, -1 when it states one that is not a number of
+ * newtons in KB__BODY_WEIGHT_MIN_N..MAX_N (tok then holds it). */
+static int parse_body_weight(const char *line, double *bw, char *tok, size_t tok_size)
 {
     char lower[256];
     kb__lower(line, lower, sizeof lower);
@@ -90,16 +92,18 @@ static int parse_body_weight(const char *line, double *bw)
     const char *colon = strchr(line, ':');
     if (!colon)
         return 0;
-    char tok[64];
     const char *p = colon + 1;
     while (*p == ' ' || *p == '\t')
         p++;
     size_t n = 0;
-    while (p[n] && p[n] != ' ' && p[n] != '\t' && p[n] != '\r' && n + 1 < sizeof tok)
+    while (p[n] && p[n] != ' ' && p[n] != '\t' && p[n] != '\r' && n + 1 < tok_size)
         n++;
     memcpy(tok, p, n);
     tok[n] = '\0';
-    return kb__parse_number(tok, 1, bw) && *bw > 0;
+    if (kb__parse_number(tok, 1, bw) && *bw >= KB__BODY_WEIGHT_MIN_N &&
+        *bw <= KB__BODY_WEIGHT_MAX_N)
+        return 1;
+    return -1;
 }
 
 int kb__load_read_akf(const char *path, const kb_load_options *opt, kb__load_raw *raw, kb_error *err)
@@ -133,9 +137,18 @@ int kb__load_read_akf(const char *path, const kb_load_options *opt, kb__load_raw
             line[--l] = '\0';
         if (state == 0) {
             double bw;
+            char tok[64];
             if (!first_line[0] && line[0])
                 cp1252_to_utf8(line, first_line, sizeof first_line);
-            if (parse_body_weight(line, &bw)) {
+            int stated = parse_body_weight(line, &bw, tok, sizeof tok);
+            if (stated < 0) {
+                rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                                  "%s: body weight '%s': expected a number of newtons in %g..%g",
+                                  kb__load_raw_where(raw, lineno, where, sizeof where), tok,
+                                  KB__BODY_WEIGHT_MIN_N, KB__BODY_WEIGHT_MAX_N);
+                break;
+            }
+            if (stated > 0) {
                 raw->source_body_weight_N = bw;
                 continue;
             }

@@ -4,8 +4,11 @@
  * Columns are found by name, "<quantity>_<unit>": time_s (or time_ms,
  * cycle_pct), flexion_deg (or flexion_rad), Fx_N Fy_N Fz_N (or _kN, _pctBW),
  * Mx_Nm My_Nm Mz_Nm (or _Nmm, _pctBWm). Other columns (a resultant F_N, a
- * marker) are ignored. The delimiter is taken from the header row: ',' or,
- * when there is none, ';' or TAB, which also allow a decimal comma. */
+ * marker) are ignored. Records follow the one CSV rule of kneebench
+ * (kb_csv.h: RFC 4180 quoting, '#' comment lines, a UTF-8 BOM skipped). The
+ * delimiter is taken from the header row: ',' or, when there is none, ';' or
+ * TAB, which also allow a decimal comma. Every data row has as many fields
+ * as the header. */
 #define _XOPEN_SOURCE 700
 #include <ctype.h>
 #include <math.h>
@@ -14,6 +17,7 @@
 #include <string.h>
 #include <strings.h>
 
+#include "kb_csv.h"
 #include "kb_loads_internal.h"
 #include "kb_util.h"
 
@@ -39,35 +43,6 @@ typedef struct layout {
     int n_fields;
     char names[512]; /* all header names, for messages */
 } layout;
-
-/* Splits line (modified in place) at delim into at most MAX_FIELDS fields. */
-static int split_fields(char *line, char delim, char **fields)
-{
-    int n = 0;
-    char *p = line;
-    for (;;) {
-        if (n == MAX_FIELDS)
-            return n;
-        fields[n++] = p;
-        char *d = strchr(p, delim);
-        if (!d)
-            break;
-        *d = '\0';
-        p = d + 1;
-    }
-    return n;
-}
-
-static void trim(char **s)
-{
-    char *p = *s;
-    while (*p == ' ' || *p == '\t' || *p == '"')
-        p++;
-    size_t n = strlen(p);
-    while (n > 0 && (p[n - 1] == ' ' || p[n - 1] == '\t' || p[n - 1] == '\r' || p[n - 1] == '"'))
-        p[--n] = '\0';
-    *s = p;
-}
 
 static int unit_is(const char *unit, const char *a)
 {
@@ -147,18 +122,22 @@ static int classify(const kb__load_raw *raw, long line, int index, const char *n
     return KB_OK;
 }
 
-static int parse_header(const kb__load_raw *raw, long line, char *text, layout *lay, kb_error *err)
+static int parse_header(const kb__load_raw *raw, const kb_csv_reader *r, layout *lay,
+                        kb_error *err)
 {
+    char where[KB_PATH_MAX + 64];
+    long line = kb_csv_line(r);
     for (int k = 0; k < Q_COUNT; k++)
         lay->q[k].index = -1;
-    lay->delimiter = strchr(text, ',') ? ',' : strchr(text, ';') ? ';' : strchr(text, '\t') ? '\t' : ',';
+    lay->delimiter = kb_csv_delimiter(r);
     lay->decimal_comma = lay->delimiter != ',';
-    char *fields[MAX_FIELDS];
-    lay->n_fields = split_fields(text, lay->delimiter, fields);
+    lay->n_fields = kb_csv_n_fields(r);
+    KB_CHECK(err, lay->n_fields <= MAX_FIELDS, KB_EINPUT,
+             "%s: header row: %d columns; at most %d are read",
+             kb__load_raw_where(raw, line, where, sizeof where), lay->n_fields, MAX_FIELDS);
     lay->names[0] = '\0';
     for (int i = 0; i < lay->n_fields; i++) {
-        char *name = fields[i];
-        trim(&name);
+        const char *name = kb_csv_field(r, i);
         size_t len = strlen(lay->names);
         snprintf(lay->names + len, sizeof lay->names - len, "%s%s", i ? ", " : "", name);
         KB_CALL(classify(raw, line, i, name, lay, err));
@@ -177,20 +156,16 @@ static int require(const kb__load_raw *raw, long line, const layout *lay, int ok
     return KB_OK;
 }
 
-/* Reads one value of column c from the fields of a data line. */
-static int field_value(const kb__load_raw *raw, long line, const layout *lay, const column *c,
-                       char **fields, int n_fields, double *value, kb_error *err)
+/* Reads one value of column c from the current data record. */
+static int field_value(const kb__load_raw *raw, const kb_csv_reader *r, const layout *lay,
+                       const column *c, double *value, kb_error *err)
 {
     char where[KB_PATH_MAX + 64];
-    kb__load_raw_where(raw, line, where, sizeof where);
-    KB_CHECK(err, c->index < n_fields, KB_EINPUT,
-             "%s: column %d '%s': missing value (the line has %d fields, the header %d)", where,
-             c->index + 1, c->name, n_fields, lay->n_fields);
-    char *tok = fields[c->index];
-    trim(&tok);
+    kb__load_raw_where(raw, kb_csv_line(r), where, sizeof where);
+    const char *tok = kb_csv_field(r, c->index);
     KB_CHECK(err, kb__parse_number(tok, lay->decimal_comma, value), KB_EINPUT,
-             "%s: column %d '%s': value '%s' is not a finite number", where, c->index + 1, c->name,
-             tok);
+             "%s: column %d '%s': value '%s' is not a finite number", where, c->index + 1,
+             c->name, tok);
     *value *= c->scale;
     return KB_OK;
 }
@@ -252,32 +227,42 @@ static int check_header(kb__load_raw *raw, long line, const layout *lay, int for
     return KB_OK;
 }
 
-/* Records "# key: value" comment lines in raw. */
-static void parse_comment(kb__load_raw *raw, const char *line, char *other, size_t other_size)
+/* Records a "# key: value" comment line (text after the '#') in raw; a
+ * body weight or side that is stated but unusable is an error. */
+static int parse_comment(kb__load_raw *raw, long line, const char *p, char *other,
+                         size_t other_size, kb_error *err)
 {
-    const char *p = line + 1;
-    while (*p == ' ' || *p == '#')
-        p++;
+    char where[KB_PATH_MAX + 64];
+    kb__load_raw_where(raw, line, where, sizeof where);
     if (strstr(p, "SYNTHETIC"))
         raw->synthetic = 1;
     char lower[256];
     kb__lower(p, lower, sizeof lower);
     const char *colon = strchr(p, ':');
     const char *value = colon ? colon + 1 : "";
-    while (*value == ' ')
+    while (*value == ' ' || *value == '\t')
         value++;
-    if (!strncmp(lower, "body_weight", 11) || !strncmp(lower, "bodyweight", 10) ||
-        !strncmp(lower, "body weight", 11)) {
-        double bw;
-        if (colon && kb__parse_number(value, 1, &bw) && bw > 0)
-            raw->source_body_weight_N = bw;
-    } else if (!strncmp(lower, "side:", 5)) {
+    /* the key before ':' without blanks, '_' and brackets: "body_weight_N",
+     * "Body weight [N]" and "bodyweight" all give "bodyweightn"/"bodyweight" */
+    char key[64] = "";
+    size_t nk = 0;
+    for (const char *q = lower; colon && *q && q < lower + (colon - p) && nk + 1 < sizeof key; q++)
+        if (!strchr(" \t_[]()", *q))
+            key[nk++] = *q;
+    key[nk] = '\0';
+    if (!strcmp(key, "bodyweight") || !strcmp(key, "bodyweightn")) {
+        double bw = 0;
+        KB_CHECK(err, kb__parse_number(value, 1, &bw) && bw >= KB__BODY_WEIGHT_MIN_N &&
+                          bw <= KB__BODY_WEIGHT_MAX_N,
+                 KB_EINPUT, "%s: body weight '%s': expected a number of newtons in %g..%g", where,
+                 value, KB__BODY_WEIGHT_MIN_N, KB__BODY_WEIGHT_MAX_N);
+        raw->source_body_weight_N = bw;
+    } else if (!strcmp(key, "side")) {
         char v[16];
         kb__lower(value, v, sizeof v);
-        if (!strncmp(v, "left", 4))
-            strcpy(raw->side, "left");
-        else if (!strncmp(v, "right", 5))
-            strcpy(raw->side, "right");
+        KB_CHECK(err, !strcmp(v, "left") || !strcmp(v, "right"), KB_EINPUT,
+                 "%s: side '%s': expected 'left' or 'right'", where, value);
+        strcpy(raw->side, v);
     } else if (!strncmp(lower, "cycle:", 6)) {
         snprintf(raw->name, sizeof raw->name, "%s", value);
     } else if (!strncmp(lower, "provenance:", 11)) {
@@ -287,91 +272,85 @@ static void parse_comment(kb__load_raw *raw, const char *line, char *other, size
         size_t n = strlen(other);
         snprintf(other + n, other_size - n, "%s%s", n ? "; " : "", p);
     }
+    return KB_OK;
 }
 
-/* Parses the CSV text into raw. With forces = 0 only time and flexion are
+/* Reads the CSV records into raw. With forces = 0 only time and flexion are
  * required (the flexion file of an AKF). */
-static int parse_csv(char *text, kb__load_raw *raw, int forces, kb_error *err)
+static int parse_csv(kb_csv_reader *r, kb__load_raw *raw, int forces, kb_error *err)
 {
     layout lay;
-    int have_header = 0;
-    long lineno = 0;
+    int have_header = 0, kind;
     char other[1024] = "";
-    char *save = text;
-    while (save) {
-        char *line = save;
-        char *nl = strchr(save, '\n');
-        if (nl) {
-            *nl = '\0';
-            save = nl + 1;
-        } else {
-            save = NULL;
-        }
-        lineno++;
-        size_t len = strlen(line);
-        if (len && line[len - 1] == '\r')
-            line[--len] = '\0';
-        char *s = line;
-        while (*s == ' ' || *s == '\t')
-            s++;
-        if (*s == '\0')
-            continue;
-        if (*s == '#') {
+    for (;;) {
+        KB_CALL(kb_csv_next(r, &kind, err));
+        if (kind == KB_CSV_END)
+            break;
+        long lineno = kb_csv_line(r);
+        if (kind == KB_CSV_COMMENT) {
             if (!have_header)
-                parse_comment(raw, s, other, sizeof other);
+                KB_CALL(parse_comment(raw, lineno, kb_csv_comment(r), other, sizeof other, err));
             continue;
         }
         if (!have_header) {
-            KB_CALL(parse_header(raw, lineno, s, &lay, err));
+            KB_CALL(parse_header(raw, r, &lay, err));
             raw->header_line = lineno;
             have_header = 1;
             KB_CALL(check_header(raw, lineno, &lay, forces, err));
             continue;
         }
-        char *fields[MAX_FIELDS];
-        int nf = split_fields(s, lay.delimiter, fields);
+        char where[KB_PATH_MAX + 64];
+        int nf = kb_csv_n_fields(r);
+        KB_CHECK(err, nf == lay.n_fields, KB_EINPUT,
+                 "%s: %d fields, the header has %d%s",
+                 kb__load_raw_where(raw, lineno, where, sizeof where), nf, lay.n_fields,
+                 nf > lay.n_fields && lay.delimiter == ','
+                     ? " (a decimal comma in a comma-separated file? use '.' or ';' between "
+                       "fields)"
+                     : "");
         const column *tc = raw->time_is_pct ? &lay.q[Q_CYCLE] : &lay.q[Q_TIME];
         double t, pct = NAN, flex, F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
-        KB_CALL(field_value(raw, lineno, &lay, tc, fields, nf, &t, err));
+        KB_CALL(field_value(raw, r, &lay, tc, &t, err));
         if (!raw->time_is_pct && lay.q[Q_CYCLE].index >= 0)
-            KB_CALL(field_value(raw, lineno, &lay, &lay.q[Q_CYCLE], fields, nf, &pct, err));
-        KB_CALL(field_value(raw, lineno, &lay, &lay.q[Q_FLEXION], fields, nf, &flex, err));
+            KB_CALL(field_value(raw, r, &lay, &lay.q[Q_CYCLE], &pct, err));
+        KB_CALL(field_value(raw, r, &lay, &lay.q[Q_FLEXION], &flex, err));
         for (int k = 0; k < 3 && forces; k++) {
-            KB_CALL(field_value(raw, lineno, &lay, &lay.q[Q_FX + k], fields, nf, &F[k], err));
+            KB_CALL(field_value(raw, r, &lay, &lay.q[Q_FX + k], &F[k], err));
             if (raw->has_moments)
-                KB_CALL(field_value(raw, lineno, &lay, &lay.q[Q_MX + k], fields, nf, &M[k], err));
+                KB_CALL(field_value(raw, r, &lay, &lay.q[Q_MX + k], &M[k], err));
         }
         KB_CALL(kb__load_raw_push(raw, lineno, t, pct, flex, F, M, err));
     }
     KB_CHECK(err, have_header, KB_EINPUT,
-             "%s:%ld: no header row (expected e.g. time_s,flexion_deg,Fx_N,Fy_N,Fz_N,Mx_Nm,My_Nm,Mz_Nm)",
-             raw->path, lineno);
+             "%s: no header row (expected e.g. time_s,flexion_deg,Fx_N,Fy_N,Fz_N,Mx_Nm,My_Nm,Mz_Nm)",
+             raw->path);
     if (!raw->provenance[0])
         snprintf(raw->provenance, sizeof raw->provenance, "%s", other);
     return KB_OK;
 }
 
+static int read_csv_file(const char *path, kb__load_raw *raw, int forces, kb_error *err)
+{
+    kb_csv_reader *r = NULL;
+    KB_CALL(kb_csv_open(path, &(kb_csv_options){.delimiter = KB_CSV_SNIFF, .comment = '#'}, &r,
+                        err));
+    raw->hash = kb_csv_hash(r);
+    int rc = parse_csv(r, raw, forces, err);
+    kb_csv_close(&r);
+    return rc;
+}
+
 int kb__load_read_csv(const char *path, const kb_load_options *opt, kb__load_raw *raw, kb_error *err)
 {
     (void)opt;
-    char *text = NULL;
-    size_t len = 0;
-    KB_CALL(kb_read_file(path, &text, &len, err));
-    raw->hash = kb_hash64(text, len, KB_HASH64_SEED);
-    int rc = parse_csv(text, raw, 1, err);
-    kb_free(text);
-    return rc;
+    return read_csv_file(path, raw, 1, err);
 }
 
 int kb__load_flexion_file(const char *flexion_path, kb__load_raw *raw, kb_error *err)
 {
     kb__load_raw flex;
     kb__load_raw_init(&flex, flexion_path);
-    char *text = NULL;
-    int rc = kb_read_file(flexion_path, &text, NULL, err);
-    if (rc == KB_OK)
-        rc = parse_csv(text, &flex, 0, err);
-    kb_free(text);
+    int rc = read_csv_file(flexion_path, &flex, 0, err);
     char where[KB_PATH_MAX + 64];
     if (rc == KB_OK && flex.n < 2)
         rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,

@@ -19,6 +19,12 @@
 #define KB__MIN_SAMPLES 11
 #define KB__FLEXION_MIN_DEG (-10.0)
 #define KB__FLEXION_MAX_DEG 160.0
+/* A body weight stated in a load file (N): outside this range it is a typo. */
+#define KB__BODY_WEIGHT_MIN_N 50.0
+#define KB__BODY_WEIGHT_MAX_N 5000.0
+/* Largest |value| of a time, force or moment sample in the file's units
+ * (1e6 N is a hundred tonnes): beyond it the file is damaged. */
+#define KB__SAMPLE_ABS_MAX 1e6
 
 /* Units of the force and moment columns of a file. */
 typedef enum kb__force_unit { KB__FORCE_N = 0, KB__FORCE_KN, KB__FORCE_PCTBW } kb__force_unit;
@@ -70,8 +76,9 @@ const char *kb__load_raw_where(const kb__load_raw *raw, long line, char *buf, si
 int kb__load_raw_finish(kb__load_raw *raw, const kb_load_options *opt, kb_load_cycle *out,
                         kb_error *err);
 
-/* Parses a whole token as a finite number. A decimal comma is accepted when
- * decimal_comma is set. Returns 1 on success. Leading/trailing blanks are ignored. */
+/* Parses a whole token as a finite plain decimal number (kb_csv_parse_double:
+ * no hex floats, inf or nan). A decimal comma is accepted when decimal_comma
+ * is set. Returns 1 on success. Leading/trailing blanks are ignored. */
 int kb__parse_number(const char *token, int decimal_comma, double *value);
 
 /* Lower-cases s into buf (ASCII only). */

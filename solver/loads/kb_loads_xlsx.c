@@ -28,6 +28,12 @@
 #include "kb_util.h"
 
 #define HEADER_SCAN_ROWS 30
+/* The limits of a worksheet (Excel's: A..XFD, rows 1..1048576); beyond them
+ * a reference is damaged. */
+#define XLSX_MAX_ROW 1048576L
+#define XLSX_MAX_COL 16384
+/* Largest rows x columns span of a sheet that is indexed (128 MB of index). */
+#define XLSX_MAX_SPAN (1L << 24)
 #define G_ACCEL 9.81
 
 enum { Q_TIME, Q_FLEXION, Q_FX, Q_FY, Q_FZ, Q_MX, Q_MY, Q_MZ, Q_COUNT };
@@ -244,20 +250,40 @@ static int read_shared_strings(const char *path, zip_t *za, strings *ss, kb_erro
     return rc;
 }
 
-/* "AB12" -> col 27, row 12. Returns 0 on a malformed reference. */
+/* A row number "12" in 1..XLSX_MAX_ROW. Returns 0 otherwise. */
+static int parse_row(const char *text, long *row)
+{
+    long r = 0;
+    const char *p = text;
+    if (!isdigit((unsigned char)*p))
+        return 0;
+    for (; isdigit((unsigned char)*p); p++) {
+        r = r * 10 + (*p - '0');
+        if (r > XLSX_MAX_ROW)
+            return 0;
+    }
+    if (*p != '\0' || r < 1)
+        return 0;
+    *row = r;
+    return 1;
+}
+
+/* "AB12" -> col 27, row 12 (at most 3 letters, A..XFD). Returns 0 on a
+ * malformed or out-of-range reference. */
 static int parse_ref(const char *ref, long *row, int *col)
 {
-    int c = 0;
+    int c = 0, letters = 0;
     const char *p = ref;
     while (isalpha((unsigned char)*p)) {
+        if (++letters > 3)
+            return 0;
         c = c * 26 + (toupper((unsigned char)*p) - 'A' + 1);
         p++;
     }
-    if (c == 0 || !isdigit((unsigned char)*p))
+    if (c == 0 || c > XLSX_MAX_COL)
         return 0;
     *col = c - 1;
-    *row = strtol(p, NULL, 10);
-    return *row > 0;
+    return parse_row(p, row);
 }
 
 static void col_letters(int col, char *buf)
@@ -314,8 +340,15 @@ static int read_sheet(const char *path, zip_t *za, const char *part, const strin
         if (!is_elem(r, "row"))
             continue;
         char *rattr = attr(r, "r");
-        long row = rattr ? strtol(rattr, NULL, 10) : next_row;
+        long row = next_row;
+        int ok = rattr ? parse_row(rattr, &row) : row <= XLSX_MAX_ROW;
+        if (!ok)
+            rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                              "%s: sheet part '%s': row number '%.40s': expected 1..%ld", path,
+                              part, rattr ? rattr : "(after the last)", XLSX_MAX_ROW);
         xmlFree(rattr);
+        if (!ok)
+            break;
         next_row = row + 1;
         int next_col = 0;
         for (const xmlNode *c = r->children; c && rc == KB_OK; c = c->next) {
@@ -326,10 +359,23 @@ static int read_sheet(const char *path, zip_t *za, const char *part, const strin
             if (ref) {
                 long rr;
                 int cc;
-                if (parse_ref(ref, &rr, &cc)) {
-                    cl.row = rr;
-                    cl.col = cc;
+                if (!parse_ref(ref, &rr, &cc)) {
+                    rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                                      "%s: sheet part '%s' row %ld: cell reference '%.40s': "
+                                      "expected a column A..XFD and a row 1..%ld",
+                                      path, part, row, ref, XLSX_MAX_ROW);
+                    xmlFree(ref);
+                    xmlFree(type);
+                    break;
                 }
+                cl.row = rr;
+                cl.col = cc;
+            } else if (cl.col >= XLSX_MAX_COL) {
+                rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                                  "%s: sheet part '%s' row %ld: more than %d columns", path, part,
+                                  row, XLSX_MAX_COL);
+                xmlFree(type);
+                break;
             }
             next_col = cl.col + 1;
             const xmlNode *v = child(c, "v");
@@ -376,6 +422,10 @@ static int read_sheet(const char *path, zip_t *za, const char *part, const strin
     if (sh->max_row == 0)
         return KB_OK;
     size_t ncol = (size_t)sh->max_col + 1;
+    KB_CHECK(err, (size_t)sh->max_row <= (size_t)XLSX_MAX_SPAN / ncol, KB_EINPUT,
+             "%s: sheet part '%s' spans %ld rows x %zu columns: more than the %ld cells read "
+             "(is a cell reference damaged?)",
+             path, part, sh->max_row, ncol, XLSX_MAX_SPAN);
     sh->index = kb_calloc((size_t)sh->max_row * ncol, sizeof(long));
     KB_CHECK(err, sh->index, KB_EFAIL, "%s: out of memory for a sheet of %ld rows", path,
              sh->max_row);

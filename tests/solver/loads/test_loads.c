@@ -331,6 +331,47 @@ static void test_csv_newton_scaling(void **state)
     kb_load_cycle_free(&c);
 }
 
+/* Forces in kN and moments in N mm, each row different: the factors 1000
+ * and 1/1000 and the body-weight ratio 981/750 are applied once each (a kN
+ * column read as N would give forces 1000 times too small). */
+static void test_csv_kilonewton(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb_load_cycle c;
+    KB_ASSERT_OK(kb_load_cycle_read(DATA "handmade_right_kN_Nmm.csv", NULL, &c, &err), &err);
+    double r = 981.0 / 750.0;
+    assert_int_equal(c.n, 11);
+    for (size_t i = 0; i < c.n; i++) {
+        KB_ASSERT_NEAR(c.force_N[3 * i + 0], 30.0 * r, 1e-9);
+        KB_ASSERT_NEAR(c.force_N[3 * i + 1], -20.0 * r, 1e-9);
+        KB_ASSERT_NEAR(c.force_N[3 * i + 2], -(1000.0 + 100.0 * (double)i) * r, 1e-9);
+        KB_ASSERT_NEAR(c.moment_Nm[3 * i + 0], (2.0 + 0.1 * (double)i) * r, 1e-9);
+        KB_ASSERT_NEAR(c.moment_Nm[3 * i + 1], -15.0 * r, 1e-9);
+        KB_ASSERT_NEAR(c.moment_Nm[3 * i + 2], 1.0 * r, 1e-9);
+    }
+    kb_load_cycle_free(&c);
+}
+
+/* A spreadsheet's CSV (UTF-8 BOM, CR LF, quoted names) reads as the plain
+ * file it was made from. */
+static void test_csv_bom_crlf(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb_load_cycle c;
+    KB_ASSERT_OK(kb_load_cycle_read(DATA "bom_crlf_quoted.csv", NULL, &c, &err), &err);
+    assert_int_equal(c.n, 12);
+    for (size_t i = 0; i < c.n; i++) {
+        KB_ASSERT_NEAR(c.time_s[i], 0.1 * (double)i, 1e-12);
+        KB_ASSERT_NEAR(c.flexion_deg[i], 10.0 * (double)i, 0);
+        KB_ASSERT_NEAR(c.force_N[3 * i + 1], -20.0, 1e-12);
+        KB_ASSERT_NEAR(c.force_N[3 * i + 2], -1500.0, 1e-12);
+        KB_ASSERT_NEAR(c.moment_Nm[3 * i + 2], 1.0, 1e-12);
+    }
+    kb_load_cycle_free(&c);
+}
+
 /* ------------------------------------------------------------ AKF */
 
 static void test_akf(void **state)
@@ -512,6 +553,19 @@ static void test_bad_csv(void **state)
         {"bad_flexion.csv", {"bad_flexion.csv:6: ", "column 2 'flexion_deg'", "170 deg is implausible"}},
         {"bad_unit.csv", {"bad_unit.csv:2: ", "column 3 'Fx_lbf'", "unknown unit 'lbf'"}},
         {"does_not_exist.csv", {"does_not_exist.csv", "cannot open", ""}},
+        {"bad_decimal_comma.csv",
+         {"bad_decimal_comma.csv:5: 9 fields, the header has 8", "a decimal comma", ""}},
+        {"bad_hex_float.csv",
+         {"bad_hex_float.csv:6: ", "column 5 'Fz_N'", "'-0x1F126.685' is not a finite number"}},
+        {"bad_huge.csv", {"bad_huge.csv:7: ", "magnitude 1e+300", "expected at most 1e+06"}},
+        {"bad_side.csv", {"bad_side.csv:1: ", "side 'middle'", "expected 'left' or 'right'"}},
+        {"bad_body_weight_nan.csv",
+         {"bad_body_weight_nan.csv:1: ", "body weight 'nan'", "newtons in 50..5000"}},
+        {"bad_body_weight_negative.csv",
+         {"bad_body_weight_negative.csv:1: ", "body weight '-5'", "newtons in 50..5000"}},
+        {"bad_quote.csv", {"bad_quote.csv:", "opened on line 4 is not closed", ""}},
+        {"bad_akf_body_weight_zero.akf",
+         {"bad_akf_body_weight_zero.akf:13: ", "body weight '0'", "newtons in 50..5000"}},
     };
     for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
         char path[1024];
@@ -600,6 +654,8 @@ int main(void)
         cmocka_unit_test(test_csv_round_trip),
         cmocka_unit_test(test_csv_left_pctbw),
         cmocka_unit_test(test_csv_newton_scaling),
+        cmocka_unit_test(test_csv_kilonewton),
+        cmocka_unit_test(test_csv_bom_crlf),
         cmocka_unit_test(test_akf),
         cmocka_unit_test(test_xlsx),
         cmocka_unit_test(test_bad_csv),
