@@ -1,0 +1,3 @@
+design:
+  parametric:
+    sagittal_conformity: 1.2

@@ -1,0 +1,3 @@
+loads:
+  cycles:
+    - file: a.txt

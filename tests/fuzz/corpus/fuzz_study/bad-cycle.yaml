@@ -1,0 +1,4 @@
+loads:
+  cycles:
+    - cycle: kneebend
+    - cycle: jogging

@@ -1,0 +1,3 @@
+design:
+  parametric:
+    patella_diameter_mm: 50

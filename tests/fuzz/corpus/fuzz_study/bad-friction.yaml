@@ -1,0 +1,3 @@
+name: x
+materials:
+  friction: -0.1

@@ -1,0 +1,2 @@
+materials:
+  pe_youngs_modulus_MPa: 0

@@ -1,0 +1,3 @@
+design:
+  femur:
+    file: f.stl

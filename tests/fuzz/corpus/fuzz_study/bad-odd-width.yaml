@@ -1,0 +1,2 @@
+outputs:
+  video_width: 1281

@@ -1,0 +1,2 @@
+materials:
+  pe_poisson_ratio: 0.5

@@ -1,0 +1,2 @@
+loads:
+  steps: 5

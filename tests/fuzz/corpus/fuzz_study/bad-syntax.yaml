@@ -1,0 +1,3 @@
+name: "unterminated
+materials:
+  friction: 0.1

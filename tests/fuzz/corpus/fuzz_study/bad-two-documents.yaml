@@ -1,0 +1,4 @@
+materials:
+  friction: 0.1
+---
+name: two

@@ -1,0 +1,2 @@
+materials:
+  friction: abc

@@ -1,0 +1,3 @@
+design:
+  femur:
+    units: cm

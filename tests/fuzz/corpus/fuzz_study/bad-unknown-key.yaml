@@ -1,0 +1,3 @@
+materials:
+  pe_youngs_modulus_MPa: 600
+  frction: 0.1

@@ -1,0 +1,3 @@
+name: x
+material:
+  friction: 0.1

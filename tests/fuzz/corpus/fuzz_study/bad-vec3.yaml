@@ -1,0 +1,3 @@
+design:
+  femur:
+    translation_mm: [1, 2]
