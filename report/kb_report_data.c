@@ -12,6 +12,7 @@
 #include <yaml.h>
 
 #include "kb_log.h"
+#include "kb_csv.h"
 #include "kb_report_internal.h"
 #include "kb_util.h"
 
@@ -172,50 +173,13 @@ void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m)
 
 /* ------------------------------------------------------------ CSV */
 
-/* Splits one CSV line into at most max fields (double-quoted fields with ""
- * escapes allowed), in place. Returns the field count, or -1 for a bad quote. */
-static int csv_split(char *line, char **fields, int max)
+/* The fields of the current record of r in fld[0 .. max-1] ("" past the
+ * last); returns the record's field count. */
+static int fields_of(const kb_csv_reader *r, const char **fld, int max)
 {
-    int n = 0;
-    char *p = line;
-    size_t L = strlen(line);
-    while (L > 0 && (line[L - 1] == '\n' || line[L - 1] == '\r'))
-        line[--L] = '\0';
-    for (;;) {
-        if (n == max)
-            return n + 1;
-        if (*p == '"') {
-            char *w = ++p, *start = p;
-            for (;;) {
-                if (*p == '\0')
-                    return -1;
-                if (*p == '"' && p[1] == '"') {
-                    *w++ = '"';
-                    p += 2;
-                } else if (*p == '"') {
-                    p++;
-                    break;
-                } else {
-                    *w++ = *p++;
-                }
-            }
-            *w = '\0';
-            fields[n++] = start;
-            if (*p == ',') {
-                p++;
-                continue;
-            }
-            if (*p == '\0')
-                return n;
-            return -1;
-        }
-        fields[n++] = p;
-        char *c = strchr(p, ',');
-        if (!c)
-            return n;
-        *c = '\0';
-        p = c + 1;
-    }
+    for (int k = 0; k < max; k++)
+        fld[k] = kb_csv_field(r, k);
+    return kb_csv_n_fields(r);
 }
 
 static int parse_int01(const char *s, int *v)
@@ -231,16 +195,15 @@ int kb__verify_read(const char *path, kb__verify_row **rows_out, int *n_out, kb_
 {
     *rows_out = NULL;
     *n_out = 0;
-    FILE *f = fopen(path, "r");
-    KB_CHECK(err, f != NULL, KB_EINPUT, "%s: cannot open: %s", path, strerror(errno));
-    char line[1024];
-    int lineno = 0, rc = KB_OK, n = 0, cap = 0;
+    kb_csv_reader *r = NULL;
+    KB_CALL(kb_csv_open(path, NULL, &r, err));
+    int lineno = 0, rc = KB_OK, n = 0, cap = 0, kind, records = 0;
     kb__verify_row *rows = NULL;
-    while (fgets(line, sizeof line, f)) {
-        lineno++;
-        char *fld[6];
-        int nf = csv_split(line, fld, 5);
-        if (lineno == 1) {
+    while ((rc = kb_csv_next(r, &kind, err)) == KB_OK && kind == KB_CSV_ROW) {
+        lineno = (int)kb_csv_line(r);
+        const char *fld[6];
+        int nf = fields_of(r, fld, 6);
+        if (++records == 1) {
             if (nf != 5 || strcmp(fld[0], "check") || strcmp(fld[1], "measured") ||
                 strcmp(fld[2], "tolerance") || strcmp(fld[3], "judged") || strcmp(fld[4], "passed")) {
                 rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
@@ -274,9 +237,9 @@ int kb__verify_read(const char *path, kb__verify_row **rows_out, int *n_out, kb_
         }
         rows[n++] = row;
     }
-    if (rc == KB_OK && lineno == 0)
+    if (rc == KB_OK && records == 0)
         rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "%s: empty file (expected a header)", path);
-    fclose(f);
+    kb_csv_close(&r);
     if (rc) {
         kb_free(rows);
         return rc;
@@ -310,15 +273,14 @@ static int safe_word(const char *s)
 
 static int read_manifest(kb__run *run, const char *path, kb_error *err)
 {
-    FILE *f = fopen(path, "r");
-    KB_CHECK(err, f != NULL, KB_EINPUT, "%s: cannot open: %s", path, strerror(errno));
-    char line[2048];
-    int lineno = 0, rc = KB_OK, cap = 0;
-    while (fgets(line, sizeof line, f)) {
-        lineno++;
-        char *fld[7];
-        int nf = csv_split(line, fld, 6);
-        if (lineno == 1) {
+    kb_csv_reader *r = NULL;
+    KB_CALL(kb_csv_open(path, NULL, &r, err));
+    int lineno = 0, rc = KB_OK, cap = 0, kind, records = 0;
+    while ((rc = kb_csv_next(r, &kind, err)) == KB_OK && kind == KB_CSV_ROW) {
+        lineno = (int)kb_csv_line(r);
+        const char *fld[7];
+        int nf = fields_of(r, fld, 7);
+        if (++records == 1) {
             if (nf != 6 || strcmp(fld[0], "kind") || strcmp(fld[1], "view") || strcmp(fld[2], "tag") ||
                 strcmp(fld[3], "step") || strcmp(fld[4], "flexion_deg") || strcmp(fld[5], "path")) {
                 rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
@@ -409,9 +371,9 @@ static int read_manifest(kb__run *run, const char *path, kb_error *err)
         }
         run->media[run->n_media++] = md;
     }
-    if (rc == KB_OK && lineno == 0)
+    if (rc == KB_OK && records == 0)
         rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "%s: empty file (expected a header)", path);
-    fclose(f);
+    kb_csv_close(&r);
     return rc;
 }
 

@@ -13,6 +13,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "kb_csv.h"
 #include "kb_report_internal.h"
 #include "kb_report_study.h"
 #include "kb_state.h"
@@ -34,54 +35,12 @@ static const char *const metric_units[KB_STUDY_N_METRICS] = {"deg", "deg", "deg"
 
 /* ------------------------------------------------------------ summary.csv */
 
-/* Splits one CSV line in place (quotes with "" escapes); returns the count. */
-static int csv_split(char *line, char **fields, int cap)
-{
-    int n = 0;
-    char *p = line;
-    for (;;) {
-        if (n == cap)
-            return n + 1;
-        char *out = p;
-        fields[n++] = p;
-        if (*p == '"') {
-            char *q = p + 1;
-            for (;;) {
-                if (*q == '\0')
-                    break;
-                if (*q == '"' && q[1] == '"') {
-                    *out++ = '"';
-                    q += 2;
-                } else if (*q == '"') {
-                    q++;
-                    break;
-                } else {
-                    *out++ = *q++;
-                }
-            }
-            p = q;
-            while (*p && *p != ',')
-                p++;
-        } else {
-            while (*p && *p != ',')
-                p++;
-            out = p;
-        }
-        int last = *p == '\0';
-        *out = '\0';
-        if (last)
-            return n;
-        p++;
-    }
-}
-
+/* A summary value: a plain decimal number, else NAN (an empty or "nan"
+ * metric of a failed member). */
 static double parse_number(const char *s)
 {
-    if (!s || !s[0])
-        return NAN;
-    char *end = NULL;
-    double v = strtod(s, &end);
-    return end && *end == '\0' ? v : NAN;
+    double v = NAN;
+    return s && kb_csv_parse_double(s, 0, &v) ? v : NAN;
 }
 
 /* The run directory of member m: the first DIR/member-NNN/<x>/ with a state.h5,
@@ -128,7 +87,7 @@ void kb_study_table_free(kb_study_table *t)
 }
 
 /* The column of metric name: unprefixed, else "kneebend.<name>", else the first "<cycle>.<name>". */
-static int metric_column(char **hdr, int nh, const char *name, char *cycle, size_t cycle_size)
+static int metric_column(const char *const *hdr, int nh, const char *name, char *cycle, size_t cycle_size)
 {
     int first = -1;
     size_t ln = strlen(name);
@@ -152,19 +111,27 @@ static int metric_column(char **hdr, int nh, const char *name, char *cycle, size
     return first;
 }
 
+/* Counts the data records of summary.csv (for the table's arrays). */
+static int count_records(const char *path, int *n, kb_error *err)
+{
+    kb_csv_reader *r = NULL;
+    KB_CALL(kb_csv_open(path, NULL, &r, err));
+    int kind, rc;
+    *n = 0;
+    while ((rc = kb_csv_next(r, &kind, err)) == KB_OK && kind != KB_CSV_END)
+        (*n)++;
+    kb_csv_close(&r);
+    return rc;
+}
+
 int kb_study_table_read(const char *path, kb_study_table *t, kb_error *err)
 {
     memset(t, 0, sizeof *t);
-    char *text = NULL;
-    size_t len = 0;
-    KB_CALL(kb_read_file(path, &text, &len, err));
-    int rc = KB_OK, lines = 0;
-    for (size_t i = 0; i < len; i++)
-        lines += text[i] == '\n';
-    char *fields[MAX_FIELDS + 1];
-    char *save = NULL, *line = strtok_r(text, "\n", &save);
-    int nh = 0, c_status = -1, c_metric[KB_STUDY_N_METRICS], c_key[KB_STUDY_MAX_KEYS];
-    char *header_copy = NULL;
+    int records = 0, kind;
+    KB_CALL(count_records(path, &records, err));
+    kb_csv_reader *r = NULL;
+    KB_CALL(kb_csv_open(path, NULL, &r, err));
+    int rc = KB_OK, nh = 0, c_status = 1, c_metric[KB_STUDY_N_METRICS], c_key[KB_STUDY_MAX_KEYS];
     char sweep_dir[KB_REPORT_PATH_MAX];
     snprintf(sweep_dir, sizeof sweep_dir, "%s", path);
     char *slash = strrchr(sweep_dir, '/');
@@ -172,29 +139,32 @@ int kb_study_table_read(const char *path, kb_study_table *t, kb_error *err)
         *slash = '\0';
     else
         snprintf(sweep_dir, sizeof sweep_dir, ".");
-    if (!line) {
+    const char *hdr[MAX_FIELDS];
+    char (*hdr_text)[160] = NULL; /* the header's names (the reader reuses its buffer) */
+    KB_CALL_GOTO(rc, done, kb_csv_next(r, &kind, err));
+    if (kind == KB_CSV_END) {
         rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "%s:1: empty file: expected the header "
                           "'member,status,<swept keys>,<metrics>,reason'", path);
         goto done;
     }
-    if (line[0] && line[strlen(line) - 1] == '\r')
-        line[strlen(line) - 1] = '\0';
-    header_copy = kb_malloc(strlen(line) + 1);
-    if (!header_copy) {
+    nh = kb_csv_n_fields(r);
+    if (nh > MAX_FIELDS || nh < 3 || strcmp(kb_csv_field(r, 0), "member") ||
+        strcmp(kb_csv_field(r, 1), "status") || strcmp(kb_csv_field(r, nh - 1), "reason")) {
+        rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                          "%s:1: header: expected 'member,status,<swept keys>,<metrics>,reason' "
+                          "(at most %d columns), got %d columns starting '%.60s'", path,
+                          MAX_FIELDS, nh, kb_csv_field(r, 0));
+        goto done;
+    }
+    hdr_text = kb_malloc((size_t)nh * sizeof *hdr_text);
+    if (!hdr_text) {
         rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "report: out of memory");
         goto done;
     }
-    strcpy(header_copy, line);
-    char *hdr[MAX_FIELDS + 1];
-    nh = csv_split(header_copy, hdr, MAX_FIELDS);
-    if (nh > MAX_FIELDS || nh < 3 || strcmp(hdr[0], "member") || strcmp(hdr[1], "status") ||
-        strcmp(hdr[nh - 1], "reason")) {
-        rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
-                          "%s:1: header: expected 'member,status,<swept keys>,<metrics>,reason' "
-                          "(at most %d columns), got '%.200s'", path, MAX_FIELDS, line);
-        goto done;
+    for (int c = 0; c < nh; c++) {
+        snprintf(hdr_text[c], sizeof hdr_text[c], "%s", kb_csv_field(r, c));
+        hdr[c] = hdr_text[c];
     }
-    c_status = 1;
     for (int q = 0; q < KB_STUDY_N_METRICS; q++) {
         c_metric[q] = metric_column(hdr, nh, metric_cols[q], t->cycle, sizeof t->cycle);
         if (c_metric[q] < 0) {
@@ -219,48 +189,50 @@ int kb_study_table_read(const char *path, kb_study_table *t, kb_error *err)
         snprintf(t->key[t->n_keys], sizeof t->key[0], "%s", hdr[c]);
         t->n_keys++;
     }
-    t->member = kb_calloc((size_t)lines + 1, sizeof *t->member);
-    t->key_value = kb_calloc(((size_t)lines + 1) * (t->n_keys > 0 ? t->n_keys : 1), sizeof(double));
-    t->metric = kb_calloc(((size_t)lines + 1) * KB_STUDY_N_METRICS, sizeof(double));
-    t->run_dir = kb_calloc((size_t)lines + 1, sizeof *t->run_dir);
+    t->member = kb_calloc((size_t)records + 1, sizeof *t->member);
+    t->key_value = kb_calloc(((size_t)records + 1) * (t->n_keys > 0 ? t->n_keys : 1), sizeof(double));
+    t->metric = kb_calloc(((size_t)records + 1) * KB_STUDY_N_METRICS, sizeof(double));
+    t->run_dir = kb_calloc((size_t)records + 1, sizeof *t->run_dir);
     if (!t->member || !t->key_value || !t->metric || !t->run_dir) {
         rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "report: out of memory");
         goto done;
     }
-    int lineno = 1;
-    while ((line = strtok_r(NULL, "\n", &save)) != NULL) {
-        lineno++;
-        if (line[0] && line[strlen(line) - 1] == '\r')
-            line[strlen(line) - 1] = '\0';
-        if (!line[0])
-            continue;
-        int nf = csv_split(line, fields, MAX_FIELDS);
+    for (;;) {
+        KB_CALL_GOTO(rc, done, kb_csv_next(r, &kind, err));
+        if (kind == KB_CSV_END)
+            break;
+        long lineno = kb_csv_line(r);
+        int nf = kb_csv_n_fields(r);
+        if (nf == 1 && !kb_csv_field(r, 0)[0])
+            continue; /* a blank line */
         if (nf != nh) {
             rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
-                              "%s:%d: %d fields, expected %d (as in the header)", path, lineno, nf, nh);
+                              "%s:%ld: %d fields, expected %d (as in the header)", path, lineno, nf,
+                              nh);
             goto done;
         }
-        char *end = NULL;
-        long m = strtol(fields[0], &end, 10);
-        if (!fields[0][0] || *end || m < 0 || m > 9999999) {
+        long m = 0;
+        if (!kb_csv_parse_long(kb_csv_field(r, 0), 0, 9999999, &m)) {
             rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
-                              "%s:%d: member '%s': expected a member index", path, lineno, fields[0]);
+                              "%s:%ld: member '%s': expected a member index", path, lineno,
+                              kb_csv_field(r, 0));
             goto done;
         }
         t->n_members++;
-        if (strcmp(fields[c_status], "ok") != 0)
+        if (strcmp(kb_csv_field(r, c_status), "ok") != 0)
             continue;
         int i = t->n_rows++;
         t->member[i] = (int)m;
         for (int j = 0; j < t->n_keys; j++)
-            t->key_value[(size_t)i * t->n_keys + j] = parse_number(fields[c_key[j]]);
+            t->key_value[(size_t)i * t->n_keys + j] = parse_number(kb_csv_field(r, c_key[j]));
         for (int q = 0; q < KB_STUDY_N_METRICS; q++)
-            t->metric[(size_t)i * KB_STUDY_N_METRICS + q] = parse_number(fields[c_metric[q]]);
+            t->metric[(size_t)i * KB_STUDY_N_METRICS + q] =
+                parse_number(kb_csv_field(r, c_metric[q]));
         find_run_dir(sweep_dir, (int)m, t->cycle[0] ? t->cycle : "kneebend", t->run_dir[i]);
     }
 done:
-    kb_free(header_copy);
-    kb_free(text);
+    kb_free(hdr_text);
+    kb_csv_close(&r);
     if (rc)
         kb_study_table_free(t);
     return rc;

@@ -1,11 +1,13 @@
 /* kb_state_csv.c - timeseries.csv: one row per step, units in the column
- * names. The first columns are a fixed contract for report/ and external
- * scripts (do not reorder them); further columns may be appended. Values use
- * %.15g so sums and peaks computed from the CSV match state.h5 to ~1e-15. */
+ * names, written with the CSV module (core/kb_csv.h). The first columns are
+ * a fixed contract for report/ and external scripts (do not reorder them);
+ * further columns may be appended. Values use %.15g so sums and peaks
+ * computed from the CSV match state.h5 to ~1e-15. */
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
 
+#include "kb_csv.h"
 #include "kb_state_internal.h"
 
 typedef enum column_kind {
@@ -90,54 +92,54 @@ static const column columns[] = {
 
 #define N_COLUMNS (sizeof columns / sizeof columns[0])
 
-/* Prints s on the comment line with line breaks flattened. */
-static void put_flat(FILE *f, const char *s)
+/* Appends s to buf (bounded). */
+static void append(char *buf, size_t size, const char *s)
 {
-    for (; s && *s; s++)
-        fputc(*s == '\n' || *s == '\r' ? ' ' : *s, f);
+    size_t n = strlen(buf);
+    snprintf(buf + n, size - n, "%s", s ? s : "");
 }
 
 int kb__csv_write_header(FILE *f, const kb_run_info *info)
 {
-    fputs("# kneebench ", f);
-    put_flat(f, info->program_version);
-    fputs(" | study ", f);
-    put_flat(f, info->study_name);
-    fputs(" | cycle ", f);
-    put_flat(f, info->cycle_name);
-    fprintf(f, " | loads %016llx", (unsigned long long)info->load_hash);
+    char line[2048] = "", hash[32];
+    append(line, sizeof line, "kneebench ");
+    append(line, sizeof line, info->program_version);
+    append(line, sizeof line, " | study ");
+    append(line, sizeof line, info->study_name);
+    append(line, sizeof line, " | cycle ");
+    append(line, sizeof line, info->cycle_name);
+    snprintf(hash, sizeof hash, " | loads %016llx", (unsigned long long)info->load_hash);
+    append(line, sizeof line, hash);
     if (info->synthetic)
-        fputs(" | " KB__STATE_NOTICE, f);
-    fputc('\n', f);
+        append(line, sizeof line, " | " KB__STATE_NOTICE);
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    kb_csv_put_comment(&w, line);
     for (size_t c = 0; c < N_COLUMNS; c++)
-        fprintf(f, "%s%s", c ? "," : "", columns[c].name);
-    fputc('\n', f);
-    return ferror(f) ? KB_EFAIL : KB_OK;
+        kb_csv_put_text(&w, columns[c].name);
+    return kb_csv_end_row(&w, "timeseries.csv", NULL);
 }
 
-static void put_value(FILE *f, const column *c, const kb_step_state *s)
+static void put_value(kb_csv_writer *w, const column *c, const kb_step_state *s)
 {
     const void *field = (const char *)s + c->offset;
     const double *d = field;
     const int *i = field;
     switch (c->kind) {
-    case COL_INT: fprintf(f, "%d", *i); break;
-    case COL_DOUBLE: fprintf(f, "%.15g", d[0]); break;
-    case COL_NORM3: fprintf(f, "%.15g", sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])); break;
-    case COL_CONVERGED: fputc(*i > 0 ? '1' : '0', f); break;
-    case COL_REASON: fputs(kb_step_reason_name(*i), f); break;
+    case COL_INT: kb_csv_put_long(w, *i); break;
+    case COL_DOUBLE: kb_csv_put_double(w, d[0]); break;
+    case COL_NORM3: kb_csv_put_double(w, sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])); break;
+    case COL_CONVERGED: kb_csv_put_long(w, *i > 0); break;
+    case COL_REASON: kb_csv_put_text(w, kb_step_reason_name(*i)); break;
     }
 }
 
 int kb__csv_write_row(FILE *f, const kb_step_state *s)
 {
-    for (size_t c = 0; c < N_COLUMNS; c++) {
-        if (c)
-            fputc(',', f);
-        put_value(f, &columns[c], s);
-    }
-    fputc('\n', f);
-    /* Streamed so that an interrupted run keeps the rows written so far. */
-    fflush(f);
-    return ferror(f) ? KB_EFAIL : KB_OK;
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    for (size_t c = 0; c < N_COLUMNS; c++)
+        put_value(&w, &columns[c], s);
+    /* kb_csv_end_row flushes, so an interrupted run keeps the rows written so far */
+    return kb_csv_end_row(&w, "timeseries.csv", NULL);
 }

@@ -10,6 +10,7 @@
 
 #include <hdf5.h>
 
+#include "kb_csv.h"
 #include "kb_error.h"
 #include "kb_state.h"
 #include "kb_util.h"
@@ -469,21 +470,7 @@ static void test_writer_rejects_bad_input(void **state)
 
 /* ------------------------------------------------------------ CSV */
 
-/* Splits line (modified in place) at commas; returns the field count. */
-static int split(char *line, char **fields, int max)
-{
-    int n = 0;
-    for (char *p = line; n < max;) {
-        fields[n++] = p;
-        p = strchr(p, ',');
-        if (!p)
-            break;
-        *p++ = '\0';
-    }
-    return n;
-}
-
-static int column(char **names, int n, const char *name)
+static int column(char names[][64], int n, const char *name)
 {
     for (int c = 0; c < n; c++)
         if (strcmp(names[c], name) == 0)
@@ -505,23 +492,40 @@ static void test_csv(void **state)
     kb_error err = {0};
     char *text = NULL;
     KB_ASSERT_OK(kb_read_file(path, &text, NULL, &err), &err);
+    assert_true(text[0] == '#');
+    KB_ASSERT_CONTAINS(text, "level walking");
+    KB_ASSERT_CONTAINS(text, "unit study");
+    KB_ASSERT_CONTAINS(text, "0.1.0-test");
+    KB_ASSERT_CONTAINS(text, "SYNTHETIC stand-in loads");
+    assert_int_equal(strncmp(strchr(text, '\n') + 1, required_header, strlen(required_header)), 0);
+    assert_true(strchr(text, '\n')[1 + strlen(required_header)] == ',');
+    kb_free(text);
 
-    char *lines[16];
-    int n_lines = 0;
-    for (char *p = strtok(text, "\n"); p && n_lines < 16; p = strtok(NULL, "\n"))
-        lines[n_lines++] = p;
-    assert_int_equal(n_lines, 2 + N_ROWS);
-    assert_true(lines[0][0] == '#');
-    KB_ASSERT_CONTAINS(lines[0], "level walking");
-    KB_ASSERT_CONTAINS(lines[0], "unit study");
-    KB_ASSERT_CONTAINS(lines[0], "0.1.0-test");
-    KB_ASSERT_CONTAINS(lines[0], "SYNTHETIC stand-in loads");
-    assert_int_equal(strncmp(lines[1], required_header, strlen(required_header)), 0);
-    assert_true(lines[1][strlen(required_header)] == ',');
-
-    char *names[256], *values[256];
-    int n_cols = split(lines[1], names, 256);
-    assert_int_equal(split(lines[2 + 2], values, 256), n_cols); /* step 2 */
+    /* read back with the CSV module: one comment, the names, N_ROWS rows */
+    kb_csv_reader *r = NULL;
+    KB_ASSERT_OK(kb_csv_open(path, &(kb_csv_options){.comment = '#'}, &r, &err), &err);
+    int kind, n_cols = 0, n_rows = 0;
+    static char names[256][64], values[256][64];
+    while (kb_csv_next(r, &kind, &err) == KB_OK && kind != KB_CSV_END) {
+        if (kind == KB_CSV_COMMENT) {
+            assert_int_equal(kb_csv_line(r), 1);
+            continue;
+        }
+        assert_true(kb_csv_n_fields(r) <= 256);
+        if (kb_csv_line(r) == 2) {
+            n_cols = kb_csv_n_fields(r);
+            for (int c = 0; c < n_cols; c++)
+                snprintf(names[c], sizeof names[c], "%s", kb_csv_field(r, c));
+            continue;
+        }
+        assert_int_equal(kb_csv_n_fields(r), n_cols);
+        if (n_rows++ == 2) /* step 2 */
+            for (int c = 0; c < n_cols; c++)
+                snprintf(values[c], sizeof values[c], "%s", kb_csv_field(r, c));
+    }
+    assert_int_equal(err.status, KB_OK);
+    assert_int_equal(n_rows, N_ROWS);
+    kb_csv_close(&r);
     step_data d;
     fill_step(&d, 2, 1);
     const kb_step_state *s = &d.s;
@@ -538,14 +542,14 @@ static void test_csv(void **state)
         {"reaction_flexion_moment_Nm", s->reaction_flexion_moment_Nm},
     };
     for (size_t k = 0; k < sizeof checks / sizeof checks[0]; k++) {
-        double got = strtod(values[column(names, n_cols, checks[k].name)], NULL);
+        double got = NAN;
+        assert_true(kb_csv_parse_double(values[column(names, n_cols, checks[k].name)], 0, &got));
         if (checks[k].want == 0)
             KB_ASSERT_NEAR(got, 0, 0);
         else
             KB_ASSERT_REL(got, checks[k].want, 1e-13);
     }
     assert_string_equal(values[column(names, n_cols, "reason")], "max-iterations");
-    kb_free(text);
     remove_dir(dir);
 }
 
