@@ -225,6 +225,51 @@ static void test_shipped_csv_identical(void **state)
     assert_int_equal(kb_alloc_live(), live);
 }
 
+/* The shipped CSV files against values worked out from the recipe (docs/loads.md)
+ * by hand, not by the generator: a check that the generator and the files
+ * both follow the recipe. Tolerances: the files print forces to 1e-3 N and
+ * moments to 1e-4 Nm.
+ *   knee bend, sample 300 (u = 0.5): flexion 98 deg, R = 3400 N;
+ *     b = 0.03 + 0.04 * 0.98 = 0.0692, |Fz| = 3400 / sqrt(1 + 0.04^2 + 0.0692^2)
+ *     = 3389.1911 N, Fx = -0.04 |Fz| = -135.5676, Fy = -0.0692 |Fz| = -234.5320;
+ *     s = 0.5 + (75 - 98) 0.1 / 23 = 0.4: My = 0.022 Fz (2 s - 1) = 14.9124 Nm;
+ *     Mx = (1 - 0.05 * 98) 1e-3 Fz = 13.2178 Nm; Mz = 3.4 (0.25 + 0.735) = 3.3490 Nm.
+ *   knee bend, sample 150 (u = 0.25): flexion 98 sin^2(pi/4) = 49 deg,
+ *     R = 1049.67 + 2350.33 * 0.5^1.5 = 1880.6371 N, b = 0.0496,
+ *     |Fz| = 1876.8309 N, s = 0.5 + 26 * 0.1 / 23 = 0.61304: My = -9.3352 Nm.
+ *   walking, sample 96 (u = 0.16, the 2550 N knot): flexion
+ *     18 - 16 (1 - cos(pi 0.04)) / 2 = 17.9369 deg, |Fz| = 2546.2065 N,
+ *     s = 0.66 (clamped): My = 0.022 Fz 0.32 = -17.9253 Nm. */
+static void test_shipped_csv_recipe(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *file;
+        size_t i;
+        double flexion, F[3], M[3];
+    } rows[] = {
+        {"kneebend", 300, 98.0, {-135.5676, -234.5320, -3389.1911}, {13.21785, 14.91244, 3.34900}},
+        {"kneebend", 150, 49.0, {-75.0732, -93.0908, -1876.8309}, {2.72140, -9.33519, 1.16129}},
+        {"kneebend", 0, 0.0, {-41.9344, -31.4508, -1048.3604}, {-1.04836, -7.38046, 0.26242}},
+        {"walking", 96, 17.93692, {-101.84826, -94.65463, -2546.20648}, {-0.26265, -17.92529, 0.98054}},
+    };
+    kb_error err = {0};
+    for (size_t k = 0; k < sizeof rows / sizeof rows[0]; k++) {
+        char path[1024];
+        snprintf(path, sizeof path, "%s/data/loads/%s.csv", KB_SOURCE_DIR, rows[k].file);
+        kb_load_cycle c;
+        KB_ASSERT_OK(kb_load_cycle_read(path, NULL, &c, &err), &err);
+        assert_int_equal(c.n, 601);
+        size_t i = rows[k].i;
+        KB_ASSERT_NEAR(c.flexion_deg[i], rows[k].flexion, 1e-4);
+        for (int j = 0; j < 3; j++) {
+            KB_ASSERT_NEAR(c.force_N[3 * i + j], rows[k].F[j], 1e-3);
+            KB_ASSERT_NEAR(c.moment_Nm[3 * i + j], rows[k].M[j], 1e-4);
+        }
+        kb_load_cycle_free(&c);
+    }
+}
+
 static void test_csv_round_trip(void **state)
 {
     (void)state;
@@ -651,6 +696,7 @@ int main(void)
         cmocka_unit_test(test_synth_kneebend),
         cmocka_unit_test(test_synth_other_cycles),
         cmocka_unit_test(test_shipped_csv_identical),
+        cmocka_unit_test(test_shipped_csv_recipe),
         cmocka_unit_test(test_csv_round_trip),
         cmocka_unit_test(test_csv_left_pctbw),
         cmocka_unit_test(test_csv_newton_scaling),
