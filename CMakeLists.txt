@@ -26,8 +26,10 @@ if(KB_FUZZ)
   if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "KB_FUZZ needs clang: cmake -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++")
   endif()
-  # coverage instrumentation for every library; the fuzz programs add the libFuzzer runtime
-  add_compile_options(-fsanitize=fuzzer-no-link)
+  # coverage instrumentation and ASan/UBSan for every library; the fuzz
+  # programs add the libFuzzer runtime (build only them: --target fuzz_all)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 # ---------------------------------------------------------------- version

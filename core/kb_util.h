@@ -5,12 +5,19 @@
  * released everything it allocated (kb_alloc_live()). They return NULL on
  * failure like malloc; callers check and return KB_EFAIL.
  *
- * Output directories are written atomically: kb_outdir_begin creates a
- * hidden temporary sibling "<dir>.tmp-<pid>", the caller writes into it, and
- * kb_outdir_commit renames it over <dir> (only when complete). An existing
- * <dir> is never touched unless force is set. kb_outdir_abort removes the
- * temporary directory, so a failure never leaves partial output that looks
- * complete and never clobbers an earlier result.
+ * Output directories are written atomically: kb_outdir_begin claims <dir>
+ * by creating the lock file "<dir>.lock" exclusively (it holds the pid; a
+ * second process writing the same <dir> is refused with KB_EINPUT before it
+ * starts work), creates a temporary sibling "<dir>.tmp-<pid>", the caller
+ * writes into it, and kb_outdir_commit renames it to <dir> (only when
+ * complete; without force the rename never replaces a <dir> that appeared
+ * meanwhile: the results are then kept in the temporary directory and the
+ * message says where). An existing <dir> is never touched unless force is
+ * set. kb_outdir_abort removes the temporary directory, so a failure never
+ * leaves partial output that looks complete and never clobbers an earlier
+ * result. The temporaries and lock of <dir> left by a killed process
+ * ("<dir>.tmp-PID", "<dir>.old-PID", "<dir>.lock" whose process is gone) are
+ * removed by kb_clean_stale, which kb_outdir_begin runs first.
  */
 #ifndef KB_UTIL_H
 #define KB_UTIL_H
@@ -55,12 +62,16 @@ uint64_t kb_hash64(const void *data, size_t len, uint64_t seed);
 typedef struct kb_outdir {
     char final_path[4096];
     char tmp_path[4096];
+    char lock_path[4096 + 8];
+    int force;
     int active;
 } kb_outdir;
 
-/* Prepares writing into final_path. Fails with KB_EINPUT if final_path exists
- * and force is 0 (message says to pass --force). On success o->tmp_path is an
- * empty, existing directory to write into. */
+/* Prepares writing into final_path (creating its parent directories).
+ * Fails with KB_EINPUT if final_path exists and force is 0 (message says to
+ * pass --force), if another live process holds its lock, or if the parent
+ * is not writable. On success o->tmp_path is an empty, existing directory to
+ * write into and the lock is held until commit or abort. */
 int kb_outdir_begin(kb_outdir *o, const char *final_path, int force, kb_error *err);
 
 /* Replaces final_path by the temporary directory (removing an old final_path
@@ -69,6 +80,24 @@ int kb_outdir_commit(kb_outdir *o, kb_error *err);
 
 /* Removes the temporary directory if still active. Safe to call twice. */
 void kb_outdir_abort(kb_outdir *o);
+
+/* Renames from to to, failing (errno EEXIST) instead of replacing an
+ * existing to. Returns 0 or -1 with errno set, like rename. */
+int kb_rename_noreplace(const char *from, const char *to);
+
+/* 1 when a process with this pid exists (also when it is another user's). */
+int kb_process_alive(long pid);
+
+/* 1 when name is a kneebench temporary or lock ("X.tmp-PID", ".X.tmp-PID",
+ * "X.old-PID", "X.lock"): listings of results skip such entries. */
+int kb_is_temporary_name(const char *name);
+
+/* Removes, in dir, the temporaries and the lock of base ("base.tmp-PID",
+ * "base.old-PID", "base.lock"; base may start with '.') whose process no
+ * longer runs; never those of live processes or of this one, never any
+ * other name. *removed (may be NULL) receives the count. A missing dir is
+ * fine. */
+int kb_clean_stale(const char *dir, const char *base, int *removed, kb_error *err);
 
 /* The program version ("0.1.0") and git revision captured at build time
  * ("unknown" outside a git checkout). */

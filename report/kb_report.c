@@ -205,8 +205,8 @@ int kb_report_add_job(kb_report *r, const char *job_dir, kb_error *err)
     int n = 0, rc = KB_OK;
     struct dirent *e;
     while ((e = readdir(dh)) != NULL) {
-        if (e->d_name[0] == '.')
-            continue; /* also skips hidden temporary directories of unfinished runs */
+        if (e->d_name[0] == '.' || kb_is_temporary_name(e->d_name))
+            continue; /* temporaries of unfinished or killed runs are not cycles */
         char path[KB_REPORT_PATH_MAX + 300];
         snprintf(path, sizeof path, "%s/%s/state.h5", job_dir, e->d_name);
         if (!is_file(path))
@@ -436,6 +436,7 @@ int kb_report_write(kb_report *r, const char *out_dir, kb_report_result *res, kb
     snprintf(tmp, sizeof tmp, "%s/.report.tmp-%ld", out_dir, (long)getpid());
     snprintf(assets, sizeof assets, "%s/assets", tmp);
     int rc = KB_OK;
+    KB_CALL_GOTO(rc, done, kb_clean_stale(out_dir, ".report", NULL, err)); /* killed reports */
     KB_CALL_GOTO(rc, done, kb_remove_tree(tmp, err));
     KB_CALL_GOTO(rc, done, kb_mkdir_p(assets, err));
     KB_CALL_GOTO(rc, done, copy_media(r, tmp, err, &res->n_media));

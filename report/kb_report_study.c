@@ -63,7 +63,8 @@ static void find_run_dir(const char *sweep_dir, int m, const char *cycle, char o
     struct dirent *e;
     char best[64] = "";
     while ((e = readdir(dh)) != NULL) {
-        if (e->d_name[0] == '.' || strlen(e->d_name) >= sizeof best)
+        if (e->d_name[0] == '.' || strlen(e->d_name) >= sizeof best ||
+            kb_is_temporary_name(e->d_name))
             continue;
         snprintf(path, sizeof path, "%s/%s/state.h5", dir, e->d_name);
         if (kb_path_exists(path) && (!best[0] || strcmp(e->d_name, best) < 0))
@@ -1015,6 +1016,7 @@ int kb_report_study_build(const char *sweep_dir, const kb_report_desc *desc,
     snprintf(s->tmp, sizeof s->tmp, "%s/.study.tmp-%ld", sweep_dir, (long)getpid());
     char assets[KB_REPORT_PATH_MAX + 96];
     snprintf(assets, sizeof assets, "%s/study_assets", s->tmp);
+    KB_CALL_GOTO(rc, done, kb_clean_stale(sweep_dir, ".study", NULL, err)); /* killed reports */
     KB_CALL_GOTO(rc, done, kb_remove_tree(s->tmp, err));
     KB_CALL_GOTO(rc, done, kb_mkdir_p(assets, err));
     double t1 = kb_now();
