@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "kb_cli.h"
+#include "kb_preflight.h"
 #include "kb_study.h"
 
 static const char config_help[] =
@@ -16,7 +17,9 @@ static const char config_help[] =
     "Options:\n"
     "  --defaults       print a complete study file with every key at its default, its unit\n"
     "                   and its allowed range (a starting point for your own study)\n"
-    "  --check FILE     read and validate FILE; prints \"FILE: ok\", or the first problem as\n"
+    "  --check FILE     read and validate FILE and everything a run of it would need (load\n"
+    "                   and mesh files, mesh density and its memory, the output directory,\n"
+    "                   every sweep member); prints \"FILE: ok\", or the first problem as\n"
     "                   FILE:LINE: key 'a.b': value V: expected ... (exit code 2)\n"
     "  --resolved FILE  print FILE with the defaults filled in and paths resolved: exactly\n"
     "                   the study a run would use\n\n"
@@ -74,12 +77,17 @@ int kb_cmd_config(int argc, char **argv, kb_error *err)
     if (action == OPT_DEFAULTS)
         return kb_study_write_defaults(stdout, err);
 
-    kb_study s;
-    KB_CALL(kb_study_load(file, &s, err));
     if (action == OPT_CHECK) {
-        printf("%s: ok\n", file);
+        int members = 1;
+        KB_CALL(kb_preflight_file(file, &members, err));
+        if (members > 1)
+            printf("%s: ok (%d sweep members)\n", file, members);
+        else
+            printf("%s: ok\n", file);
         return KB_OK;
     }
+    kb_study s;
+    KB_CALL(kb_study_load(file, &s, err));
     printf("# %s resolved: defaults applied, paths resolved\n", file);
     return kb_study_write(&s, stdout, err);
 }

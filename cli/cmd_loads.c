@@ -25,7 +25,7 @@ static const char help_main[] =
     "data, and must not be used as validation. docs/loads.md describes the formats.\n";
 
 static const char help_synth[] =
-    "Usage: kneebench loads synth --out DIR [--samples N] [--cycle NAME|all]\n\n"
+    "Usage: kneebench loads synth --out DIR [--samples N] [--cycle NAME|all] [--force]\n\n"
     "Writes DIR/<cycle>.csv for the SYNTHETIC stand-in cycles (docs/loads.md gives the recipe):\n"
     "kneebend, sitdown, standup (patella model) and walking, stairsup, stairsdown (no-patella\n"
     "model), for a 100 kg subject (body weight 981 N). Each file is written to a temporary\n"
@@ -33,9 +33,10 @@ static const char help_synth[] =
     "Options:\n"
     "  -o, --out DIR       output directory (required)\n"
     "  -n, --samples N     samples per cycle, default 601 (= 600 load steps)\n"
-    "  -c, --cycle NAME    one cycle, or 'all' (default)\n\n"
+    "  -c, --cycle NAME    one cycle, or 'all' (default)\n"
+    "  -F, --force         replace existing files (without it nothing is overwritten)\n\n"
     "Examples:\n"
-    "  kneebench loads synth --out data/loads             # the six shipped files\n"
+    "  kneebench loads synth --out data/loads --force     # the six shipped files\n"
     "  kneebench loads synth --out /tmp/l --cycle kneebend --samples 121\n";
 
 static const char help_check[] =
@@ -63,7 +64,7 @@ static const char help_check[] =
 
 static const char help_convert[] =
     "Usage: kneebench loads convert IN --out OUT.csv [--side left|right] [--body-weight N]\n"
-    "                               [--flexion FILE] [--sheet NAME]\n\n"
+    "                               [--flexion FILE] [--sheet NAME] [--force]\n\n"
     "Converts an OrthoLoad AKF or xlsx file (or a kneebench CSV) into kneebench CSV: right\n"
     "knee (left knees mirrored), forces in N and moments in Nm at the chosen body weight, with\n"
     "the provenance in the header. The options are those of 'kneebench loads check'. The\n"
@@ -73,7 +74,8 @@ static const char help_convert[] =
     "  -s, --side SIDE        left or right (see 'kneebench loads check --help')\n"
     "  -b, --body-weight N    body weight to scale to, N (default 981)\n"
     "  -f, --flexion FILE     flexion CSV for AKF files\n"
-    "  -S, --sheet NAME       xlsx sheet (default Dat_HIGH100)\n\n"
+    "  -S, --sheet NAME       xlsx sheet (default Dat_HIGH100)\n"
+    "  -F, --force            replace OUT.csv if it exists (without it nothing is overwritten)\n\n"
     "Examples:\n"
     "  kneebench loads convert K1L_KneeBend.xlsx --out loads/kneebend.csv\n"
     "  kneebench loads convert K1L_KneeBend_trial.akf --flexion flex.csv --out loads/kneebend.csv\n"
@@ -95,14 +97,15 @@ static int cmd_synth(int argc, char **argv, kb_error *err)
         {"out", required_argument, NULL, 'o'},
         {"samples", required_argument, NULL, 'n'},
         {"cycle", required_argument, NULL, 'c'},
+        {"force", no_argument, NULL, 'F'},
         KB_CLI_COMMON_LONGOPTS,
         {NULL, 0, NULL, 0},
     };
     const char *out = NULL, *cycle = "all";
     size_t samples = 601;
-    int opt;
+    int opt, force = 0;
     optind = 1;
-    while ((opt = getopt_long(argc, argv, "o:n:c:" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
+    while ((opt = getopt_long(argc, argv, "o:n:c:F" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
         int common = kb_cli_common_option(opt);
         if (common == KB_CLI_HELP) {
             kb_cli_print_help(help_synth);
@@ -114,6 +117,7 @@ static int cmd_synth(int argc, char **argv, kb_error *err)
         case 'o': out = optarg; break;
         case 'n': KB_CALL(parse_size("loads synth", "--samples", optarg, &samples, err)); break;
         case 'c': cycle = optarg; break;
+        case 'F': force = 1; break;
         default: return kb_cli_usage_error(err, "loads synth", "unknown option");
         }
     }
@@ -132,6 +136,12 @@ static int cmd_synth(int argc, char **argv, kb_error *err)
         only = (int)kind;
     }
     KB_CALL(kb_mkdir_p(out, err));
+    for (int k = 0; k < KB_CYCLE_COUNT && !force; k++) {
+        char path[KB_PATH_MAX + 64];
+        snprintf(path, sizeof path, "%s/%s.csv", out, kb_cycle_name((kb_cycle_kind)k));
+        KB_CHECK(err, (only >= 0 && k != only) || !kb_path_exists(path), KB_EINPUT,
+                 "%s already exists: pass --force to replace it, or choose another --out", path);
+    }
     for (int k = 0; k < KB_CYCLE_COUNT; k++) {
         if (only >= 0 && k != only)
             continue;
@@ -139,7 +149,7 @@ static int cmd_synth(int argc, char **argv, kb_error *err)
         KB_CALL(kb_load_cycle_synth((kb_cycle_kind)k, samples, &c, err));
         char path[KB_PATH_MAX + 64];
         snprintf(path, sizeof path, "%s/%s.csv", out, kb_cycle_name((kb_cycle_kind)k));
-        int rc = kb_load_cycle_write_csv(&c, path, err);
+        int rc = kb_load_cycle_save_csv(&c, path, force, err);
         kb_load_cycle_free(&c);
         KB_CALL(rc);
         kb_log_info("wrote %s (%zu samples, SYNTHETIC)", path, samples);
@@ -151,6 +161,7 @@ static int cmd_synth(int argc, char **argv, kb_error *err)
 typedef struct read_args {
     const char *in, *out;
     kb_load_options opt;
+    int force; /* --force: replace an existing --out */
 } read_args;
 
 static int parse_read_args(const char *cmd, const char *help, int want_out, int argc, char **argv,
@@ -162,6 +173,7 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
         {"body-weight", required_argument, NULL, 'b'},
         {"flexion", required_argument, NULL, 'f'},
         {"sheet", required_argument, NULL, 'S'},
+        {"force", no_argument, NULL, 'F'},
         KB_CLI_COMMON_LONGOPTS,
         {NULL, 0, NULL, 0},
     };
@@ -169,7 +181,7 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
     *helped = 0;
     int opt;
     optind = 1;
-    while ((opt = getopt_long(argc, argv, "o:s:b:f:S:" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) !=
+    while ((opt = getopt_long(argc, argv, "o:s:b:f:S:F" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) !=
            -1) {
         int common = kb_cli_common_option(opt);
         if (common == KB_CLI_HELP) {
@@ -201,6 +213,11 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
             break;
         case 'f': a->opt.flexion_path = optarg; break;
         case 'S': a->opt.sheet = optarg; break;
+        case 'F':
+            if (!want_out)
+                return kb_cli_usage_error(err, cmd, "--force is not an option of this action");
+            a->force = 1;
+            break;
         default: return kb_cli_usage_error(err, cmd, "unknown option");
         }
     }
@@ -270,7 +287,7 @@ static int cmd_convert(int argc, char **argv, kb_error *err)
         return KB_OK;
     kb_load_cycle c;
     KB_CALL(kb_load_cycle_read(a.in, &a.opt, &c, err));
-    int rc = kb_load_cycle_write_csv(&c, a.out, err);
+    int rc = kb_load_cycle_save_csv(&c, a.out, a.force, err);
     if (rc == KB_OK)
         kb_log_info("wrote %s (%zu samples%s)", a.out, c.n, c.synthetic ? ", SYNTHETIC" : "");
     kb_load_cycle_free(&c);

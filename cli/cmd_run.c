@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "kb_cli.h"
+#include "kb_preflight.h"
 #include "kb_geometry.h"
 #include "kb_log.h"
 #include "kb_render.h"
@@ -109,6 +110,15 @@ int kb__run_study(const kb_study *study, const char *cycle, const char *out, int
         else
             snprintf(outbuf, sizeof outbuf, "out/%s", study->name);
         out = outbuf;
+    }
+    /* everything that can fail before minutes of work, checked first */
+    KB_CALL(kb_preflight_study(study, err));
+    KB_CALL(kb_preflight_output(out, err));
+    for (int i = 0; i < n && !force; i++) {
+        char dir[KB_PATH_MAX + 80];
+        snprintf(dir, sizeof dir, "%s/%s", out, kb_cycle_name(specs[i].kind));
+        KB_CHECK(err, !kb_path_exists(dir), KB_EINPUT,
+                 "%s already exists: pass --force to replace it, or choose another --out", dir);
     }
     kb_implant *imp = NULL;
     kb_log_info("building the implant (%s)", study->design.name);

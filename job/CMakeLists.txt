@@ -29,3 +29,8 @@ if(MPI_C_FOUND)
 else()
   message(STATUS "sweep: MPI not found (libopenmpi-dev): kneebench sweep without MPI")
 endif()
+
+# preflight: everything about a study that can be checked before work starts
+add_library(kb_preflight STATIC kb_preflight.c)
+target_include_directories(kb_preflight PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kb_preflight PUBLIC kb_core kb_study kb_loads kb_sweep ${KB_LIBM})

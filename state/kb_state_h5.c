@@ -2,10 +2,23 @@
  * attributes, strings, fixed arrays, extendible one-row-per-step datasets,
  * and turning HDF5's error stack into a kb_error message. */
 #include <stdarg.h>
+#include <stdatomic.h>
 #include <string.h>
 
 #include "kb_state_internal.h"
 #include "kb_util.h"
+
+void kb__h5_init(void)
+{
+    static atomic_int done;
+    /* No library shutdown at exit: after a write failure (a full disk) HDF5
+     * 1.10 keeps the file half-closed, and its exit handler then closes it
+     * again and crashes (SIGSEGV in H5F__close_cb), turning exit status 1
+     * into 139. Every file kneebench writes is closed explicitly; the kernel
+     * releases the rest. Must run before any other HDF5 call. */
+    if (!atomic_exchange(&done, 1))
+        H5dont_atexit();
+}
 
 void kb__h5_quiet_begin(kb__h5_quiet *q)
 {
@@ -23,8 +36,12 @@ void kb__h5_quiet_end(const kb__h5_quiet *q)
 static herr_t first_error(unsigned n, const H5E_error2_t *e, void *data)
 {
     char *buf = data;
-    if (n == 0 && e->desc)
+    if (n == 0 && e->desc) {
         snprintf(buf, 256, "%s", e->desc);
+        for (char *p = buf; *p; p++)
+            if (*p == '\n' || *p == '\r')
+                *p = ' '; /* one-line messages */
+    }
     return 0;
 }
 

@@ -43,6 +43,10 @@ size_t kb__quantity_count(const kb__state_quantity *q);
 /* Body names used in group and dataset names: "femur", "insert", "patella". */
 extern const char *const kb__body_names[KB_BODY_COUNT];
 
+/* Called first by every entry point that uses HDF5 (writer create, reader
+ * open): stops HDF5 from shutting down in an exit handler (see the body). */
+void kb__h5_init(void);
+
 /* HDF5 prints its error stack to stderr unless told not to. Every public entry
  * point silences it for its duration and restores the caller's handler. */
 typedef struct kb__h5_quiet {

@@ -236,6 +236,7 @@ static int open_impl(const char *path, kb_state_reader *r, kb_error *err)
 int kb_state_reader_open(const char *path, kb_state_reader **out, kb_error *err)
 {
     *out = NULL;
+    kb__h5_init();
     kb_state_reader *r = kb_calloc(1, sizeof *r);
     KB_CHECK(err, r, KB_EFAIL, "state: out of memory");
     r->file = -1;

@@ -380,6 +380,7 @@ int kb_state_writer_create(const char *dir, const kb_run_info *info, kb_state_wr
                            kb_error *err)
 {
     *out = NULL;
+    kb__h5_init();
     kb_state_writer *w = kb_calloc(1, sizeof *w);
     KB_CHECK(err, w, KB_EFAIL, "state: out of memory");
     w->file = -1;

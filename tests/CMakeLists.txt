@@ -58,3 +58,6 @@ set_tests_properties(test_default_job PROPERTIES TIMEOUT 900)
 # a deformable study end to end (FE insert + rigid baseline, vonmises view, comparison report)
 add_test(NAME test_deformable_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_deformable_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_deformable_cli PROPERTIES TIMEOUT 900)
+# failure modes end to end: --force, config --check, two runs into one --out, killed runs, a full disk
+add_test(NAME test_reliability COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_reliability.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_reliability PROPERTIES TIMEOUT 600)

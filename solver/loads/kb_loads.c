@@ -441,10 +441,18 @@ static int write_csv_stream(const kb_load_cycle *c, FILE *f)
     return ferror(f) ? KB_EFAIL : KB_OK;
 }
 
-int kb_load_cycle_write_csv(const kb_load_cycle *c, const char *path, kb_error *err)
+int kb_load_cycle_save_csv(const kb_load_cycle *c, const char *path, int force, kb_error *err)
 {
-    char tmp[KB_PATH_MAX + 32];
+    char tmp[KB_PATH_MAX + 32], dir[KB_PATH_MAX];
     KB_CHECK(err, strlen(path) < KB_PATH_MAX, KB_EINPUT, "output path too long: %s", path);
+    snprintf(dir, sizeof dir, "%s", path);
+    char *slash = strrchr(dir, '/');
+    const char *base = slash ? slash + 1 : path;
+    if (slash)
+        *slash = '\0';
+    KB_CALL(kb_clean_stale(slash ? (dir[0] ? dir : "/") : ".", base, NULL, err));
+    KB_CHECK(err, force || !kb_path_exists(path), KB_EINPUT,
+             "%s already exists: pass --force to replace it, or choose another --out", path);
     snprintf(tmp, sizeof tmp, "%s.tmp-%ld", path, (long)getpid());
     FILE *f = fopen(tmp, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot create: %s", tmp, strerror(errno));
@@ -452,13 +460,22 @@ int kb_load_cycle_write_csv(const kb_load_cycle *c, const char *path, kb_error *
     if (fclose(f) != 0)
         rc = KB_EFAIL;
     if (rc != KB_OK) {
-        remove(tmp);
-        KB_FAIL(err, KB_EFAIL, "%s: write failed: %s", tmp, strerror(errno));
-    }
-    if (rename(tmp, path) != 0) {
         int e = errno;
         remove(tmp);
+        KB_FAIL(err, KB_EFAIL, "%s: write failed: %s", tmp, strerror(e));
+    }
+    if ((force ? rename(tmp, path) : kb_rename_noreplace(tmp, path)) != 0) {
+        int e = errno;
+        remove(tmp);
+        KB_CHECK(err, e != EEXIST, KB_EINPUT,
+                 "%s already exists (written meanwhile by another process): pass --force to "
+                 "replace it", path);
         KB_FAIL(err, KB_EFAIL, "%s: cannot move %s into place: %s", path, tmp, strerror(e));
     }
     return KB_OK;
+}
+
+int kb_load_cycle_write_csv(const kb_load_cycle *c, const char *path, kb_error *err)
+{
+    return kb_load_cycle_save_csv(c, path, 1, err);
 }

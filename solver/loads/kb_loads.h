@@ -64,6 +64,12 @@ int kb_load_cycle_synth(kb_cycle_kind kind, size_t n_samples, kb_load_cycle *out
  * written to "<path>.tmp-<pid>" and renamed over path when complete. */
 int kb_load_cycle_write_csv(const kb_load_cycle *c, const char *path, kb_error *err);
 
+/* Same, but without force an existing path is never replaced: KB_EINPUT
+ * "already exists: pass --force" (checked again at the final rename, which
+ * cannot replace a file that appeared meanwhile). The temporaries of killed
+ * writers of path ("<path>.tmp-PID" of a dead PID) are removed first. */
+int kb_load_cycle_save_csv(const kb_load_cycle *c, const char *path, int force, kb_error *err);
+
 /* Resamples to n samples evenly spaced in time (linear interpolation). */
 int kb_load_cycle_resample(const kb_load_cycle *in, size_t n, kb_load_cycle *out, kb_error *err);
 

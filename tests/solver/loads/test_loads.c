@@ -213,7 +213,7 @@ static void test_shipped_csv_identical(void **state)
             kb_free(a);
             kb_free(b);
             print_error("%s differs from the generator's output %s: run "
-                        "'build/kneebench loads synth --out data/loads'\n", shipped, fresh);
+                        "'build/kneebench loads synth --out data/loads --force'\n", shipped, fresh);
             fail();
         }
         KB_ASSERT_CONTAINS(b, KB_SYNTHETIC_NOTICE);
