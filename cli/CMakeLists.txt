@@ -23,5 +23,6 @@ target_link_libraries(kneebench PRIVATE
   kb_render
   kb_report
   kb_sweep
+  kb_job
 )
 set_target_properties(kneebench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

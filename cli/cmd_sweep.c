@@ -1,60 +1,16 @@
-/* cmd_sweep.c - `kneebench sweep STUDY`: a parameter study.
- *
- * The members of the study file's `sweep:` section (job/kb_sweep.h) are
- * solved in forked processes, --jobs at a time, each into
- * DIR/member-NNN/<cycle>/ (the usual run directories, kb_run_cycle with
- * write_state = 1). Processes, not threads: the serial HDF5 library is not
- * thread-safe. The implant is built once per distinct design in the parent
- * before the fork and shared (copy-on-write) by its members; a member whose
- * patella height, Q angle or quadriceps tendon thickness differs gets its
- * own landmarks (kb_sweep_implant_view), which is all kb_implant_create
- * would change.
- *
- * Each member ends with DIR/member-NNN/member.txt (written last,
- * atomically): the hash of its resolved study, its status and reason, and
- * the solver's per-cycle summary. A re-run skips members whose member.txt
- * has the same hash and a final status (ok or not-converged); --force
- * re-runs them. The child's messages go to DIR/member-NNN/log.txt.
- *
- * DIR/summary.csv is then written from what is on disk (member.txt and the
- * members' state.h5 through the state reader), so a resumed study, a Slurm
- * job array (--member I per task) and MPI ranks all give the same table.
- *
- * MPI (built with -DKB_HAVE_MPI when CMake finds MPI): under mpirun, member
- * i runs on rank i % R (each rank forks --jobs processes, default: the
- * cores divided among the ranks of the node); rank 0 writes summary.csv
- * after all ranks are done.
- *
- * Then (rank 0, unless --no-report, when a member is ok) the study report:
- * DIR/study.html, DIR/study_assets/, DIR/study.pdf (report/kb_report_study.h).
- * A failed report is logged and makes the exit code 1 only when the
- * members themselves all succeeded. */
+/* cmd_sweep.c - `kneebench sweep STUDY`: a parameter study. Parses the
+ * options, loads the sweep (job/kb_sweep.h), runs it (kb_job_sweep_run,
+ * job/kb_job.h: the members in a fork pool, resume, summary.csv, MPI, the
+ * study report) and prints what it did. */
 #define _POSIX_C_SOURCE 200809L
-#include <errno.h>
-#include <fcntl.h>
-#include <inttypes.h>
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#ifdef KB_HAVE_MPI
-#include <mpi.h>
-#endif
 
 #include "kb_cli.h"
-#include "kb_geometry.h"
+#include "kb_job.h"
 #include "kb_log.h"
-#include "kb_render.h"
-#include "kb_report_study.h"
-#include "kb_run.h"
-#include "kb_state.h"
-#include "kb_study.h"
 #include "kb_sweep.h"
-#include "kb_util.h"
 
 static const char help[] =
     "Usage: kneebench sweep STUDY [--jobs N] [--out DIR] [--member I] [--render] [--force]\n"
@@ -80,597 +36,13 @@ static const char help[] =
     "      --render     render every member's videos (off by default)\n"
     "      --force      re-run members that are already complete\n"
     "      --no-report  do not write the study report\n"
-#ifdef KB_HAVE_MPI
-    "\nBuilt with MPI: 'mpirun -n R kneebench sweep STUDY' runs member i on rank i % R;\n"
-    "rank 0 writes the summary and the study report.\n"
-#endif
+    "%s"
     "\nExit codes: 0 every member ok; 3 a member did not converge; 2 a member had an\n"
     "invalid value (or bad usage); 1 a member failed otherwise.\n";
 
-enum { M_PENDING = 0, M_OK, M_NOCONV, M_INVALID, M_FAILED };
-static const char *const status_names[] = {"pending", "ok", "not-converged", "invalid",
-                                           "failed"};
-
-static int status_from_name(const char *s)
-{
-    for (int i = 0; i < 5; i++)
-        if (strcmp(s, status_names[i]) == 0)
-            return i;
-    return M_FAILED;
-}
-
-/* What one cycle of a member gave (member.txt). */
-typedef struct cycle_result {
-    char cycle[KB_NAME_MAX];
-    int complete, steps, converged, with_patella;
-    double peak_pf_N, medial_share, max_ap_medial_mm, max_ap_lateral_mm, max_tib_rot_deg;
-    double nrmse[3], wall_s;
-    double patella_peaks[4];   /* from the member's solve; have_peaks 0: read the state */
-    int have_peaks;
-} cycle_result;
-
-typedef struct member {
-    int status;
-    char reason[KB_ERROR_MSG_MAX];
-    uint64_t hash;
-    int valid;                /* the member study could be made */
-    int group;                /* implant group (index of its first member) */
-    int to_run;
-    pid_t pid;
-    int n_cycles;
-    cycle_result cycles[KB_MAX_CYCLES];
-} member;
-
-typedef struct sweep_ctx {
-    const char *study_path;
-    char dir[KB_PATH_MAX];
-    kb_sweep *sw;
-    int n;
-    member *m;
-    kb_study *studies;        /* n member studies (valid ones) */
-    int jobs, render, force;
-    int rank, ranks;
-} sweep_ctx;
-
-/* ================================================================ member.txt */
-
-static void member_dir(const sweep_ctx *c, int i, char *buf, size_t size)
-{
-    snprintf(buf, size, "%s/member-%03d", c->dir, i);
-}
-
-static int write_member_file(const sweep_ctx *c, int i, const member *m, kb_error *err)
-{
-    char d[KB_PATH_MAX + 64], path[KB_PATH_MAX + 96], tmp[KB_PATH_MAX + 128];
-    member_dir(c, i, d, sizeof d);
-    KB_CALL(kb_mkdir_p(d, err));
-    snprintf(path, sizeof path, "%s/member.txt", d);
-    snprintf(tmp, sizeof tmp, "%s/.member.txt.%ld", d, (long)getpid());
-    FILE *f = fopen(tmp, "w");
-    KB_CHECK(err, f, KB_EFAIL, "%s: cannot write: %s", tmp, strerror(errno));
-    char reason[KB_ERROR_MSG_MAX];
-    snprintf(reason, sizeof reason, "%s", m->reason);
-    for (char *p = reason; *p; p++)
-        if (*p == '\n' || *p == '\r')
-            *p = ' ';
-    fprintf(f, "# kneebench sweep member (written by kneebench %s)\n", kb_version());
-    fprintf(f, "member %d\nhash %016" PRIx64 "\nstatus %s\nreason %s\ncycles %d\n", i,
-            m->valid ? m->hash : 0, status_names[m->status], reason, m->n_cycles);
-    for (int k = 0; k < m->n_cycles; k++) {
-        const cycle_result *r = &m->cycles[k];
-        fprintf(f,
-                "cycle %s %d %d %d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
-                "%.17g %.17g %.17g %.17g %.17g\n",
-                r->cycle, r->complete, r->steps, r->converged, r->with_patella, r->peak_pf_N,
-                r->medial_share, r->max_ap_medial_mm, r->max_ap_lateral_mm, r->max_tib_rot_deg,
-                r->nrmse[0], r->nrmse[1], r->nrmse[2], r->wall_s, r->patella_peaks[0],
-                r->patella_peaks[1], r->patella_peaks[2], r->patella_peaks[3]);
-    }
-    int bad = ferror(f);
-    bad |= fclose(f) != 0;
-    if (bad || rename(tmp, path) != 0) {
-        unlink(tmp);
-        KB_FAIL(err, KB_EFAIL, "%s: cannot write: %s", path, strerror(errno));
-    }
-    return KB_OK;
-}
-
-/* Reads DIR/member-NNN/member.txt into m (status M_PENDING when absent). */
-static void read_member_file(const sweep_ctx *c, int i, member *m, uint64_t *hash)
-{
-    char d[KB_PATH_MAX + 64], path[KB_PATH_MAX + 96], line[KB_ERROR_MSG_MAX + 64];
-    member_dir(c, i, d, sizeof d);
-    snprintf(path, sizeof path, "%s/member.txt", d);
-    *hash = 0;
-    m->status = M_PENDING;
-    m->n_cycles = 0;
-    FILE *f = fopen(path, "r");
-    if (!f)
-        return;
-    while (fgets(line, sizeof line, f)) {
-        line[strcspn(line, "\n")] = '\0';
-        char word[32];
-        if (sscanf(line, "hash %" SCNx64, hash) == 1)
-            continue;
-        if (sscanf(line, "status %31s", word) == 1) {
-            m->status = status_from_name(word);
-            continue;
-        }
-        if (strncmp(line, "reason ", 7) == 0) {
-            snprintf(m->reason, sizeof m->reason, "%.*s", (int)sizeof m->reason - 1, line + 7);
-            continue;
-        }
-        cycle_result r;
-        memset(&r, 0, sizeof r);
-        int got = m->n_cycles < KB_MAX_CYCLES
-                      ? sscanf(line, "cycle %63s %d %d %d %d %lf %lf %lf %lf %lf %lf %lf %lf %lf "
-                                     "%lf %lf %lf %lf",
-                               r.cycle, &r.complete, &r.steps, &r.converged, &r.with_patella,
-                               &r.peak_pf_N, &r.medial_share, &r.max_ap_medial_mm,
-                               &r.max_ap_lateral_mm, &r.max_tib_rot_deg, &r.nrmse[0], &r.nrmse[1],
-                               &r.nrmse[2], &r.wall_s, &r.patella_peaks[0], &r.patella_peaks[1],
-                               &r.patella_peaks[2], &r.patella_peaks[3])
-                      : 0;
-        if (got == 14 || got == 18) { /* 14: written before the peaks were recorded */
-            r.have_peaks = got == 18;
-            m->cycles[m->n_cycles++] = r;
-        }
-    }
-    fclose(f);
-}
-
-/* Member i as recorded on disk; a member.txt of a different study (another
- * hash) counts as pending. */
-static void member_on_disk(const sweep_ctx *c, int i, member *m)
-{
-    uint64_t h;
-    memset(m, 0, sizeof *m);
-    read_member_file(c, i, m, &h);
-    if (c->m[i].valid && m->status != M_PENDING && h != c->m[i].hash) {
-        memset(m, 0, sizeof *m);
-        snprintf(m->reason, sizeof m->reason, "not run yet (member.txt is from a different study)");
-    }
-}
-
-/* ================================================================ one member (child) */
-
-static int study_cycles(const kb_study *s, kb_cycle_spec *specs)
-{
-    if (s->loads.n_cycles > 0) {
-        memcpy(specs, s->loads.cycles, (size_t)s->loads.n_cycles * sizeof *specs);
-        return s->loads.n_cycles;
-    }
-    for (int k = 0; k < 3; k++) {
-        memset(&specs[k], 0, sizeof specs[k]);
-        specs[k].kind = (kb_cycle_kind)k;
-        snprintf(specs[k].sheet, sizeof specs[k].sheet, "Dat_HIGH100");
-    }
-    return 3;
-}
-
-/* Solves member i on the shared implant; fills m (status, cycles). */
-static void run_member(const sweep_ctx *c, int i, const kb_implant *shared, member *m)
-{
-    const kb_study *s = &c->studies[i];
-    char d[KB_PATH_MAX + 64];
-    member_dir(c, i, d, sizeof d);
-    kb_error err = {0};
-    kb_implant view;
-    m->n_cycles = 0;
-    int rc = kb_sweep_implant_view(shared, s, &view, &err);
-    kb_cycle_spec specs[KB_MAX_CYCLES];
-    int n = rc == KB_OK ? study_cycles(s, specs) : 0;
-    for (int k = 0; k < n && rc == KB_OK; k++) {
-        kb_run_options opt = {.out_dir = d, .force = 1, .quiet_progress = 1, .write_state = 1};
-        kb_cycle_summary sum;
-        kb_error e = {0};
-        int r = kb_run_cycle(s, &view, &specs[k], &opt, &sum, &e);
-        if (r == KB_OK || r == KB_ENOCONV) {
-            cycle_result *cr = &m->cycles[m->n_cycles++];
-            snprintf(cr->cycle, sizeof cr->cycle, "%s", sum.cycle);
-            cr->complete = sum.complete;
-            cr->steps = sum.steps;
-            cr->converged = sum.converged;
-            cr->with_patella = sum.with_patella;
-            cr->peak_pf_N = sum.peak_pf_N;
-            cr->medial_share = sum.medial_share_at_peak_tf;
-            cr->max_ap_medial_mm = sum.max_ap_medial_mm;
-            cr->max_ap_lateral_mm = sum.max_ap_lateral_mm;
-            cr->max_tib_rot_deg = sum.max_tibial_rotation_deg;
-            memcpy(cr->nrmse, sum.moment_nrmse_pct, sizeof cr->nrmse);
-            cr->wall_s = sum.wall_s;
-            memcpy(cr->patella_peaks, sum.patella_peaks_downward, sizeof cr->patella_peaks);
-            cr->have_peaks = 1;
-        }
-        if (r == KB_ENOCONV && m->status != M_FAILED) {
-            m->status = M_NOCONV;
-            snprintf(m->reason, sizeof m->reason,
-                     "%s: step %d did not converge (%d of %d steps converged)", sum.cycle,
-                     sum.failed_step, sum.converged, sum.steps);
-        } else if (r != KB_OK && r != KB_ENOCONV) {
-            rc = r;
-            err = e;
-        } else if (r == KB_OK && c->render) {
-            kb_render_desc rd = {.width = s->outputs.video_width,
-                                 .height = s->outputs.video_height,
-                                 .fps = s->outputs.video_fps,
-                                 .pressure_scale_MPa = s->outputs.pressure_scale_MPa,
-                                 .quiet_progress = 1};
-            r = kb_render_run(sum.dir, &rd, NULL, &e);
-            if (r != KB_OK) {
-                rc = r;
-                err = e;
-            }
-        }
-    }
-    if (rc != KB_OK) {
-        m->status = M_FAILED;
-        snprintf(m->reason, sizeof m->reason, "%s", err.message);
-    } else if (m->status != M_NOCONV) {
-        m->status = M_OK;
-        m->reason[0] = '\0';
-    }
-}
-
-static void child_main(const sweep_ctx *c, int i, const kb_implant *shared)
-{
-    member m = c->m[i];
-    char d[KB_PATH_MAX + 64], log[KB_PATH_MAX + 96];
-    member_dir(c, i, d, sizeof d);
-    kb_error err = {0};
-    /* a fresh member directory: nothing of an interrupted earlier attempt */
-    if (kb_path_exists(d) && kb_remove_tree(d, &err) != KB_OK)
-        _exit(KB_EFAIL);
-    if (kb_mkdir_p(d, &err) != KB_OK)
-        _exit(KB_EFAIL);
-    snprintf(log, sizeof log, "%s/log.txt", d);
-    int fd = open(log, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (fd >= 0) {
-        dup2(fd, STDOUT_FILENO);
-        dup2(fd, STDERR_FILENO);
-        close(fd);
-    }
-    kb_log_set_level(KB_LOG_INFO);
-    run_member(c, i, shared, &m);
-    if (m.status != M_OK)
-        kb_log_error("member %d: %s: %s", i, status_names[m.status], m.reason);
-    fflush(stdout);
-    fflush(stderr);
-    if (write_member_file(c, i, &m, &err) != KB_OK)
-        _exit(KB_EFAIL);
-    _exit(KB_OK);
-}
-
-/* ================================================================ scheduling */
-
-static int default_jobs(int ranks)
-{
-    long cores = sysconf(_SC_NPROCESSORS_ONLN);
-    int local = 1;
-    const char *ls = getenv("OMPI_COMM_WORLD_LOCAL_SIZE");
-    if (ranks > 1 && ls && atoi(ls) > 0)
-        local = atoi(ls);
-    long j = cores > 0 ? cores / local : 1;
-    return j < 1 ? 1 : (int)j;
-}
-
-/* Prepares every member: its study, hash, implant group, and whether this
- * process has to run it (mine: this rank's or --member's, not complete). */
-static int prepare(sweep_ctx *c, int only, int *n_mine, kb_error *err)
-{
-    *n_mine = 0;
-    for (int i = 0; i < c->n; i++) {
-        member *m = &c->m[i];
-        kb_error e = {0};
-        int mine = only >= 0 ? i == only : i % c->ranks == c->rank;
-        m->group = i;
-        if (kb_sweep_member(c->sw, i, &c->studies[i], &e) != KB_OK) {
-            m->valid = 0;
-            m->status = M_INVALID;
-            snprintf(m->reason, sizeof m->reason, "%s", e.message);
-            if (mine) {
-                (*n_mine)++;
-                KB_CALL(write_member_file(c, i, m, err));
-            }
-            continue;
-        }
-        c->studies[i].outputs.render = c->render;
-        m->valid = 1;
-        KB_CALL(kb_sweep_study_hash(&c->studies[i], &m->hash, err));
-        for (int k = 0; k < i; k++)
-            if (c->m[k].valid && c->m[k].group == k &&
-                kb_sweep_same_design(&c->studies[k], &c->studies[i])) {
-                m->group = k;
-                break;
-            }
-        if (!mine)
-            continue;
-        (*n_mine)++;
-        uint64_t old_hash;
-        member old;
-        memset(&old, 0, sizeof old);
-        read_member_file(c, i, &old, &old_hash);
-        if (!c->force && old_hash == m->hash && (old.status == M_OK || old.status == M_NOCONV)) {
-            *m = (member){.status = old.status, .valid = 1, .hash = m->hash, .group = m->group};
-            snprintf(m->reason, sizeof m->reason, "%s", old.reason);
-            continue;
-        }
-        m->to_run = 1;
-    }
-    return KB_OK;
-}
-
-static int start_member(sweep_ctx *c, int i, const kb_implant *imp, kb_error *err)
-{
-    fflush(stdout);
-    fflush(stderr);
-    pid_t pid = fork();
-    KB_CHECK(err, pid >= 0, KB_EFAIL, "cannot fork: %s", strerror(errno));
-    if (pid == 0)
-        child_main(c, i, imp); /* never returns */
-    c->m[i].pid = pid;
-    return KB_OK;
-}
-
-/* Waits for one child; records its result from its member.txt. */
-static int finish_member(sweep_ctx *c)
-{
-    int ws = 0;
-    pid_t pid;
-    do
-        pid = wait(&ws);
-    while (pid < 0 && errno == EINTR);
-    if (pid <= 0)
-        return -1;
-    for (int i = 0; i < c->n; i++) {
-        member *m = &c->m[i];
-        if (m->pid != pid)
-            continue;
-        m->pid = 0;
-        uint64_t h;
-        member got;
-        memset(&got, 0, sizeof got);
-        read_member_file(c, i, &got, &h);
-        if (got.status == M_PENDING || h != m->hash) {
-            m->status = M_FAILED;
-            if (WIFSIGNALED(ws))
-                snprintf(m->reason, sizeof m->reason,
-                         "the member process was killed by signal %d", WTERMSIG(ws));
-            else
-                snprintf(m->reason, sizeof m->reason,
-                         "the member process ended (exit status %d) without a result",
-                         WIFEXITED(ws) ? WEXITSTATUS(ws) : -1);
-            kb_error e = {0};
-            write_member_file(c, i, m, &e);
-        } else {
-            m->status = got.status;
-            snprintf(m->reason, sizeof m->reason, "%s", got.reason);
-        }
-        return i;
-    }
-    return -1;
-}
-
-static void progress_note(const sweep_ctx *c, char *buf, size_t size)
-{
-    int ok = 0, bad = 0;
-    for (int i = 0; i < c->n; i++) {
-        if (c->m[i].status == M_OK)
-            ok++;
-        else if (c->m[i].status != M_PENDING && (c->m[i].to_run || c->m[i].status == M_INVALID))
-            bad++;
-    }
-    snprintf(buf, size, "%d ok, %d failed", ok, bad);
-}
-
-/* Runs this process's members, jobs at a time. */
-static int run_members(sweep_ctx *c, int n_mine, int quiet_bar, kb_error *err)
-{
-    int *queue = kb_calloc((size_t)c->n + 1, sizeof *queue);
-    KB_CHECK(err, queue, KB_EFAIL, "sweep: out of memory");
-    int nq = 0;
-    /* members of one design consecutively, so that one implant lives at a time */
-    for (int g = 0; g < c->n; g++)
-        for (int i = g; i < c->n; i++)
-            if (c->m[i].to_run && c->m[i].group == g)
-                queue[nq++] = i;
-    kb_progress bar;
-    kb_progress_begin(&bar, "sweep members", (size_t)n_mine);
-    if (quiet_bar)
-        bar.enabled = 0;
-    size_t done = (size_t)(n_mine - nq);
-    char note[64];
-    progress_note(c, note, sizeof note);
-    kb_progress_update(&bar, done, note);
-    kb_implant *imp = NULL;
-    int imp_group = -1, next = 0, running = 0, rc = KB_OK;
-    while (next < nq || running > 0) {
-        while (rc == KB_OK && next < nq && running < c->jobs) {
-            int i = queue[next];
-            if (c->m[i].group != imp_group) {
-                kb_implant_destroy(&imp);
-                imp_group = c->m[i].group;
-                kb_error e = {0};
-                int r = kb_implant_create(&c->studies[i], &imp, &e);
-                if (r != KB_OK) { /* every member of this design fails with the reason */
-                    for (int k = next; k < nq && c->m[queue[k]].group == imp_group; k++) {
-                        member *m = &c->m[queue[k]];
-                        m->status = r == KB_EINPUT ? M_INVALID : M_FAILED;
-                        snprintf(m->reason, sizeof m->reason, "implant: %.*s", (int)sizeof m->reason - 16, e.message);
-                        kb_error we = {0};
-                        write_member_file(c, queue[k], m, &we);
-                        next++;
-                        done++;
-                    }
-                    imp_group = -1;
-                    progress_note(c, note, sizeof note);
-                    kb_progress_update(&bar, done, note);
-                    continue;
-                }
-            }
-            rc = start_member(c, i, imp, err);
-            if (rc != KB_OK)
-                break;
-            next++;
-            running++;
-            /* the children keep their copy; the parent's is no longer needed */
-            if (next >= nq || c->m[queue[next]].group != imp_group) {
-                kb_implant_destroy(&imp);
-                imp_group = -1;
-            }
-        }
-        if (running == 0)
-            break;
-        int i = finish_member(c);
-        if (i < 0)
-            break;
-        running--;
-        done++;
-        progress_note(c, note, sizeof note);
-        kb_progress_update(&bar, done, note);
-        if (c->m[i].status != M_OK)
-            kb_log_warn("member %d: %s: %s", i, status_names[c->m[i].status], c->m[i].reason);
-    }
-    kb_implant_destroy(&imp);
-    kb_progress_end(&bar);
-    kb_free(queue);
-    return rc;
-}
-
-/* ================================================================ summary.csv */
-
-/* Peaks (signed values at the largest |.|) of the patellar kinematics over
- * the converged rows up to the maximum flexion: the downward half of a knee
- * bend. NaN without a patella or a state. */
-static void patella_peaks(const char *run_dir, double peaks[4])
-{
-    for (int k = 0; k < 4; k++)
-        peaks[k] = NAN;
-    kb_state_reader *r = NULL;
-    kb_error e = {0};
-    if (kb_state_reader_open(run_dir, &r, &e) != KB_OK)
-        return;
-    const kb_run_info *info = kb_state_reader_info(r);
-    int n = kb_state_reader_steps(r);
-    kb_step_state *rows = n > 0 ? kb_calloc((size_t)n, sizeof *rows) : NULL;
-    int got = 0;
-    if (rows && kb_state_reader_read_steps(r, 0, n, rows, &e) == KB_OK)
-        for (int i = 0; i < n; i++)
-            if (rows[i].reason == KB_STEP_CONVERGED)
-                rows[got++] = rows[i];
-    if (info->with_patella && got > 0) {
-        int imax = 0;
-        for (int i = 1; i < got; i++)
-            if (rows[i].flexion_deg > rows[imax].flexion_deg)
-                imax = i;
-        double best[4] = {-1, -1, -1, -1};
-        for (int i = 0; i <= imax; i++) {
-            const double v[4] = {rows[i].patella_flexion_deg, rows[i].patella_spin_deg,
-                                 rows[i].patella_tilt_deg, rows[i].patella_shift_mm};
-            for (int k = 0; k < 4; k++)
-                if (fabs(v[k]) > best[k]) {
-                    best[k] = fabs(v[k]);
-                    peaks[k] = v[k];
-                }
-        }
-    }
-    kb_free(rows);
-    kb_state_reader_destroy(&r);
-}
-
-static void csv_number(FILE *f, double v)
-{
-    if (isfinite(v))
-        fprintf(f, ",%.6g", v);
-    else
-        fputc(',', f);
-}
-
-static void csv_text(FILE *f, const char *s)
-{
-    fputs(",\"", f);
-    for (; *s; s++) {
-        if (*s == '"')
-            fputc('"', f);
-        fputc(*s == '\n' ? ' ' : *s, f);
-    }
-    fputc('"', f);
-}
-
-static const char *const metric_names[] = {
-    "peak_patella_flexion_deg", "peak_patella_spin_deg", "peak_patella_tilt_deg",
-    "peak_patella_shift_mm",    "peak_pf_N",             "medial_share_at_peak_tf_pct",
-    "max_ap_medial_mm",         "max_ap_lateral_mm",     "max_tibial_rotation_deg",
-    "moment_nrmse_x_pct",       "moment_nrmse_y_pct",    "moment_nrmse_z_pct",
-    "steps_converged",          "steps",                 "wall_s"};
-#define N_METRICS (sizeof metric_names / sizeof metric_names[0])
-
-static int write_summary(sweep_ctx *c, char *path, size_t size, kb_error *err)
-{
-    kb_cycle_spec specs[KB_MAX_CYCLES];
-    int nc = study_cycles(kb_sweep_base(c->sw), specs);
-    char tmp[KB_PATH_MAX + 128];
-    snprintf(path, size, "%s/summary.csv", c->dir);
-    snprintf(tmp, sizeof tmp, "%s/.summary.csv.%ld", c->dir, (long)getpid());
-    FILE *f = fopen(tmp, "w");
-    KB_CHECK(err, f, KB_EFAIL, "%s: cannot write: %s", tmp, strerror(errno));
-    fputs("member,status", f);
-    for (int j = 0; j < kb_sweep_params(c->sw); j++)
-        fprintf(f, ",%s", kb_sweep_param_path(c->sw, j));
-    for (int k = 0; k < nc; k++)
-        for (size_t q = 0; q < N_METRICS; q++)
-            fprintf(f, nc > 1 ? ",%s.%s" : ",%.0s%s", kb_cycle_name(specs[k].kind),
-                    metric_names[q]);
-    fputs(",reason\n", f);
-    for (int i = 0; i < c->n; i++) {
-        member m;
-        member_on_disk(c, i, &m);
-        fprintf(f, "%d,%s", i, status_names[m.status]);
-        for (int j = 0; j < kb_sweep_params(c->sw); j++)
-            fprintf(f, ",%.10g", kb_sweep_value(c->sw, i, j));
-        for (int k = 0; k < nc; k++) {
-            const char *name = kb_cycle_name(specs[k].kind);
-            const cycle_result *r = NULL;
-            for (int q = 0; q < m.n_cycles; q++)
-                if (strcmp(m.cycles[q].cycle, name) == 0)
-                    r = &m.cycles[q];
-            if (!r) {
-                for (size_t q = 0; q < N_METRICS; q++)
-                    fputc(',', f);
-                continue;
-            }
-            char run[KB_PATH_MAX + 96];
-            snprintf(run, sizeof run, "%s/member-%03d/%s", c->dir, i, name);
-            double pk[4];
-            if (r->have_peaks) /* computed by the member from the steps it wrote */
-                memcpy(pk, r->patella_peaks, sizeof pk);
-            else
-                patella_peaks(run, pk);
-            for (int q = 0; q < 4; q++)
-                csv_number(f, pk[q]);
-            csv_number(f, r->with_patella ? r->peak_pf_N : NAN);
-            csv_number(f, 100.0 * r->medial_share);
-            csv_number(f, r->max_ap_medial_mm);
-            csv_number(f, r->max_ap_lateral_mm);
-            csv_number(f, r->max_tib_rot_deg);
-            for (int a = 0; a < 3; a++)
-                csv_number(f, r->nrmse[a]);
-            fprintf(f, ",%d,%d", r->converged, r->steps);
-            csv_number(f, r->wall_s);
-        }
-        csv_text(f, m.reason);
-        fputc('\n', f);
-    }
-    int bad = ferror(f);
-    bad |= fclose(f) != 0;
-    if (bad || rename(tmp, path) != 0) {
-        unlink(tmp);
-        KB_FAIL(err, KB_EFAIL, "%s: cannot write: %s", path, strerror(errno));
-    }
-    return KB_OK;
-}
-
-/* ================================================================ command */
+static const char mpi_help[] =
+    "\nBuilt with MPI: 'mpirun -n R kneebench sweep STUDY' runs member i on rank i % R;\n"
+    "rank 0 writes the summary and the study report.\n";
 
 static int parse_int(const char *s, int lo, int hi, int *v)
 {
@@ -682,95 +54,32 @@ static int parse_int(const char *s, int lo, int hi, int *v)
     return 1;
 }
 
-static int sweep_main(sweep_ctx *c, int only, int no_report, kb_error *err)
+static void print_result(const kb_sweep *sw, const kb_job_sweep_options *opt,
+                         const kb_job_sweep_result *r)
 {
-    int n_mine = 0, rc;
-    KB_CALL(kb_mkdir_p(c->dir, err));
-    KB_CALL(prepare(c, only, &n_mine, err));
-    int n_skip = 0, n_run = 0, n_invalid = 0;
-    for (int i = 0; i < c->n; i++) {
-        if (!(only < 0 ? i % c->ranks == c->rank : i == only))
-            continue;
-        n_run += c->m[i].to_run;
-        n_invalid += !c->m[i].valid;
-        n_skip += !c->m[i].to_run && c->m[i].valid;
+    if (opt->member >= 0) {
+        if (r->have_member)
+            printf("member %d: %s%s%s (%.1f s) -> %s/member-%03d\n", opt->member,
+                   kb_member_status_name(r->member_status), r->member_reason[0] ? ": " : "",
+                   r->member_reason, r->wall_s, r->dir, opt->member);
+        return;
     }
-    if (c->rank == 0)
-        kb_log_info("sweep %s: %d members (%d to solve here, %d already complete, %d invalid), "
-                    "%d jobs%s -> %s",
-                    kb_sweep_base(c->sw)->name, c->n, n_run, n_skip, n_invalid, c->jobs,
-                    c->ranks > 1 ? " per rank" : "", c->dir);
-    double t0 = kb_now();
-    rc = run_members(c, n_mine, c->rank != 0, err);
-    double wall = kb_now() - t0;
-#ifdef KB_HAVE_MPI
-    if (c->ranks > 1) {
-        int mine = rc, worst = 0;
-        MPI_Allreduce(&mine, &worst, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
-        if (rc == KB_OK && worst != KB_OK)
-            rc = kb_error_set(err, worst, __FILE__, __LINE__, "sweep: another rank failed");
-    }
-#endif
-    KB_CALL(rc);
-    if (only >= 0) {
-        printf("member %d: %s%s%s (%.1f s) -> %s/member-%03d\n", only,
-               status_names[c->m[only].status], c->m[only].reason[0] ? ": " : "",
-               c->m[only].reason, wall, c->dir, only);
-        int s = c->m[only].status;
-        return s == M_OK ? KB_OK
-                         : kb_error_set(err, s == M_NOCONV ? KB_ENOCONV
-                                             : s == M_INVALID ? KB_EINPUT
-                                                              : KB_EFAIL,
-                                        __FILE__, __LINE__, "sweep: member %d: %s", only,
-                                        c->m[only].reason);
-    }
-    if (c->rank != 0)
-        return KB_OK;
-    char summary[KB_PATH_MAX + 96];
-    KB_CALL(write_summary(c, summary, sizeof summary, err));
-    int counts[5] = {0};
-    for (int i = 0; i < c->n; i++) {
-        member m;
-        member_on_disk(c, i, &m);
-        counts[m.status]++;
-    }
+    if (!r->have_summary)
+        return;
+    const int *n = r->counts;
     printf("sweep %s: %d members: %d ok, %d not converged, %d invalid, %d failed, %d pending "
            "(%.1f s wall)\n  %s\n",
-           kb_sweep_base(c->sw)->name, c->n, counts[M_OK], counts[M_NOCONV], counts[M_INVALID],
-           counts[M_FAILED], counts[M_PENDING], wall, summary);
-    int report_rc = KB_OK;
-    if (!no_report && counts[M_OK] > 0) {
-        char command[2 * KB_PATH_MAX + 64];
-        snprintf(command, sizeof command, "kneebench sweep %s --out %s", c->study_path, c->dir);
-        kb_report_desc desc = {0};
-        desc.command_line = command;
-        kb_report_result res;
-        kb_error rerr = {0};
-        report_rc = kb_report_study_build(c->dir, &desc, &res, &rerr);
-        if (report_rc == KB_OK) {
-            printf("  %s\n", res.html_path);
-            if (res.pdf_path[0])
-                printf("  %s\n", res.pdf_path);
-            if (res.any_synthetic)
-                kb_log_warn("study report: SYNTHETIC loads: trends under synthetic loads, not a "
-                            "validation");
-        } else {
-            kb_log_error("study report: %s", rerr.message);
-        }
-    } else if (!no_report) {
-        kb_log_warn("no member ok: no study report");
+           kb_sweep_base(sw)->name, r->n_members, n[KB_MEMBER_OK], n[KB_MEMBER_NOCONV],
+           n[KB_MEMBER_INVALID], n[KB_MEMBER_FAILED], n[KB_MEMBER_PENDING], r->wall_s,
+           r->summary_path);
+    if (r->have_report) {
+        printf("  %s\n", r->html_path);
+        if (r->pdf_path[0])
+            printf("  %s\n", r->pdf_path);
+        if (r->any_synthetic)
+            kb_log_warn("study report: SYNTHETIC loads: trends under synthetic loads, not a "
+                        "validation");
     }
-    if (counts[M_FAILED] || counts[M_PENDING])
-        KB_FAIL(err, KB_EFAIL, "sweep: %d of %d members failed (reasons in %s)",
-                counts[M_FAILED] + counts[M_PENDING], c->n, summary);
-    if (counts[M_INVALID])
-        KB_FAIL(err, KB_EINPUT, "sweep: %d of %d members have an invalid value (reasons in %s)",
-                counts[M_INVALID], c->n, summary);
-    if (counts[M_NOCONV])
-        KB_FAIL(err, KB_ENOCONV, "sweep: %d of %d members did not converge (reasons in %s)",
-                counts[M_NOCONV], c->n, summary);
-    KB_CHECK(err, report_rc == KB_OK, KB_EFAIL, "sweep: the study report failed (see above)");
-    return KB_OK;
 }
 
 int kb_cmd_sweep(int argc, char **argv, kb_error *err)
@@ -783,33 +92,32 @@ int kb_cmd_sweep(int argc, char **argv, kb_error *err)
                                               {"no-report", no_argument, NULL, 'N'},
                                               KB_CLI_COMMON_LONGOPTS,
                                               {NULL, 0, NULL, 0}};
-    sweep_ctx c;
-    memset(&c, 0, sizeof c);
-    c.ranks = 1;
-    const char *out = NULL;
-    int only = -1, no_report = 0, opt;
+    kb_job_sweep_options o = {.member = -1};
+    int opt;
     optind = 1;
     while ((opt = getopt_long(argc, argv, "j:o:m:" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) !=
            -1) {
         switch (opt) {
         case 'j':
-            if (!parse_int(optarg, 1, 1024, &c.jobs))
+            if (!parse_int(optarg, 1, 1024, &o.jobs))
                 return kb_cli_usage_error(err, "sweep", "--jobs %s: expected an integer in [1, 1024]",
                                           optarg);
             break;
-        case 'o': out = optarg; break;
+        case 'o': o.out_dir = optarg; break;
         case 'm':
-            if (!parse_int(optarg, 0, KB_SWEEP_MAX_MEMBERS - 1, &only))
+            if (!parse_int(optarg, 0, KB_SWEEP_MAX_MEMBERS - 1, &o.member))
                 return kb_cli_usage_error(err, "sweep", "--member %s: expected a member index >= 0",
                                           optarg);
             break;
-        case 'R': c.render = 1; break;
-        case 'F': c.force = 1; break;
-        case 'N': no_report = 1; break;
+        case 'R': o.render = 1; break;
+        case 'F': o.force = 1; break;
+        case 'N': o.no_report = 1; break;
         default: {
             int r = kb_cli_common_option(opt);
             if (r == KB_CLI_HELP) {
-                kb_cli_print_help(help);
+                char text[sizeof help + sizeof mpi_help];
+                snprintf(text, sizeof text, help, kb_job_sweep_has_mpi() ? mpi_help : "");
+                kb_cli_print_help(text);
                 return KB_OK;
             }
             if (r == KB_CLI_NOT_COMMON)
@@ -819,49 +127,18 @@ int kb_cmd_sweep(int argc, char **argv, kb_error *err)
     }
     if (optind != argc - 1)
         return kb_cli_usage_error(err, "sweep", "expected one study file");
-    c.study_path = argv[optind];
-#ifdef KB_HAVE_MPI
-    int mpi = 0;
-    if (getenv("OMPI_COMM_WORLD_SIZE") || getenv("PMI_SIZE") || getenv("PMIX_RANK")) {
-        setenv("OMPI_MCA_mpi_warn_on_fork", "0", 0); /* children never call MPI */
-        MPI_Init(NULL, NULL);
-        MPI_Comm_rank(MPI_COMM_WORLD, &c.rank);
-        MPI_Comm_size(MPI_COMM_WORLD, &c.ranks);
-        mpi = 1;
+    o.study_path = argv[optind];
+    kb_sweep *sw = NULL;
+    KB_CALL(kb_sweep_load(o.study_path, &sw, err));
+    int rc;
+    if (o.member >= kb_sweep_members(sw)) {
+        rc = kb_cli_usage_error(err, "sweep", "--member %d: the study has members 0..%d",
+                                o.member, kb_sweep_members(sw) - 1);
+    } else {
+        kb_job_sweep_result res;
+        rc = kb_job_sweep_run(sw, &o, &res, err);
+        print_result(sw, &o, &res);
     }
-#endif
-    int rc = kb_sweep_load(c.study_path, &c.sw, err);
-    if (rc == KB_OK) {
-        c.n = kb_sweep_members(c.sw);
-        if (only >= c.n)
-            rc = kb_cli_usage_error(err, "sweep", "--member %d: the study has members 0..%d",
-                                    only, c.n - 1);
-    }
-    if (rc == KB_OK) {
-        const kb_study *b = kb_sweep_base(c.sw);
-        if (out)
-            snprintf(c.dir, sizeof c.dir, "%s", out);
-        else if (b->outputs.dir[0])
-            snprintf(c.dir, sizeof c.dir, "%s", b->outputs.dir);
-        else
-            snprintf(c.dir, sizeof c.dir, "out/%s", b->name);
-        if (!c.jobs)
-            c.jobs = default_jobs(c.ranks);
-        c.m = kb_calloc((size_t)c.n, sizeof *c.m);
-        c.studies = kb_calloc((size_t)c.n, sizeof *c.studies);
-        if (!c.m || !c.studies)
-            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "sweep: out of memory");
-    }
-    if (rc == KB_OK)
-        rc = sweep_main(&c, only, no_report, err);
-    kb_free(c.m);
-    kb_free(c.studies);
-    kb_sweep_destroy(&c.sw);
-#ifdef KB_HAVE_MPI
-    if (mpi) {
-        MPI_Barrier(MPI_COMM_WORLD);
-        MPI_Finalize();
-    }
-#endif
+    kb_sweep_destroy(&sw);
     return rc;
 }

@@ -1,12 +1,20 @@
-# job/: work above the stages that the command line only calls: parameter
-# studies (sweeps: member files, fork pool, resume, summary, MPI).
+# job/: work above the stages that the command line only calls.
+#   kb_sweep  the `sweep:` section of a study file and its members (kb_sweep.h)
+#   kb_job    the jobs (kb_job.h): the sweep engine (member files, resume,
+#             summary, MPI, study report) and the default job's solves, both
+#             through one fork pool (kb_pool.h)
 pkg_check_modules(CYAML REQUIRED IMPORTED_TARGET libcyaml)
 pkg_check_modules(YAML REQUIRED IMPORTED_TARGET yaml-0.1)
 add_library(kb_sweep STATIC kb_sweep.c)
 target_include_directories(kb_sweep PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kb_sweep PUBLIC kb_core kb_study kb_geometry PRIVATE PkgConfig::CYAML PkgConfig::YAML ${KB_LIBM})
 
-# MPI is optional: when found, consumers of kb_sweep (cmd_sweep.c) are built
+add_library(kb_job STATIC kb_pool.c kb_job_sweep.c kb_job_default.c)
+target_include_directories(kb_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kb_job PUBLIC kb_core kb_study kb_sweep kb_model kb_verify kb_report
+                      PRIVATE kb_geometry kb_state kb_render ${KB_LIBM})
+
+# MPI is optional: when found, the sweep engine (kb_job_sweep.c) is built
 # with KB_HAVE_MPI and linked to MPI (mpirun -n R kneebench sweep ...).
 # FindMPI fails hard when mpicc exists without its headers (openmpi-bin
 # without libopenmpi-dev), so look for mpi.h first.
@@ -23,8 +31,8 @@ if(KB_MPICC AND KB_MPI_H_DIR)
   find_package(MPI COMPONENTS C QUIET)
 endif()
 if(MPI_C_FOUND)
-  target_compile_definitions(kb_sweep INTERFACE KB_HAVE_MPI)
-  target_link_libraries(kb_sweep INTERFACE MPI::MPI_C)
+  target_compile_definitions(kb_job PRIVATE KB_HAVE_MPI)
+  target_link_libraries(kb_job PUBLIC MPI::MPI_C)
   message(STATUS "sweep: MPI found (${MPI_C_VERSION}): kneebench sweep runs under mpirun")
 else()
   message(STATUS "sweep: MPI not found (libopenmpi-dev): kneebench sweep without MPI")

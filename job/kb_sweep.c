@@ -577,6 +577,46 @@ int kb_sweep_member(const kb_sweep *sw, int i, kb_study *study, kb_error *err)
     return kb_study_validate(study, err);
 }
 
+/* Drops the comments of study YAML text in place: from a '#' outside a
+ * double-quoted scalar (kb_study_write quotes every string, escaping '"'
+ * and '\\') to the end of the line, then trailing blanks and empty lines.
+ * What is left is the keys, their nesting and order, and the values.
+ * Returns the new length. */
+static size_t strip_comments(char *text, size_t len)
+{
+    size_t out = 0, line_start = 0;
+    int quoted = 0, comment = 0;
+    for (size_t i = 0; i < len; i++) {
+        char ch = text[i];
+        if (ch == '\n') {
+            while (out > line_start && (text[out - 1] == ' ' || text[out - 1] == '\t'))
+                out--;
+            if (out > line_start)
+                text[out++] = '\n';
+            line_start = out;
+            quoted = comment = 0;
+            continue;
+        }
+        if (comment)
+            continue;
+        if (quoted && ch == '\\' && i + 1 < len && text[i + 1] != '\n') {
+            text[out++] = ch;
+            text[out++] = text[++i];
+            continue;
+        }
+        if (ch == '"')
+            quoted = !quoted;
+        else if (ch == '#' && !quoted) {
+            comment = 1;
+            continue;
+        }
+        text[out++] = ch;
+    }
+    while (out > line_start && (text[out - 1] == ' ' || text[out - 1] == '\t'))
+        out--;
+    return out;
+}
+
 int kb_sweep_study_hash(const kb_study *study, uint64_t *hash, kb_error *err)
 {
     kb_study *s = kb_malloc(sizeof *s);
@@ -596,7 +636,7 @@ int kb_sweep_study_hash(const kb_study *study, uint64_t *hash, kb_error *err)
         fclose(f);
     }
     if (rc == KB_OK)
-        *hash = kb_hash64(text, len, KB_HASH64_SEED);
+        *hash = kb_hash64(text, strip_comments(text, len), KB_HASH64_SEED);
     free(text); /* open_memstream allocates with malloc */
     kb_free(s);
     return rc;

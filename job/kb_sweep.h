@@ -90,10 +90,25 @@ int kb_sweep_member(const kb_sweep *sw, int i, kb_study *study, kb_error *err);
 int kb_sweep_set_value(kb_study *study, const char *path, double value, const char *file,
                        int line, kb_error *err);
 
-/* A stable 64-bit hash of a resolved study: of the YAML text kb_study_write
- * prints, with outputs.dir and the source path left out (where a member is
- * written and where it was read from do not change its results). Equal
- * studies give equal hashes across runs and machines. */
+/* A 64-bit hash of a resolved study, by which a re-run recognises a member
+ * it solved already (member.txt). It is kb_hash64 (FNV-1a 64, seed
+ * KB_HASH64_SEED) of the YAML text kb_study_write prints for the study with
+ * outputs.dir and the source path emptied and the name set to
+ * "sweep-member" (where a member is written, where it was read from and its
+ * index do not change its results), its comments dropped (a '#' outside a
+ * quoted string to the end of the line, then trailing blanks and empty
+ * lines).
+ *
+ * So it depends on exactly: every key's path, nesting and order in the
+ * study schema, and every value as kb_study_write formats it (numbers in
+ * the shortest %g form that reads back exactly, strings quoted, cycles by
+ * name). It does not depend on the key documentation or the kneebench
+ * version, the machine, compiler, byte order or run: equal studies give
+ * equal hashes in every build with the same key table (test_sweep checks
+ * the defaults' hash against a recorded value). Adding, renaming or moving
+ * a key, or changing a default or the number format, changes every hash:
+ * a resumed sweep then solves every member again, which is right when the
+ * new key can change results; update the recorded value in test_sweep. */
 int kb_sweep_study_hash(const kb_study *study, uint64_t *hash, kb_error *err);
 
 /* 1 when two studies build the same implant meshes and distance field

@@ -3,6 +3,7 @@
  * file:line, the resolved-study hash, the study loader ignoring `sweep:`,
  * and implant sharing (landmarks of a view equal a fresh implant's). */
 #define _POSIX_C_SOURCE 200809L
+#include <inttypes.h>
 #include <stdlib.h>
 #include <unistd.h>
 
@@ -12,6 +13,10 @@
 #include "kb_study.h"
 #include "kb_sweep.h"
 #include "kb_util.h"
+
+/* Recorded hashes (test_hash_recorded). */
+#define KNEEBENCH_FNV 0xdf13fd3c6fb3b8f0ULL
+#define DEFAULTS_HASH 0xce8f690c6ed1e6dbULL
 
 static kb_sweep *parse_ok(const char *text)
 {
@@ -252,10 +257,45 @@ static void test_hash(void **state)
     b.soft_tissue.patellar_tendon_stiffness_N_per_mm = 500.0000001;
     KB_ASSERT_OK(kb_sweep_study_hash(&b, &hb, &err), &err);
     assert_true(ha != hb);
-    /* stable: the same number in every build and run (the study text of the defaults) */
+    /* a '#' inside a quoted value is part of the value, not a comment */
+    kb_study c = a, d = a;
+    snprintf(c.design.name, sizeof c.design.name, "uc#1");
+    snprintf(d.design.name, sizeof d.design.name, "uc#2");
+    uint64_t hc, hd;
+    KB_ASSERT_OK(kb_sweep_study_hash(&c, &hc, &err), &err);
+    KB_ASSERT_OK(kb_sweep_study_hash(&d, &hd, &err), &err);
+    assert_true(hc != hd && hc != ha);
     uint64_t again;
     KB_ASSERT_OK(kb_sweep_study_hash(&a, &again, &err), &err);
     assert_true(again == ha);
+}
+
+/* The hash is the same number in every build, run and machine: FNV-1a 64 of
+ * a fixed text equals the value computed independently (Python:
+ * h = 0xcbf29ce484222325; for b in data: h = ((h ^ b) * 0x100000001b3) % 2**64),
+ * and the defaults' hash equals the value recorded when the key table last
+ * changed. That value was computed independently too: the same FNV-1a of
+ * `kneebench config --defaults` with the name line set to
+ * name: "sweep-member" and the comments, trailing blanks and empty lines
+ * dropped (docs/sweep.md, "Resume"). When a key is added, renamed or moved,
+ * or a default or the number format changes, this fails: every resumed
+ * sweep then re-runs its members; record the new value (printed). */
+static void test_hash_recorded(void **state)
+{
+    (void)state;
+    assert_true(kb_hash64("", 0, KB_HASH64_SEED) == 0xcbf29ce484222325ULL);
+    assert_true(kb_hash64("kneebench", 9, KB_HASH64_SEED) == KNEEBENCH_FNV);
+    kb_study s;
+    kb_study_defaults(&s);
+    uint64_t h;
+    kb_error err = {0};
+    KB_ASSERT_OK(kb_sweep_study_hash(&s, &h, &err), &err);
+    if (h != DEFAULTS_HASH)
+        fail_msg("hash of the default study %016" PRIx64 ", recorded %016" PRIx64
+                 ": the resolved study text changed (a key, its order, a default or the "
+                 "number format): resumed sweeps re-run every member; if that is intended, "
+                 "record the new value",
+                 h, (uint64_t)DEFAULTS_HASH);
 }
 
 /* kb_study_load reads a file with a sweep section (and ignores it), and
@@ -330,7 +370,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_grid),         cmocka_unit_test(test_latin_hypercube),
         cmocka_unit_test(test_parse_errors), cmocka_unit_test(test_set_value),
-        cmocka_unit_test(test_member_errors), cmocka_unit_test(test_hash),
+        cmocka_unit_test(test_member_errors), cmocka_unit_test(test_hash), cmocka_unit_test(test_hash_recorded),
         cmocka_unit_test(test_load_file),    cmocka_unit_test(test_implant_view),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
