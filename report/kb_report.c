@@ -11,6 +11,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "kb_cycles.h"
 #include "kb_log.h"
 #include "kb_report_internal.h"
 #include "kb_util.h"
@@ -179,14 +180,11 @@ int kb_report_set_verify(kb_report *r, const char *verify_csv, kb_error *err)
 
 /* ------------------------------------------------------------ jobs */
 
+/* The cycle table's order (core/kb_cycles.h); other names after it. */
 static int cycle_rank(const char *name)
 {
-    static const char *const order[] = {"kneebend", "sitdown", "standup", "walking", "stairsup",
-                                        "stairsdown"};
-    for (int i = 0; i < 6; i++)
-        if (!strcmp(name, order[i]))
-            return i;
-    return 6;
+    int i = kb_cycle_index(name);
+    return i >= 0 ? i : KB_CYCLE_COUNT;
 }
 
 static int compare_runs(const void *a, const void *b)

@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "kb_cycles.h"
 #include "kb_report_internal.h"
 
 const char kb__synthetic_banner[] =
@@ -158,8 +159,9 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
     char st[256];
     kb__run_status(run, st, sizeof st);
     r.partial = st[0] != '\0';
-    const int squat = !strcmp(run->cycle, "kneebend") || !strcmp(run->cycle, "sitdown") ||
-                      !strcmp(run->cycle, "standup");
+    const int ci = kb_cycle_index(run->cycle);
+    const kb_cycle_info *cycle = ci >= 0 ? &kb_cycle_table[ci] : NULL; /* core/kb_cycles.h */
+    const int squat = cycle && cycle->has_patella;
     const double bw = run->body_weight_N > 0 ? run->body_weight_N : NAN;
     kb__target *t;
 
@@ -175,9 +177,9 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
         snprintf(t->target, sizeof t->target, "2.6-3.7 BW");
         snprintf(t->criterion, sizeof t->criterion, "inside the in-vivo squat band");
     }
-    if (run->with_patella && squat && (t = row_add(&r, "Peak PF force (seed paper)", src_paper))) {
-        double ref = !strcmp(run->cycle, "kneebend") ? 2563 : !strcmp(run->cycle, "sitdown") ? 2600 : 2872;
-        double at = !strcmp(run->cycle, "kneebend") ? 91.4 : !strcmp(run->cycle, "sitdown") ? 84.2 : 86.1;
+    if (run->with_patella && squat && cycle->paper_peak_pf_N > 0 &&
+        (t = row_add(&r, "Peak PF force (seed paper)", src_paper))) {
+        double ref = cycle->paper_peak_pf_N, at = cycle->paper_peak_pf_flexion_deg;
         snprintf(t->source, sizeof t->source, "seed paper, HIGH100 %s (their implant)", run->cycle);
         if (m->n > 0 && m->peak_pf_N > 0) {
             snprintf(t->value, sizeof t->value, "%.0f N at %.1f deg", m->peak_pf_N, m->peak_pf_flexion);

@@ -148,6 +148,10 @@ int kb_load_cycle_synth(kb_cycle_kind kind, size_t n_samples, kb_load_cycle *out
              "synthetic load cycle '%s': %zu samples requested: at least 2 are needed",
              kb_cycle_name(kind), n_samples);
     const recipe *r = &recipes[kind];
+    KB_CHECK(err, r->duration_s > 0 && r->n_flexion >= 2, KB_EFAIL,
+             "synthetic load cycle '%s': no recipe (a cycle of core/kb_cycles.h needs one in "
+             "solver/loads/kb_loads_synth.c)",
+             kb_cycle_name(kind));
     KB_CALL(kb__load_cycle_alloc(out, n_samples, err));
     for (size_t i = 0; i < n_samples; i++) {
         double u = (double)i / (double)(n_samples - 1);

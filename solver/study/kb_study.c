@@ -27,37 +27,37 @@
 #include "kb_study_schema.h"
 #include "kb_util.h"
 
-#define KEY_PATH_MAX 160
+#define KEY_PATH_MAX KB__KEY_PATH_MAX
 
 /* ================================================================ cycles */
 
-static const char *const cycle_names[KB_CYCLE_COUNT] = {"kneebend", "sitdown",  "standup",
-                                                        "walking",  "stairsup", "stairsdown"};
+/* The cycle table is core/kb_cycles.h. */
 
 const char *kb_cycle_name(kb_cycle_kind kind)
 {
-    if ((int)kind < 0 || kind >= KB_CYCLE_COUNT)
-        return "unknown";
-    return cycle_names[kind];
+    const kb_cycle_info *c = kb_cycle_info_of(kind);
+    return c ? c->name : "unknown";
 }
 
 int kb_cycle_from_name(const char *name, kb_cycle_kind *kind, kb_error *err)
 {
-    for (int i = 0; i < KB_CYCLE_COUNT; i++) {
-        if (name && !strcmp(name, cycle_names[i])) {
-            *kind = (kb_cycle_kind)i;
-            return KB_OK;
-        }
+    int i = kb_cycle_index(name);
+    if (i >= 0) {
+        *kind = (kb_cycle_kind)i;
+        return KB_OK;
     }
-    KB_FAIL(err, KB_EINPUT,
-            "unknown cycle '%s': expected one of kneebend, sitdown, standup, walking, stairsup, "
-            "stairsdown",
-            name ? name : "(null)");
+    char names[256] = "";
+    for (int k = 0; k < KB_CYCLE_COUNT; k++)
+        snprintf(names + strlen(names), sizeof names - strlen(names), "%s%s", k ? ", " : "",
+                 kb_cycle_table[k].name);
+    KB_FAIL(err, KB_EINPUT, "unknown cycle '%s': expected one of %s", name ? name : "(null)",
+            names);
 }
 
 int kb_cycle_has_patella(kb_cycle_kind kind)
 {
-    return kind == KB_CYCLE_KNEEBEND || kind == KB_CYCLE_SITDOWN || kind == KB_CYCLE_STANDUP;
+    const kb_cycle_info *c = kb_cycle_info_of(kind);
+    return c && c->has_patella;
 }
 
 /* ================================================================ text helpers */
@@ -442,8 +442,8 @@ static int check_value(checker *c, const char *path, int key_line)
                 return KB_OK;
             }
             if (f->type == KB__VEC3) {
-                static const kb__field number = {"", KB__DOUBLE, 0, sizeof(double), KB__NONE, 0,
-                                                 KB__NONE, 0, NULL, 0, ""};
+                static const kb__field number = {
+                    .path = "", .type = KB__DOUBLE, .size = sizeof(double), .doc = ""};
                 char item[KEY_PATH_MAX + 8];
                 snprintf(item, sizeof item, "%s[%d]", path, i);
                 if (ev.type != YAML_SCALAR_EVENT || i >= 3) {
@@ -657,8 +657,9 @@ static int parse_text(const char *file, const char *text, size_t len, kb_study *
         .flags = CYAML_CFG_DEFAULT,
     };
     cyaml_data_t *data = NULL;
-    cyaml_err_t e = cyaml_load_data((const uint8_t *)text, len, &cfg, &kb__study_cyaml_schema,
-                                    &data, NULL);
+    const cyaml_schema_value_t *schema = kb__study_cyaml_schema();
+    KB_CHECK(err, schema, KB_EFAIL, "%s: the study schema could not be generated", file);
+    cyaml_err_t e = cyaml_load_data((const uint8_t *)text, len, &cfg, schema, &data, NULL);
     if (e != CYAML_OK)
         return cyaml_failure(file, &cap, e, err);
     *parsed = data; /* NULL when the top-level mapping was empty */
@@ -669,7 +670,7 @@ static void parsed_free(kb_study *parsed)
 {
     cyaml_config_t cfg = {.mem_fn = cyaml_kb_mem, .log_level = CYAML_LOG_ERROR};
     if (parsed)
-        cyaml_free(&cfg, &kb__study_cyaml_schema, parsed, 0);
+        cyaml_free(&cfg, kb__study_cyaml_schema(), parsed, 0);
 }
 
 /* ================================================================ overlay and paths */
@@ -1030,7 +1031,7 @@ static void write_line(FILE *out, int indent, const char *lead, const char *key,
 
 static const char *section_doc(const char *path)
 {
-    for (const kb__section_doc *d = kb__study_sections; d->path; d++)
+    for (const kb__section *d = kb__study_sections; d->path; d++)
         if (!strcmp(d->path, path))
             return d->doc;
     return NULL;

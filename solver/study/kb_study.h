@@ -8,6 +8,29 @@
  * docs/study.md describes every key; `kneebench config --defaults` prints a
  * complete commented study file.
  *
+ * Adding a study key (one row; everything else is generated from it):
+ *   1. the member in the struct below, units in its name (`_mm`, `_deg`,
+ *      `_N`, `_N_per_mm`, `_MPa`);
+ *   2. one row in the key table kb__study_fields (kb_study_schema.c), where
+ *      the key is to appear in the study file:
+ *        NUM("solver.my_tolerance_mm", KB__DOUBLE, solver.my_tolerance_mm, 0.5,
+ *            KB__EXCL, 0, KB__NONE, 0, "what it is, mm"),
+ *      i.e. dotted path, type (KB__DOUBLE or KB__INT), member, DEFAULT, lower
+ *      bound (KB__NONE / KB__INCL >= / KB__EXCL >), upper bound, doc; STR
+ *      (path, member, default, allowed names or NULL, non-empty, doc), BOOL
+ *      (path, member, 0 or 1, doc), ENUM (path, member, default value, names,
+ *      doc) and VEC (path, member, doc; default [0, 0, 0]) likewise. A key
+ *      in a new mapping also needs the mapping's row in kb__study_sections;
+ *   3. its line in docs/study.md.
+ * From the row come: the default (kb_study_defaults), the libcyaml schema,
+ * the loader's checks and messages ("FILE:LINE: key 'K': value V: expected
+ * ..."), the range check of kb_study_validate, both writers (`config
+ * --defaults` with the doc and range as comment, the resolved study) and
+ * the key path for sweeps. A check involving two keys goes in
+ * validate_where (kb_study.c). A new key changes the resolved study text and
+ * so the sweep hash: update the recorded value in tests/job/test_sweep.c
+ * (the test prints it). Do not set defaults anywhere else.
+ *
  * Frames (MODEL.md section 2): tibia frame T with x lateral, y anterior,
  * z proximal, origin halfway between the deepest points of the medial and
  * lateral insert dishes (right knee); femur frame F coincides with T at full
@@ -18,6 +41,7 @@
 
 #include <stdio.h>
 
+#include "kb_cycles.h"
 #include "kb_error.h"
 
 #define KB_NAME_MAX 64
@@ -104,15 +128,8 @@ typedef struct kb_soft_tissue {
                                                   at half this thickness, default 8 */
 } kb_soft_tissue;
 
-typedef enum kb_cycle_kind {
-    KB_CYCLE_KNEEBEND = 0,
-    KB_CYCLE_SITDOWN,
-    KB_CYCLE_STANDUP,
-    KB_CYCLE_WALKING,
-    KB_CYCLE_STAIRSUP,
-    KB_CYCLE_STAIRSDOWN,
-    KB_CYCLE_COUNT
-} kb_cycle_kind;
+/* kb_cycle_kind (KB_CYCLE_KNEEBEND ... KB_CYCLE_COUNT) and the cycles'
+ * names and properties: the cycle table, core/kb_cycles.h. */
 
 /* Where one load cycle comes from. */
 typedef struct kb_cycle_spec {
@@ -186,13 +203,15 @@ int kb_study_write_defaults(FILE *out, kb_error *err);
  * text is stored in run provenance and can be read back by kb_study_load. */
 int kb_study_write(const kb_study *s, FILE *out, kb_error *err);
 
-/* Names of cycles ("kneebend", "sitdown", "standup", "walking", "stairsup",
- * "stairsdown"); kb_cycle_from_name returns KB_EINPUT for anything else. */
+/* Names of cycles (the cycle table, core/kb_cycles.h: "kneebend", "sitdown",
+ * ...; "unknown" outside it); kb_cycle_from_name returns KB_EINPUT for
+ * anything else, listing the names. */
 const char *kb_cycle_name(kb_cycle_kind kind);
 int kb_cycle_from_name(const char *name, kb_cycle_kind *kind, kb_error *err);
 
-/* 1 for the cycles that the patella model handles (knee bend, sit down,
- * stand up); the others run with the no-patella model. */
+/* 1 for the cycles that the patella model handles (the table's patella
+ * column: knee bend, sit down, stand up); the others run with the
+ * no-patella model. */
 int kb_cycle_has_patella(kb_cycle_kind kind);
 
 #endif

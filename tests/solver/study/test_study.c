@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "kb_study.h"
+#include "kb_study_schema.h"
 #include "kb_util.h"
 
 #define STUDY_DIR KB_SOURCE_DIR "/tests/data/study/"
@@ -349,6 +350,115 @@ static void test_examples_load(void **state)
     }
 }
 
+/* A value of key f other than its default that the key allows (the cross
+ * checks between keys included); into *text as YAML and at p in place. */
+static int other_value(const kb__field *f, char *text, size_t size, char *p)
+{
+    double v = f->def;
+    switch (f->type) {
+    case KB__DOUBLE:
+    case KB__INT:
+        if (f->lo_kind && f->hi_kind)
+            v = 0.5 * (f->lo + f->hi) != f->def ? 0.5 * (f->lo + f->hi) : 0.25 * (f->lo + 3 * f->hi);
+        else if (f->lo_kind && f->def > f->lo)
+            v = 0.75 * f->def;
+        else
+            v = f->def + 1.5;
+        if (f->type == KB__INT) {
+            int i = (int)v;
+            i -= i % 2; /* video sizes must be even */
+            snprintf(text, size, "%d", i);
+            memcpy(p, &i, sizeof i);
+        } else {
+            snprintf(text, size, "%.17g", v);
+            memcpy(p, &v, sizeof v);
+        }
+        return 1;
+    case KB__BOOL: {
+        int i = !(int)f->def;
+        snprintf(text, size, "%s", i ? "true" : "false");
+        memcpy(p, &i, sizeof i);
+        return 1;
+    }
+    case KB__ENUM: {
+        int n = 0;
+        while (f->names[n])
+            n++;
+        int i = ((int)f->def + 1) % n;
+        snprintf(text, size, "%s", f->names[i]);
+        memcpy(p, &i, sizeof i);
+        return 1;
+    }
+    case KB__STRING: {
+        if (strstr(f->path, ".file"))
+            return 0; /* a mesh file needs a mesh and landmarks: test_mesh_file */
+        const char *t = "k1";
+        if (f->names)
+            for (int i = 0; f->names[i]; i++)
+                if (strcmp(f->names[i], f->def_str ? f->def_str : ""))
+                    t = f->names[i];
+        snprintf(text, size, "\"%s\"", t);
+        memset(p, 0, f->size);
+        snprintf(p, f->size, "%s", t);
+        return 1;
+    }
+    case KB__VEC3: {
+        const double x[3] = {1.5, -2.25, 3};
+        snprintf(text, size, "[1.5, -2.25, 3]");
+        memcpy(p, x, sizeof x);
+        return 1;
+    }
+    case KB__CYCLES:
+        return 0;
+    }
+    return 0;
+}
+
+/* Every key of the table, set alone in a study file to a value other than
+ * its default, lands in exactly its own bytes of kb_study (the generated
+ * libcyaml schema and the table agree): the loaded study equals the
+ * defaults with that one member changed, byte for byte. */
+static void test_every_key_loads(void **state)
+{
+    (void)state;
+    assert_non_null(kb__study_cyaml_schema());
+    int tested = 0;
+    for (size_t i = 0; i < kb__study_field_count; i++) {
+        const kb__field *f = &kb__study_fields[i];
+        kb_study want;
+        kb_study_defaults(&want);
+        char value[64];
+        if (!other_value(f, value, sizeof value, (char *)&want + f->offset))
+            continue;
+        /* the nested YAML of the dotted path */
+        char yaml[512] = "", path[64];
+        const char *key = f->path;
+        int depth = 0;
+        for (const char *dot; (dot = strchr(key, '.')); key = dot + 1, depth++)
+            snprintf(yaml + strlen(yaml), sizeof yaml - strlen(yaml), "%*s%.*s:\n", 2 * depth, "",
+                     (int)(dot - key), key);
+        snprintf(yaml + strlen(yaml), sizeof yaml - strlen(yaml), "%*s%s: %s\n", 2 * depth, "",
+                 key, value);
+        strcpy(path, "/tmp/kb_test_key_XXXXXX");
+        int fd = mkstemp(path);
+        assert_true(fd >= 0);
+        assert_int_equal(write(fd, yaml, strlen(yaml)), (ssize_t)strlen(yaml));
+        close(fd);
+        kb_study got;
+        kb_error err = {0};
+        int rc = kb_study_load(path, &got, &err);
+        unlink(path);
+        if (rc != KB_OK)
+            fail_msg("key %s = %s: %s", f->path, value, err.message);
+        memset(got.source_path, 0, sizeof got.source_path);
+        if (memcmp(&got, &want, sizeof got) != 0)
+            fail_msg("key %s = %s: the loaded study differs from the defaults elsewhere, or "
+                     "the value did not land in its member", f->path, value);
+        tested++;
+    }
+    assert_true(tested >= 60);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -360,6 +470,7 @@ int main(void)
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_cycle_names),
         cmocka_unit_test(test_examples_load),
+        cmocka_unit_test(test_every_key_loads),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
