@@ -191,9 +191,6 @@ static double ef_pressure(const kb_model *m, double d, double h, double *dp)
     return p0 + s * (d - 0.95 * h);
 }
 
-/* One PE contact element of body pe (tibia or patella) at ground point X
- * against the femur. Returns the pressure (0 when not in contact); adds
- * forces; writes the total force on the PE in f_out. */
 /* The lazy contact test of one PE triangle (see the header of add_contacts):
  * stored[0] = phi0, stored[1..3] = y0, stored[4..6] = g0 of its last exact
  * evaluation (phi0 NAN: none), stored[7] = its own Hessian bound K (1/mm).
@@ -213,40 +210,188 @@ static double lazy_lower_bound(const double *stored, const double y[3], double *
     return stored[0] + kb__v_dot(g, d) - 0.5 * stored[7] * *dd;
 }
 
+/* The parts of contact_element. They are always inlined so that each of
+ * its target clones computes them with the same instructions (and so the
+ * same rounding) as before the split. */
+#define CONTACT_PART static inline __attribute__((always_inline))
+
+/* The femur-frame point y of ground point X and its distance to the femur:
+ * the lazy bound first (stored: the element's lazy store); when it shows
+ * the element cannot touch, returns 0 with phi_lb the bound. Else the exact
+ * distance phi, gradient g and (H != NULL) Hessian at y, the bound widened
+ * if it was too optimistic, the store updated, phi_lb = phi; returns 1. */
+CONTACT_PART int contact_distance(kb_model *m, const kin *k, const double X[3], double *stored,
+                                  double y[3], double *phi, double g[3], double *H,
+                                  double *phi_lb)
+{
+    double d3[3];
+    kb__v_sub(d3, X, k->C);
+    kb__mt_mul_v(y, k->Rf, d3);
+    kb__v_add(y, y, k->C);
+    double dd = 0.0, lower = lazy_lower_bound(stored, y, &dd);
+    *phi_lb = lower;
+    if (lower > 0.0 && !m->debug_exact)
+        return 0; /* cannot touch the femur: skipped without evaluating the field */
+    kb__distance_eval_below(m->implant->femur_distance, y, 0.0, phi, g, H);
+    *phi_lb = *phi;
+    m->counters.contact_evaluations++;
+    if (*phi < lower - 1e-9 && dd > 0.0) {
+        /* the bound was too optimistic here (the smoothstep interpolant's
+         * Hessian reaches several times the surface curvature near sharper
+         * features): widen this triangle's own bound past what was needed */
+        double needed = 2.0 * (stored[0] + kb__v_dot(stored + 4, (double[3]){y[0] - stored[1], y[1] - stored[2], y[2] - stored[3]}) - *phi) / dd;
+        stored[7] = fmax(2.0 * stored[7], 1.5 * needed);
+        m->counters.curvature_widenings++;
+    }
+    stored[0] = *phi;
+    memcpy(stored + 1, y, 3 * sizeof *y);
+    memcpy(stored + 4, g, 3 * sizeof *g);
+    return 1;
+}
+
+/* Friction slip of the femur relative to PE body pe since the last
+ * converged step: v, the ground vector from where the femoral material point
+ * at y was then (carried with the PE body to now) to the contact point X,
+ * and Mprev, the matrix of dv = -Mprev dy (plus, for the patella,
+ * -[v]x dtheta; see friction_jacobian). kb_model_solve.c keeps the previous
+ * pose. */
+CONTACT_PART void friction_slip(const kb_model *m, const kin *k, int pe, const double X[3],
+                                const double y[3], double v[3], double Mprev[9])
+{
+    /* Previous ground position of the femoral material point y. */
+    const double *Rp = k->Rp;
+    double dy[3], Yp[3];
+    kb__v_sub(dy, y, k->C);
+    kb__m_mul_v(Yp, Rp, dy);
+    kb__v_add(Yp, Yp, k->C);
+    if (pe == BODY_TIBIA) {
+        /* v = x_i - (Yp - t_prev), x_i = X - t */
+        for (int i = 0; i < 3; i++)
+            v[i] = (X[i] - k->t[i]) - (Yp[i] - m->prev.tibia[i]);
+        /* dv = -Rp dy */
+        memcpy(Mprev, Rp, 9 * sizeof *Mprev);
+    } else {
+        /* v = Q (x_P - Qp^T (Yp - c_prev)) = (X - c) - Q Qp^T (Yp - c_prev) */
+        double QQp[9], w[3], u[3];
+        kb__m_identity(QQp);
+        double Qt[9];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                Qt[3 * i + j] = m->prev.patella_Q[3 * j + i];
+        kb__m_mul(QQp, k->Q, Qt);
+        kb__v_sub(w, Yp, m->prev.patella_c);
+        kb__m_mul_v(u, QQp, w);
+        for (int i = 0; i < 3; i++)
+            v[i] = (X[i] - k->c[i]) - u[i];
+        kb__m_mul(Mprev, QQp, Rp);
+    }
+}
+
+/* The derivative of the normal force f = p A m of an element in contact
+ * (m = Rf g the ground normal, p(d) and dp its pressure and slope, H the
+ * femur-frame Hessian of the distance): fills dXA (the PE point's
+ * Jacobian), dy (of the femur-frame point), dm (of m), dd (of the
+ * penetration) and df. */
+CONTACT_PART void normal_force_jacobian(const kin *k, int pe, const double X[3], const double *H,
+                                        const double mvec[3], double p, double dp, double area,
+                                        jac3 dXA, jac3 dy, jac3 dm, double dd[KB_NQ], jac3 df)
+{
+    jac3 dXB;
+    point_jacobian(k, pe, X, dXA);
+    point_jacobian(k, BODY_FEMUR, X, dXB);
+    /* dy = Rf^T (dXA - dXB); dd = -m . (dXA - dXB) */
+    double RH[9], RHRt[9];
+    kb__m_mul(RH, k->Rf, H);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            RHRt[3 * i + j] = RH[3 * i] * k->Rf[3 * j] + RH[3 * i + 1] * k->Rf[3 * j + 1] +
+                              RH[3 * i + 2] * k->Rf[3 * j + 2];
+    for (int c = k->c0; c < k->c1; c++) {
+        double D[3] = {dXA[0][c] - dXB[0][c], dXA[1][c] - dXB[1][c], dXA[2][c] - dXB[2][c]};
+        double yy[3], mm[3];
+        kb__mt_mul_v(yy, k->Rf, D);
+        kb__m_mul_v(mm, RHRt, D);
+        for (int i = 0; i < 3; i++) {
+            dy[i][c] = yy[i];
+            dm[i][c] = mm[i];
+        }
+        dd[c] = -kb__v_dot(mvec, D);
+    }
+    double a[3], b[3];
+    kb__v_cross(a, k->w_vv, mvec);
+    kb__v_cross(b, k->w_ie, mvec);
+    for (int i = 0; i < 3; i++) {
+        dm[i][KB_Q_FEMUR_VV] += a[i];
+        dm[i][KB_Q_FEMUR_IE] += b[i];
+    }
+    for (int i = 0; i < 3; i++)
+        for (int c = k->c0; c < k->c1; c++)
+            df[i][c] = area * (dp * dd[c] * mvec[i] + p * dm[i][c]);
+}
+
+/* Adds to df the derivative of the regularised Coulomb force
+ * mu p A vt / rho (vt the tangential slip, s = vt / rho), given the
+ * derivatives dy, dm, dd of normal_force_jacobian. */
+CONTACT_PART void friction_jacobian(const kb_model *m, const kin *k, int pe, const double v[3],
+                                    const double Mprev[9], const double mvec[3],
+                                    const double s[3], double rho, double p, double dp,
+                                    double area, jac3 dy, jac3 dm, const double dd[KB_NQ],
+                                    jac3 df)
+{
+    /* dv: tibia: -Mprev dy; patella: -[v]x delta - Mprev dy */
+    jac3 dv, dvt;
+    for (int c = k->c0; c < k->c1; c++) {
+        double col[3] = {dy[0][c], dy[1][c], dy[2][c]}, o[3];
+        kb__m_mul_v(o, Mprev, col);
+        for (int i = 0; i < 3; i++)
+            dv[i][c] = -o[i];
+    }
+    if (pe == BODY_PATELLA) {
+        /* -[v]x e_j for the rotation columns */
+        for (int j = 0; j < 3; j++) {
+            double e[3] = {0, 0, 0}, o[3];
+            e[j] = 1.0;
+            kb__v_cross(o, v, e);
+            for (int i = 0; i < 3; i++)
+                dv[i][KB_Q_PATELLA_RX + j] -= o[i];
+        }
+    }
+    double vm = kb__v_dot(v, mvec);
+    for (int c = k->c0; c < k->c1; c++) {
+        double dvc[3] = {dv[0][c], dv[1][c], dv[2][c]};
+        double dmc[3] = {dm[0][c], dm[1][c], dm[2][c]};
+        double t1 = kb__v_dot(mvec, dvc) + kb__v_dot(v, dmc);
+        for (int i = 0; i < 3; i++)
+            dvt[i][c] = dvc[i] - mvec[i] * t1 - vm * dmc[i];
+    }
+    double mu = m->friction * area;
+    for (int c = k->c0; c < k->c1; c++) {
+        double dvc[3] = {dvt[0][c], dvt[1][c], dvt[2][c]};
+        double sd = kb__v_dot(s, dvc);
+        for (int i = 0; i < 3; i++) {
+            double ds = (dvc[i] - s[i] * sd) / rho;
+            df[i][c] += mu * (s[i] * dp * dd[c] + p * ds);
+        }
+    }
+}
+
 /* One PE contact element of body pe (tibia or patella) at ground point X
- * against the femur, with its lazy store (KB__LAZY_STRIDE doubles). Returns
- * the pressure (0 when not in contact); adds forces; writes the total force
- * on the PE in f_out and a lower bound of its distance (the exact one when it
- * was evaluated) in phi_lb. */
+ * against the femur, with its lazy store (KB__LAZY_STRIDE doubles): the
+ * distance (contact_distance), the elastic-foundation pressure, the normal
+ * force, regularised Coulomb friction against the slip since the last
+ * converged step (friction_slip), their derivatives (J != NULL) and the
+ * action-reaction pair on the PE body and the femur. Returns the pressure
+ * (0 when not in contact); writes the total force on the PE in f_out and a
+ * lower bound of its distance (the exact one when it was evaluated) in
+ * phi_lb. */
 __attribute__((target_clones("arch=x86-64-v3", "default")))
 static double contact_element(kb_model *m, const kin *k, int pe, const double X[3], double area,
                               double h, double *stored, double *R, double *J, double f_out[3],
                               double *phi_lb)
 {
-    double y[3], d3[3], phi, g[3], H[9];
-    kb__v_sub(d3, X, k->C);
-    kb__mt_mul_v(y, k->Rf, d3);
-    kb__v_add(y, y, k->C);
+    double y[3], phi, g[3], H[9];
     f_out[0] = f_out[1] = f_out[2] = 0.0;
-    double dd = 0.0, lower = lazy_lower_bound(stored, y, &dd);
-    *phi_lb = lower;
-    if (lower > 0.0 && !m->debug_exact)
-        return 0.0; /* cannot touch the femur: skipped without evaluating the field */
-    kb__distance_eval_below(m->implant->femur_distance, y, 0.0, &phi, g, J ? H : NULL);
-    *phi_lb = phi;
-    m->counters.contact_evaluations++;
-    if (phi < lower - 1e-9 && dd > 0.0) {
-        /* the bound was too optimistic here (the smoothstep interpolant's
-         * Hessian reaches several times the surface curvature near sharper
-         * features): widen this triangle's own bound past what was needed */
-        double needed = 2.0 * (stored[0] + kb__v_dot(stored + 4, (double[3]){y[0] - stored[1], y[1] - stored[2], y[2] - stored[3]}) - phi) / dd;
-        stored[7] = fmax(2.0 * stored[7], 1.5 * needed);
-        m->counters.curvature_widenings++;
-    }
-    stored[0] = phi;
-    memcpy(stored + 1, y, sizeof y);
-    memcpy(stored + 4, g, sizeof g);
-    if (phi >= 0.0)
+    if (!contact_distance(m, k, X, stored, y, &phi, g, J ? H : NULL, phi_lb) || phi >= 0.0)
         return 0.0;
     double d = -phi, dp;
     double p = ef_pressure(m, d, h, &dp);
@@ -255,41 +400,13 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
     double f[3];
     kb__v_scale(f, mvec, p * area);
 
-    /* Friction: slip of the femur relative to the PE since the last
-     * converged step, regularised Coulomb. prev_ref is the PE-frame position
-     * the femoral material point at y had then, expressed as a ground vector
-     * difference v (see kb_model_solve.c for how it is formed). */
+    /* Friction: regularised Coulomb against the slip v since the last
+     * converged step. */
     double v[3] = {0, 0, 0}, vt[3] = {0, 0, 0}, s[3] = {0, 0, 0}, rho = 1.0;
     int fric = m->friction > 0.0 && m->have_prev;
-    double Yp[3], Mprev[9] = {0};
+    double Mprev[9] = {0};
     if (fric) {
-        /* Previous ground position of the femoral material point y. */
-        const double *Rp = k->Rp;
-        double dy[3];
-        kb__v_sub(dy, y, k->C);
-        kb__m_mul_v(Yp, Rp, dy);
-        kb__v_add(Yp, Yp, k->C);
-        if (pe == BODY_TIBIA) {
-            /* v = x_i - (Yp - t_prev), x_i = X - t */
-            for (int i = 0; i < 3; i++)
-                v[i] = (X[i] - k->t[i]) - (Yp[i] - m->prev.tibia[i]);
-            /* dv = -Rp dy */
-            memcpy(Mprev, Rp, sizeof Mprev);
-        } else {
-            /* v = Q (x_P - Qp^T (Yp - c_prev)) = (X - c) - Q Qp^T (Yp - c_prev) */
-            double QQp[9], w[3], u[3];
-            kb__m_identity(QQp);
-            double Qt[9];
-            for (int i = 0; i < 3; i++)
-                for (int j = 0; j < 3; j++)
-                    Qt[3 * i + j] = m->prev.patella_Q[3 * j + i];
-            kb__m_mul(QQp, k->Q, Qt);
-            kb__v_sub(w, Yp, m->prev.patella_c);
-            kb__m_mul_v(u, QQp, w);
-            for (int i = 0; i < 3; i++)
-                v[i] = (X[i] - k->c[i]) - u[i];
-            kb__m_mul(Mprev, QQp, Rp);
-        }
+        friction_slip(m, k, pe, X, y, v, Mprev);
         double vm = kb__v_dot(v, mvec);
         for (int i = 0; i < 3; i++)
             vt[i] = v[i] - vm * mvec[i];
@@ -301,76 +418,13 @@ static double contact_element(kb_model *m, const kin *k, int pe, const double X[
         }
     }
 
-    jac3 dXA, dXB, df;
+    jac3 dXA, df;
     if (J) {
-        point_jacobian(k, pe, X, dXA);
-        point_jacobian(k, BODY_FEMUR, X, dXB);
-        /* dy = Rf^T (dXA - dXB); dd = -m . (dXA - dXB) */
         jac3 dy, dm;
-        double dd[KB_NQ], RH[9], RHRt[9];
-        kb__m_mul(RH, k->Rf, H);
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++)
-                RHRt[3 * i + j] = RH[3 * i] * k->Rf[3 * j] + RH[3 * i + 1] * k->Rf[3 * j + 1] +
-                                  RH[3 * i + 2] * k->Rf[3 * j + 2];
-        for (int c = k->c0; c < k->c1; c++) {
-            double D[3] = {dXA[0][c] - dXB[0][c], dXA[1][c] - dXB[1][c], dXA[2][c] - dXB[2][c]};
-            double yy[3], mm[3];
-            kb__mt_mul_v(yy, k->Rf, D);
-            kb__m_mul_v(mm, RHRt, D);
-            for (int i = 0; i < 3; i++) {
-                dy[i][c] = yy[i];
-                dm[i][c] = mm[i];
-            }
-            dd[c] = -kb__v_dot(mvec, D);
-        }
-        double a[3], b[3];
-        kb__v_cross(a, k->w_vv, mvec);
-        kb__v_cross(b, k->w_ie, mvec);
-        for (int i = 0; i < 3; i++) {
-            dm[i][KB_Q_FEMUR_VV] += a[i];
-            dm[i][KB_Q_FEMUR_IE] += b[i];
-        }
-        for (int i = 0; i < 3; i++)
-            for (int c = k->c0; c < k->c1; c++)
-                df[i][c] = area * (dp * dd[c] * mvec[i] + p * dm[i][c]);
-        if (fric) {
-            /* dv: tibia: -Mprev dy; patella: -[v]x delta - Mprev dy */
-            jac3 dv, dvt;
-            for (int c = k->c0; c < k->c1; c++) {
-                double col[3] = {dy[0][c], dy[1][c], dy[2][c]}, o[3];
-                kb__m_mul_v(o, Mprev, col);
-                for (int i = 0; i < 3; i++)
-                    dv[i][c] = -o[i];
-            }
-            if (pe == BODY_PATELLA) {
-                /* -[v]x e_j for the rotation columns */
-                for (int j = 0; j < 3; j++) {
-                    double e[3] = {0, 0, 0}, o[3];
-                    e[j] = 1.0;
-                    kb__v_cross(o, v, e);
-                    for (int i = 0; i < 3; i++)
-                        dv[i][KB_Q_PATELLA_RX + j] -= o[i];
-                }
-            }
-            double vm = kb__v_dot(v, mvec);
-            for (int c = k->c0; c < k->c1; c++) {
-                double dvc[3] = {dv[0][c], dv[1][c], dv[2][c]};
-                double dmc[3] = {dm[0][c], dm[1][c], dm[2][c]};
-                double t1 = kb__v_dot(mvec, dvc) + kb__v_dot(v, dmc);
-                for (int i = 0; i < 3; i++)
-                    dvt[i][c] = dvc[i] - mvec[i] * t1 - vm * dmc[i];
-            }
-            double mu = m->friction * area;
-            for (int c = k->c0; c < k->c1; c++) {
-                double dvc[3] = {dvt[0][c], dvt[1][c], dvt[2][c]};
-                double sd = kb__v_dot(s, dvc);
-                for (int i = 0; i < 3; i++) {
-                    double ds = (dvc[i] - s[i] * sd) / rho;
-                    df[i][c] += mu * (s[i] * dp * dd[c] + p * ds);
-                }
-            }
-        }
+        double dd[KB_NQ];
+        normal_force_jacobian(k, pe, X, H, mvec, p, dp, area, dXA, dy, dm, dd, df);
+        if (fric)
+            friction_jacobian(m, k, pe, v, Mprev, mvec, s, rho, p, dp, area, dy, dm, dd, df);
     }
     add_point_force(k, pe, X, dXA, f, df, R, J);
     add_reaction(k, BODY_FEMUR, X, dXA, f, df, R, J);
