@@ -31,7 +31,7 @@
  * so the sweep hash: update the recorded value in tests/job/test_sweep.c
  * (the test prints it). Do not set defaults anywhere else.
  *
- * Frames (MODEL.md section 2): tibia frame T with x lateral, y anterior,
+ * Frames (docs/model.md section 2): tibia frame T with x lateral, y anterior,
  * z proximal, origin halfway between the deepest points of the medial and
  * lateral insert dishes (right knee); femur frame F coincides with T at full
  * extension. The medial side of a right knee is -x.
@@ -156,7 +156,7 @@ typedef struct kb_solver_settings {
     kb_load_split load_split;        /* "coupled" (default) or "lagged" */
     int max_iterations;              /* Newton iterations per step, default 50 */
     double force_tolerance_N;        /* residual norm for convergence, default 0.1 */
-    double friction_slip_mm;         /* regularisation of Coulomb friction, default 0.1 */
+    double friction_slip_mm;         /* regularisation of Coulomb friction, default 0.01 */
     int max_bisections;              /* step bisection depth, default 6 */
     /* deformable mode: FE mesh of the insert */
     double fe_contact_element_mm;    /* in-plane element size in the contact zones, default 1.0 */
