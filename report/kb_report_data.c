@@ -24,8 +24,6 @@ static char *dup_string(const char *s)
     return p;
 }
 
-static double vnorm(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
-
 static int is_file(const char *path)
 {
     struct stat st;
@@ -34,51 +32,12 @@ static int is_file(const char *path)
 
 /* ------------------------------------------------------------ metrics */
 
-void kb__moment_stats(const double *sim, const double *ref, int n, int stride, double *rmse,
-                      double *nrmse_pct, double *r)
-{
-    *rmse = *nrmse_pct = *r = NAN;
-    if (n < 2)
-        return;
-    double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, sdd = 0;
-    double ymin = ref[0], ymax = ref[0];
-    for (int i = 0; i < n; i++) {
-        double x = sim[(size_t)i * stride], y = ref[(size_t)i * stride];
-        sx += x;
-        sy += y;
-        sxx += x * x;
-        syy += y * y;
-        sxy += x * y;
-        sdd += (x - y) * (x - y);
-        ymin = fmin(ymin, y);
-        ymax = fmax(ymax, y);
-    }
-    double mx = sx / n, my = sy / n;
-    double vx = sxx / n - mx * mx, vy = syy / n - my * my, cov = sxy / n - mx * my;
-    *rmse = sqrt(sdd / n);
-    if (ymax - ymin > 0)
-        *nrmse_pct = 100.0 * *rmse / (ymax - ymin);
-    if (vx > 0 && vy > 0)
-        *r = cov / sqrt(vx * vy);
-}
-
-void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m)
+/* The report's run statistics and the cycle metrics (kb_metrics.h); whether
+ * the run has a patella comes from the state's provenance. */
+void kb__metrics_compute(const kb_step_state *rows, int n, int with_patella, kb__metrics *m)
 {
     memset(m, 0, sizeof *m);
-    double nan = NAN;
-    m->peak_pf_flexion = m->peak_tf_flexion = m->medial_share_at_peak_tf = nan;
-    m->max_ap_mm = m->max_ap_flexion = m->max_ap_medial_mm = m->max_ap_lateral_mm = nan;
-    m->max_tib_rot_deg = m->max_tib_rot_flexion = nan;
-    m->max_flexion = m->min_flexion = m->ml_cross_flexion = nan;
-    m->peak_spin_deg = m->peak_tilt_deg = m->peak_shift_mm = nan;
-    m->max_residual = m->mean_iterations = nan;
-    for (int k = 0; k < 3; k++)
-        m->rmse[k] = m->nrmse[k] = m->r[k] = nan;
-    m->i_max_flexion = -1;
-
-    /* converged rows only: the moments, peaks and kinematics of what converged */
-    double *sim = kb_malloc((size_t)(n > 0 ? n : 1) * 6 * sizeof *sim);
-    int used = 0;
+    m->min_flexion = m->max_residual = m->mean_iterations = NAN;
     double iters = 0.0;
     for (int i = 0; i < n; i++) {
         const kb_step_state *s = &rows[i];
@@ -92,40 +51,7 @@ void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m)
         iters += s->iterations;
         if (s->reason <= 0)
             continue;
-        if (sim) {
-            memcpy(sim + 6 * used, s->M, 3 * sizeof(double));
-            memcpy(sim + 6 * used + 3, s->Mref, 3 * sizeof(double));
-        }
-        used++;
-        double pf = vnorm(s->F_pf), tf = vnorm(s->F_tf);
-        if (pf > m->peak_pf_N) {
-            m->peak_pf_N = pf;
-            m->peak_pf_flexion = s->flexion_deg;
-        }
-        if (tf > m->peak_tf_N) {
-            double fm = vnorm(s->F_tf_medial), fl = vnorm(s->F_tf_lateral);
-            m->peak_tf_N = tf;
-            m->peak_tf_flexion = s->flexion_deg;
-            m->medial_share_at_peak_tf = fm + fl > 0 ? 100.0 * fm / (fm + fl) : nan;
-        }
-        double ap = fmax(s->ap_medial_mm, s->ap_lateral_mm);
-        if (!(m->max_ap_mm >= ap)) {
-            m->max_ap_mm = ap;
-            m->max_ap_flexion = s->flexion_deg;
-        }
-        if (!(m->max_ap_medial_mm >= s->ap_medial_mm))
-            m->max_ap_medial_mm = s->ap_medial_mm;
-        if (!(m->max_ap_lateral_mm >= s->ap_lateral_mm))
-            m->max_ap_lateral_mm = s->ap_lateral_mm;
-        double tib = -s->femoral_rotation_deg;
-        if (!(fabs(m->max_tib_rot_deg) >= fabs(tib))) {
-            m->max_tib_rot_deg = tib;
-            m->max_tib_rot_flexion = s->flexion_deg;
-        }
-        if (!(m->max_flexion >= s->flexion_deg)) {
-            m->max_flexion = s->flexion_deg;
-            m->i_max_flexion = i;
-        }
+        m->n++;
         if (!(m->min_flexion <= s->flexion_deg))
             m->min_flexion = s->flexion_deg;
         for (int k = 0; k < 3; k++) {
@@ -137,37 +63,9 @@ void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m)
         m->max_mcl_N = fmax(m->max_mcl_N, s->F_mcl);
         m->max_lcl_N = fmax(m->max_lcl_N, s->F_lcl);
     }
-    m->n = used;
     if (n > 0)
         m->mean_iterations = iters / n;
-    if (sim)
-        for (int k = 0; k < 3; k++)
-            kb__moment_stats(sim + k, sim + 3 + k, used, 6, &m->rmse[k], &m->nrmse[k], &m->r[k]);
-    kb_free(sim);
-
-    /* the way up (flexion increasing): rows 0 .. i_max_flexion */
-    int prev = -1;
-    for (int i = 0; i <= m->i_max_flexion; i++) {
-        const kb_step_state *s = &rows[i];
-        if (s->reason <= 0)
-            continue;
-        if (!(m->peak_spin_deg >= fabs(s->patella_spin_deg)))
-            m->peak_spin_deg = fabs(s->patella_spin_deg);
-        if (!(m->peak_tilt_deg >= fabs(s->patella_tilt_deg)))
-            m->peak_tilt_deg = fabs(s->patella_tilt_deg);
-        if (!(m->peak_shift_mm >= fabs(s->patella_shift_mm)))
-            m->peak_shift_mm = fabs(s->patella_shift_mm);
-        if (prev >= 0 && isnan(m->ml_cross_flexion)) {
-            const kb_step_state *a = &rows[prev];
-            double da = vnorm(a->F_tf_medial) - vnorm(a->F_tf_lateral);
-            double db = vnorm(s->F_tf_medial) - vnorm(s->F_tf_lateral);
-            if (da > 0 && db <= 0) {
-                double t = da / (da - db);
-                m->ml_cross_flexion = a->flexion_deg + t * (s->flexion_deg - a->flexion_deg);
-            }
-        }
-        prev = i;
-    }
+    kb_metrics_compute(rows, n, with_patella, &m->k);
 }
 
 /* ------------------------------------------------------------ CSV */
@@ -498,7 +396,7 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err)
         s->insert_von_mises_MPa = NULL;
         s->insert_eqps = NULL;
     }
-    kb__metrics_compute(run->steps, run->rows, &run->m);
+    kb__metrics_compute(run->steps, run->rows, run->with_patella, &run->m);
 
     char path[KB_REPORT_PATH_MAX + 64];
     snprintf(path, sizeof path, "%s/INCOMPLETE", dir);

@@ -94,7 +94,7 @@ static int forces_at_flexion(const kb__run *run, double deg, double *fm, double 
 {
     const kb__metrics *m = &run->m;
     int prev = -1;
-    for (int i = 0; i <= m->i_max_flexion; i++) {
+    for (int i = 0; i <= m->k.i_max_flexion; i++) {
         const kb_step_state *s = &run->steps[i];
         if (s->reason <= 0)
             continue;
@@ -164,10 +164,10 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
     kb__target *t;
 
     if (run->with_patella && squat && (t = row_add(&r, "Peak patellofemoral force", src_trepczynski))) {
-        if (m->n > 0 && m->peak_pf_N > 0) {
-            double v = m->peak_pf_N / bw;
-            snprintf(t->value, sizeof t->value, "%.0f N = %.2f BW at %.1f deg", m->peak_pf_N, v,
-                     m->peak_pf_flexion);
+        if (m->n > 0 && KB__MV(m, PEAK_PF_N) > 0) {
+            double v = KB__MV(m, PEAK_PF_N) / bw;
+            snprintf(t->value, sizeof t->value, "%.0f N = %.2f BW at %.1f deg", KB__MV(m, PEAK_PF_N), v,
+                     KB__MF(m, PEAK_PF_N));
             judge(&r, t, v >= 2.6 && v <= 3.7);
         } else {
             snprintf(t->value, sizeof t->value, "n/a");
@@ -179,9 +179,9 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
         double ref = !strcmp(run->cycle, "kneebend") ? 2563 : !strcmp(run->cycle, "sitdown") ? 2600 : 2872;
         double at = !strcmp(run->cycle, "kneebend") ? 91.4 : !strcmp(run->cycle, "sitdown") ? 84.2 : 86.1;
         snprintf(t->source, sizeof t->source, "seed paper, HIGH100 %s (their implant)", run->cycle);
-        if (m->n > 0 && m->peak_pf_N > 0) {
-            snprintf(t->value, sizeof t->value, "%.0f N at %.1f deg", m->peak_pf_N, m->peak_pf_flexion);
-            judge(&r, t, fabs(m->peak_pf_N - ref) <= 0.25 * ref);
+        if (m->n > 0 && KB__MV(m, PEAK_PF_N) > 0) {
+            snprintf(t->value, sizeof t->value, "%.0f N at %.1f deg", KB__MV(m, PEAK_PF_N), KB__MF(m, PEAK_PF_N));
+            judge(&r, t, fabs(KB__MV(m, PEAK_PF_N) - ref) <= 0.25 * ref);
         } else {
             snprintf(t->value, sizeof t->value, "n/a");
         }
@@ -189,10 +189,10 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
         snprintf(t->criterion, sizeof t->criterion, "within +-25 %%");
     }
     if ((t = row_add(&r, "Medial share of the TF force at its peak", src_kutzner))) {
-        if (isfinite(m->medial_share_at_peak_tf)) {
+        if (isfinite(KB__MV(m, MEDIAL_SHARE_AT_PEAK_TF_PCT))) {
             snprintf(t->value, sizeof t->value, "%.0f %% (peak %.0f N at %.1f deg)",
-                     m->medial_share_at_peak_tf, m->peak_tf_N, m->peak_tf_flexion);
-            judge(&r, t, m->medial_share_at_peak_tf >= 34 && m->medial_share_at_peak_tf <= 50);
+                     KB__MV(m, MEDIAL_SHARE_AT_PEAK_TF_PCT), KB__MV(m, PEAK_TF_N), KB__MF(m, PEAK_TF_N));
+            judge(&r, t, KB__MV(m, MEDIAL_SHARE_AT_PEAK_TF_PCT) >= 34 && KB__MV(m, MEDIAL_SHARE_AT_PEAK_TF_PCT) <= 50);
         } else {
             snprintf(t->value, sizeof t->value, "n/a");
         }
@@ -223,21 +223,22 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
     if ((t = row_add(&r, "Flexion where medial = lateral TF force", src_paper))) {
         snprintf(t->target, sizeof t->target, "75 deg (varus-valgus moment changes sign)");
         snprintf(t->criterion, sizeof t->criterion, "within +-15 deg");
-        if (isfinite(m->ml_cross_flexion)) {
-            snprintf(t->value, sizeof t->value, "%.1f deg", m->ml_cross_flexion);
-            judge(&r, t, fabs(m->ml_cross_flexion - 75.0) <= 15.0);
+        if (isfinite(KB__MV(m, ML_EQUAL_FLEXION_DEG))) {
+            snprintf(t->value, sizeof t->value, "%.1f deg", KB__MV(m, ML_EQUAL_FLEXION_DEG));
+            judge(&r, t, fabs(KB__MV(m, ML_EQUAL_FLEXION_DEG) - 75.0) <= 15.0);
         } else {
             snprintf(t->value, sizeof t->value, "no crossing%s", r.partial ? " (not reached)" : "");
             if (!r.partial)
                 t->mark = KB__MARK_WARN;
         }
     }
-    if ((t = row_add(&r, "Maximum femoral AP translation", src_paper))) {
+    if ((t = row_add(&r, "Maximum femoral AP translation (flexion axis)", src_paper))) {
         snprintf(t->target, sizeof t->target, "16 mm at 98.1 deg");
         snprintf(t->criterion, sizeof t->criterion, "within +-50 %%");
-        if (isfinite(m->max_ap_mm)) {
-            snprintf(t->value, sizeof t->value, "%.1f mm at %.1f deg", m->max_ap_mm, m->max_ap_flexion);
-            judge(&r, t, fabs(m->max_ap_mm - 16.0) <= 8.0);
+        if (isfinite(KB__MV(m, MAX_AP_FLEXION_AXIS_MM))) {
+            snprintf(t->value, sizeof t->value, "%.1f mm at %.1f deg",
+                     KB__MV(m, MAX_AP_FLEXION_AXIS_MM), KB__MF(m, MAX_AP_FLEXION_AXIS_MM));
+            judge(&r, t, fabs(KB__MV(m, MAX_AP_FLEXION_AXIS_MM) - 16.0) <= 8.0);
         } else {
             snprintf(t->value, sizeof t->value, "n/a");
         }
@@ -245,31 +246,38 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
     if ((t = row_add(&r, "Maximum tibial rotation", src_paper))) {
         snprintf(t->target, sizeof t->target, "8 deg at 93.6 deg");
         snprintf(t->criterion, sizeof t->criterion, "|value| within +-50 %%");
-        if (isfinite(m->max_tib_rot_deg)) {
-            snprintf(t->value, sizeof t->value, "%.1f deg at %.1f deg", m->max_tib_rot_deg,
-                     m->max_tib_rot_flexion);
-            judge(&r, t, fabs(fabs(m->max_tib_rot_deg) - 8.0) <= 4.0);
+        if (isfinite(KB__MV(m, MAX_TIBIAL_ROTATION_DEG))) {
+            snprintf(t->value, sizeof t->value, "%.1f deg at %.1f deg", KB__MV(m, MAX_TIBIAL_ROTATION_DEG),
+                     KB__MF(m, MAX_TIBIAL_ROTATION_DEG));
+            judge(&r, t, fabs(fabs(KB__MV(m, MAX_TIBIAL_ROTATION_DEG)) - 8.0) <= 4.0);
         } else {
             snprintf(t->value, sizeof t->value, "n/a");
         }
     }
     if (!run->with_patella)
         return r.n;
+    /* the seed paper's patellar peaks are responses to flexing: compared with
+     * the change from the loaded extension pose, not with the seated pose */
     static const struct {
         const char *q, *unit;
         double lo, hi;
-    } pat[3] = {{"Peak |patellar spin|, flexing", "deg", 3.64, 5.26},
-                {"Peak |patellar tilt|, flexing", "deg", 3.35, 3.68},
-                {"Peak |patellar shift|, flexing", "mm", 0.27, 0.75}};
-    const double val[3] = {m->peak_spin_deg, m->peak_tilt_deg, m->peak_shift_mm};
+        int id;
+    } pat[3] = {{"Peak |patellar spin change|, flexing", "deg", 3.64, 5.26,
+                 KB_METRIC_PEAK_PATELLA_SPIN_CHANGE_DEG},
+                {"Peak |patellar tilt change|, flexing", "deg", 3.35, 3.68,
+                 KB_METRIC_PEAK_PATELLA_TILT_CHANGE_DEG},
+                {"Peak |patellar shift change|, flexing", "mm", 0.27, 0.75,
+                 KB_METRIC_PEAK_PATELLA_SHIFT_CHANGE_MM}};
     for (int k = 0; k < 3; k++) {
         if (!(t = row_add(&r, pat[k].q, "seed paper, patella sweep (their implant)")))
             break;
         snprintf(t->target, sizeof t->target, "%.2f-%.2f %s", pat[k].lo, pat[k].hi, pat[k].unit);
         snprintf(t->criterion, sizeof t->criterion, "within half to 1.5 times the sweep range");
-        if (isfinite(val[k])) {
-            snprintf(t->value, sizeof t->value, "%.2f %s", val[k], pat[k].unit);
-            judge(&r, t, val[k] >= 0.5 * pat[k].lo && val[k] <= 1.5 * pat[k].hi);
+        double v = fabs(m->k.value[pat[k].id]);
+        if (isfinite(v)) {
+            snprintf(t->value, sizeof t->value, "%.2f %s at %.1f deg", v, pat[k].unit,
+                     m->k.flexion_deg[pat[k].id]);
+            judge(&r, t, v >= 0.5 * pat[k].lo && v <= 1.5 * pat[k].hi);
         } else {
             snprintf(t->value, sizeof t->value, "n/a");
         }
@@ -358,7 +366,7 @@ void kb__flexion_range(const kb__run *run, char *buf, size_t size)
     if (run->m.n == 0)
         snprintf(buf, size, "n/a");
     else
-        snprintf(buf, size, "%.1f .. %.1f deg", run->m.min_flexion, run->m.max_flexion);
+        snprintf(buf, size, "%.1f .. %.1f deg", run->m.min_flexion, KB__MV(&run->m, MAX_FLEXION_DEG));
 }
 
 void kb__run_reasons(const kb__run *run, char *buf, size_t size)
@@ -394,18 +402,22 @@ int kb__run_key_values(const kb__run *run, kb__kv *kv, int cap)
         }                                                                    \
     } while (0)
     if (run->with_patella) {
-        kb__fmt(a, sizeof a, m->peak_pf_N > 0 ? m->peak_pf_N : NAN, 0, "N");
-        kb__fmt(b, sizeof b, m->peak_pf_N > 0 ? m->peak_pf_N / run->body_weight_N : NAN, 2, "BW");
-        KV("peak patellofemoral force", "%s = %s at %.1f deg", a, b, m->peak_pf_flexion);
+        kb__fmt(a, sizeof a, KB__MV(m, PEAK_PF_N) > 0 ? KB__MV(m, PEAK_PF_N) : NAN, 0, "N");
+        kb__fmt(b, sizeof b, KB__MV(m, PEAK_PF_N) > 0 ? KB__MV(m, PEAK_PF_N) / run->body_weight_N : NAN, 2, "BW");
+        KV("peak patellofemoral force", "%s = %s at %.1f deg", a, b, KB__MF(m, PEAK_PF_N));
     }
-    kb__fmt(a, sizeof a, m->peak_tf_N > 0 ? m->peak_tf_N : NAN, 0, "N");
-    kb__fmt(b, sizeof b, m->medial_share_at_peak_tf, 0, "% medial");
-    KV("peak tibiofemoral force", "%s at %.1f deg (%s)", a, m->peak_tf_flexion, b);
-    kb__fmt(a, sizeof a, m->max_ap_mm, 1, "mm");
-    KV("max femoral AP translation", "%s at %.1f deg", a, m->max_ap_flexion);
-    kb__fmt(a, sizeof a, m->max_tib_rot_deg, 1, "deg");
-    KV("max tibial rotation", "%s at %.1f deg", a, m->max_tib_rot_flexion);
-    kb__fmt(a, sizeof a, m->ml_cross_flexion, 1, "deg");
+    kb__fmt(a, sizeof a, KB__MV(m, PEAK_TF_N) > 0 ? KB__MV(m, PEAK_TF_N) : NAN, 0, "N");
+    kb__fmt(b, sizeof b, KB__MV(m, MEDIAL_SHARE_AT_PEAK_TF_PCT), 0, "% medial");
+    KV("peak tibiofemoral force", "%s at %.1f deg (%s)", a, KB__MF(m, PEAK_TF_N), b);
+    kb__fmt(a, sizeof a, KB__MV(m, MAX_AP_FLEXION_AXIS_MM), 1, "mm");
+    KV("max femoral AP translation (flexion axis, + posterior)", "%s at %.1f deg", a,
+       KB__MF(m, MAX_AP_FLEXION_AXIS_MM));
+    kb__fmt(a, sizeof a, KB__MV(m, MAX_ROLLBACK_MEDIAL_MM), 1, "mm");
+    kb__fmt(b, sizeof b, KB__MV(m, MAX_ROLLBACK_LATERAL_MM), 1, "mm");
+    KV("max rollback of the lowest condyle points (medial / lateral)", "%s / %s", a, b);
+    kb__fmt(a, sizeof a, KB__MV(m, MAX_TIBIAL_ROTATION_DEG), 1, "deg");
+    KV("max tibial rotation", "%s at %.1f deg", a, KB__MF(m, MAX_TIBIAL_ROTATION_DEG));
+    kb__fmt(a, sizeof a, KB__MV(m, ML_EQUAL_FLEXION_DEG), 1, "deg");
     KV("medial = lateral TF force at", "%s", a);
     KV("max contact area (medial / lateral / PF)", "%.0f / %.0f / %.0f mm²", m->max_area[0],
        m->max_area[1], m->max_area[2]);
@@ -414,6 +426,21 @@ int kb__run_key_values(const kb__run *run, kb__kv *kv, int cap)
     if (run->with_patella)
         KV("max patellar tendon / quadriceps force", "%.0f / %.0f N", m->max_tendon_N,
            m->max_quadriceps_N);
+    if (run->with_patella) {
+        char c[48], d[48];
+        kb__fmt(a, sizeof a, KB__MV(m, PEAK_PATELLA_FLEXION_CHANGE_DEG), 1, "deg");
+        kb__fmt(b, sizeof b, KB__MV(m, PEAK_PATELLA_SPIN_CHANGE_DEG), 2, "deg");
+        kb__fmt(c, sizeof c, KB__MV(m, PEAK_PATELLA_TILT_CHANGE_DEG), 2, "deg");
+        kb__fmt(d, sizeof d, KB__MV(m, PEAK_PATELLA_SHIFT_CHANGE_MM), 2, "mm");
+        KV("patellar flexion / spin / tilt / shift, peak change from the loaded extension pose "
+           "(flexing)", "%s / %s / %s / %s", a, b, c, d);
+        kb__fmt(a, sizeof a, KB__MV(m, PEAK_PATELLA_FLEXION_DEG), 1, "deg");
+        kb__fmt(b, sizeof b, KB__MV(m, PEAK_PATELLA_SPIN_DEG), 2, "deg");
+        kb__fmt(c, sizeof c, KB__MV(m, PEAK_PATELLA_TILT_DEG), 2, "deg");
+        kb__fmt(d, sizeof d, KB__MV(m, PEAK_PATELLA_SHIFT_MM), 2, "mm");
+        KV("patellar flexion / spin / tilt / shift, peak from the neutral pose (flexing)",
+           "%s / %s / %s / %s", a, b, c, d);
+    }
     KV("max MCL / LCL force", "%.0f / %.0f N", m->max_mcl_N, m->max_lcl_N);
     if (run->insert_elements > 0) {
         kb__fmt(a, sizeof a, run->peak_von_mises_MPa, 1, "MPa");

@@ -12,7 +12,7 @@
 
 enum {
     Q_PCT, Q_FLEX, Q_STEP, Q_MX, Q_MY, Q_MZ, Q_RX, Q_RY, Q_RZ, Q_TF_MED, Q_TF_LAT, Q_PF,
-    Q_AP_MED, Q_AP_LAT, Q_FEM_ROT, Q_P_FLEX, Q_P_SPIN, Q_P_TILT, Q_P_SHIFT, Q_PT, Q_QUAD, Q_MCL,
+    Q_AP_MED, Q_AP_LAT, Q_AP_AXIS, Q_FEM_ROT, Q_P_FLEX, Q_P_SPIN, Q_P_TILT, Q_P_SHIFT, Q_PT, Q_QUAD, Q_MCL,
     Q_LCL, Q_A_MED, Q_A_LAT, Q_A_PF, Q_P_MED, Q_P_LAT, Q_P_PF, Q_ITER, Q_RES, Q_COUNT
 };
 
@@ -26,7 +26,8 @@ static void extract(const kb__run *run, double *col[Q_COUNT])
         double v[Q_COUNT] = {
             s->cycle_pct, s->flexion_deg, s->step, s->M[0], s->M[1], s->M[2], s->Mref[0],
             s->Mref[1], s->Mref[2], vnorm(s->F_tf_medial), vnorm(s->F_tf_lateral), vnorm(s->F_pf),
-            s->ap_medial_mm, s->ap_lateral_mm, s->femoral_rotation_deg, s->patella_flexion_deg,
+            s->rollback_lowest_medial_mm, s->rollback_lowest_lateral_mm, s->ap_flexion_axis_mm,
+            s->femoral_rotation_deg, s->patella_flexion_deg,
             s->patella_spin_deg, s->patella_tilt_deg, s->patella_shift_mm, s->F_patellar_tendon,
             s->F_quadriceps, s->F_mcl, s->F_lcl, s->area_mm2[0], s->area_mm2[1], s->area_mm2[2],
             s->p_max_MPa[0], s->p_max_MPa[1], s->p_max_MPa[2], s->iterations, s->residual};
@@ -90,9 +91,9 @@ static int run_figures(fig_ctx *c, kb_error *err)
     memset(mp, 0, sizeof mp);
     for (int k = 0; k < 3; k++) {
         char a[32], b[32], r[32];
-        kb__fmt(a, sizeof a, m->rmse[k], 2, "Nm");
-        kb__fmt(b, sizeof b, m->nrmse[k], 0, "%");
-        kb__fmt(r, sizeof r, m->r[k], 2, NULL);
+        kb__fmt(a, sizeof a, m->k.value[KB_METRIC_MOMENT_RMSE_X_NM + k], 2, "Nm");
+        kb__fmt(b, sizeof b, m->k.value[KB_METRIC_MOMENT_NRMSE_X_PCT + k], 0, "%");
+        kb__fmt(r, sizeof r, m->k.value[KB_METRIC_MOMENT_R_X + k], 2, NULL);
         snprintf(notes[k], sizeof notes[k], "RMSE %s, nRMSE %s, r %s", a, b, r);
         mp[k].title = mtitle[k];
         mp[k].note = notes[k];
@@ -150,9 +151,10 @@ static int run_figures(fig_ctx *c, kb_error *err)
     kp[0].xlabel = "flexion (deg)";
     kp[0].ylabel = "translation (mm)";
     kp[0].zero_y = 1;
-    kp[0].series[0] = line(col[Q_FLEX], col[Q_AP_MED], n, 0, 0, "medial condyle");
-    kp[0].series[1] = line(col[Q_FLEX], col[Q_AP_LAT], n, 1, 0, "lateral condyle");
-    kp[0].n_series = 2;
+    kp[0].series[0] = line(col[Q_FLEX], col[Q_AP_AXIS], n, 2, 0, "flexion axis");
+    kp[0].series[1] = line(col[Q_FLEX], col[Q_AP_MED], n, 0, 1, "medial lowest point");
+    kp[0].series[2] = line(col[Q_FLEX], col[Q_AP_LAT], n, 1, 1, "lateral lowest point");
+    kp[0].n_series = 3;
     kp[1].title = "Femoral rotation (internal +)";
     kp[1].xlabel = "flexion (deg)";
     kp[1].ylabel = "rotation (deg)";
@@ -160,8 +162,9 @@ static int run_figures(fig_ctx *c, kb_error *err)
     kp[1].series[0] = line(col[Q_FLEX], col[Q_FEM_ROT], n, 2, 0, "femoral rotation");
     kp[1].n_series = 1;
     snprintf(cap, sizeof cap,
-             "Femoral AP translation of the lowest medial and lateral condyle points and femoral "
-             "rotation about the tibial axis (cf. Fig. 7), %s.",
+             "Femoral AP translation of the flexion axis (the seed paper's AP translation) and "
+             "rollback of the lowest medial and lateral condyle points, and femoral rotation "
+             "about the tibial axis (cf. Fig. 7), %s.",
              run->cycle);
     KB_CALL_GOTO(rc, done, emit(c, "kinematics.png", cap, kp, 2, 2, 1000, 400, err));
 

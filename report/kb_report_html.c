@@ -111,11 +111,11 @@ static void fill_run(const kb__doc *d, int ri, kb__tpl *c, int *figure_no)
         if (!it)
             return;
         kb__tpl_set(it, "axis", axis[k]);
-        kb__fmt(buf, sizeof buf, m->rmse[k], 2, "Nm");
+        kb__fmt(buf, sizeof buf, m->k.value[KB_METRIC_MOMENT_RMSE_X_NM + k], 2, "Nm");
         kb__tpl_set(it, "rmse", buf);
-        kb__fmt(buf, sizeof buf, m->nrmse[k], 1, "%");
+        kb__fmt(buf, sizeof buf, m->k.value[KB_METRIC_MOMENT_NRMSE_X_PCT + k], 1, "%");
         kb__tpl_set(it, "nrmse", buf);
-        kb__fmt(buf, sizeof buf, m->r[k], 3, NULL);
+        kb__fmt(buf, sizeof buf, m->k.value[KB_METRIC_MOMENT_R_X + k], 3, NULL);
         kb__tpl_set(it, "r", buf);
     }
 

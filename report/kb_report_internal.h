@@ -10,6 +10,7 @@
 
 #include "kb_cv.h"
 #include "kb_report.h"
+#include "kb_metrics.h"
 #include "kb_state.h"
 
 /* ------------------------------------------------------------ buffer */
@@ -195,20 +196,14 @@ typedef struct kb__media {
     char mime[16];                        /* video/mp4, video/webm, image/png */
 } kb__media;
 
-/* What a run's rows say, computed once when the run is added. Flexion
- * values are deg, forces N, lengths mm. NaN = not available. */
+/* What a run's rows say, computed once when the run is added: the cycle
+ * metrics (kb_metrics.h, the one definition shared with the run summary and
+ * the sweep) and the report's own run statistics. Flexion values are deg,
+ * forces N. NaN = not available. */
 typedef struct kb__metrics {
     int n;                                  /* converged rows used */
-    double rmse[3], nrmse[3], r[3];         /* moments sim vs reference, Nm, %, 1 */
-    double peak_pf_N, peak_pf_flexion;
-    double peak_tf_N, peak_tf_flexion, medial_share_at_peak_tf; /* share in % */
-    double max_ap_mm, max_ap_flexion;       /* max of medial and lateral AP */
-    double max_ap_medial_mm, max_ap_lateral_mm;
-    double max_tib_rot_deg, max_tib_rot_flexion;  /* signed, largest |.| */
-    double max_flexion, min_flexion;
-    int i_max_flexion;                      /* row of the maximum flexion */
-    double ml_cross_flexion;                /* first medial = lateral on the way up */
-    double peak_spin_deg, peak_tilt_deg, peak_shift_mm;  /* |.| peaks, way up */
+    kb_metrics k;                           /* the cycle metrics */
+    double min_flexion;
     double mean_iterations;
     int max_iterations;
     double max_residual;
@@ -216,6 +211,10 @@ typedef struct kb__metrics {
     double max_area[3], max_pmax[3];
     double max_tendon_N, max_quadriceps_N, max_mcl_N, max_lcl_N;
 } kb__metrics;
+
+/* Value and flexion of cycle metric KB_METRIC_<id> of a kb__metrics *m. */
+#define KB__MV(m, id) ((m)->k.value[KB_METRIC_##id])
+#define KB__MF(m, id) ((m)->k.flexion_deg[KB_METRIC_##id])
 
 typedef struct kb__run {
     char dir[KB_REPORT_PATH_MAX];
@@ -245,14 +244,9 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err);
 /* Releases a run; accepts NULL and sets *run to NULL. */
 void kb__run_free(kb__run **run);
 
-/* Computes the metrics of rows 0..n of a run (used by kb__run_load and tests). */
-void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m);
-
-/* Moment statistics of n pairs (population formulas, as the solver's
- * summary): RMSE, RMSE as % of the reference range, Pearson r. NaN when
- * undefined (n < 2, zero range or variance). */
-void kb__moment_stats(const double *sim, const double *ref, int n, int stride, double *rmse,
-                      double *nrmse_pct, double *r);
+/* Computes the metrics of rows 0..n-1 of a run (used by kb__run_load and
+ * tests); with_patella 0 leaves the PF and patellar metrics NaN. */
+void kb__metrics_compute(const kb_step_state *rows, int n, int with_patella, kb__metrics *m);
 
 /* One row of the verification table. */
 typedef struct kb__verify_row {

@@ -739,9 +739,9 @@ static void sec_metrics(pdf *p)
     for (int i = 0; i < r->n_runs; i++) {
         const kb__run *run = r->runs[i];
         for (int k = 0; k < 3; k++, n++) {
-            kb__fmt(cb[n][0], 48, run->m.rmse[k], 2, "Nm");
-            kb__fmt(cb[n][1], 48, run->m.nrmse[k], 1, "%");
-            kb__fmt(cb[n][2], 48, run->m.r[k], 3, NULL);
+            kb__fmt(cb[n][0], 48, run->m.k.value[KB_METRIC_MOMENT_RMSE_X_NM + k], 2, "Nm");
+            kb__fmt(cb[n][1], 48, run->m.k.value[KB_METRIC_MOMENT_NRMSE_X_PCT + k], 1, "%");
+            kb__fmt(cb[n][2], 48, run->m.k.value[KB_METRIC_MOMENT_R_X + k], 3, NULL);
             snprintf(cb[n][3], 48, "%d", run->m.n);
             const char *row[7] = {run->cycle, axis[k], cb[n][0], cb[n][1], cb[n][2], cb[n][3],
                                   run->synthetic ? "SYNTHETIC stand-in (not a validation)" : "measured"};

@@ -6,6 +6,7 @@ pkg_search_module(KB_HDF5 REQUIRED IMPORTED_TARGET hdf5-serial hdf5)
 
 add_library(kb_state STATIC
   kb_state_layout.c
+  kb_metrics.c
   kb_state_h5.c
   kb_state_writer.c
   kb_state_reader.c

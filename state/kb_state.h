@@ -101,11 +101,26 @@ typedef struct kb_step_state {
     double femur_R[9], femur_t[3];
     double patella_R[9], patella_t[3];
     /* clinical kinematics */
-    double ap_medial_mm, ap_lateral_mm;      /* femoral AP of the lowest condyle points, + posterior */
+    /* femoral AP translation, + posterior, along tibial y, from the neutral
+     * pose: of the femoral flexion axis (the axis through the fixed centre C,
+     * the seed paper's AP translation: equal to the tibia's y translation)
+     * and of the lowest point of each condyle (rollback of the contact
+     * region) */
+    double ap_flexion_axis_mm;
+    double rollback_lowest_medial_mm, rollback_lowest_lateral_mm;
     double femoral_rotation_deg;             /* about tibial z, medial (internal) + */
+    double tibial_rotation_deg;              /* -femoral_rotation_deg (the seed paper's sign) */
     double varus_valgus_deg;
     double tibia_mm[3];
+    /* patella relative to the femur (femoral frame F), cardan flexion-spin-
+     * tilt, from the neutral (unloaded) pose at full extension; shift along
+     * the femoral flexion axis, + lateral */
     double patella_flexion_deg, patella_spin_deg, patella_tilt_deg, patella_shift_mm;
+    /* the same minus their values in the loaded extension pose (the first
+     * equilibrium of the cycle at full extension, |flexion| <= 2 deg, under
+     * the load of the sample nearest full extension); NaN without one */
+    double patella_flexion_change_deg, patella_spin_change_deg, patella_tilt_change_deg;
+    double patella_shift_change_mm;
     /* forces (N) and moments (Nm), T frame */
     double F_tf[3], F_tf_medial[3], F_tf_lateral[3];
     double FB[3];

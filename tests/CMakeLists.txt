@@ -41,6 +41,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/job/tests.cmake)
 
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
+kb_add_test(test_metrics SOURCES state/test_metrics.c LIBS kb_state)
 
 # --- render (tests/render/tests.cmake, owned by render/) ---
 include(${CMAKE_CURRENT_SOURCE_DIR}/render/tests.cmake OPTIONAL)

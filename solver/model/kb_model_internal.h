@@ -84,6 +84,12 @@ struct kb_model {
     kb_pose prev3;           /* the one before prev2 (quadratic predictor) */
     int have_prev3;
     int clamped;             /* F^Q held at the preload */
+    /* patellar kinematics (flexion, spin, tilt deg, shift mm; kb_step_state)
+     * of the loaded extension pose: the first equilibrium of the cycle at
+     * |flexion| <= 2 deg (step 0 of a cycle starting extended, the first
+     * increment of the ramp of one starting flexed) */
+    double patella_ref[4];
+    int have_patella_ref;
     /* prescribed at the evaluation */
     double flex;             /* rad */
     double FB[3];            /* N, F^B (on the tibia) */
@@ -156,6 +162,16 @@ int kb__model_fe_contact(kb_model *m, const kb_pose *p, double *R, double *J, in
 int kb__model_fe_validate(kb_model *m, int *changed, kb_error *err);
 int kb__model_fe_commit(kb_model *m, int step, kb_error *err);
 int kb__model_fe_take_error(kb_model *m, kb_error *err);
+/* The patellar kinematics of pose at flexion flex (rad) relative to the
+ * femur: cardan flexion, spin, tilt (deg) and shift (mm), as in
+ * kb_step_state. */
+void kb__patella_kinematics(const kb_model *m, const kb_pose *pose, double flex, double out[4]);
+
+/* Records the current pose as the loaded extension pose if it is the first
+ * equilibrium of the cycle at |flexion| <= 2 deg (called on every accepted
+ * step and ramp increment). */
+void kb__note_extension_pose(kb_model *m);
+
 /* The deformable fields of the last accepted step into s (kb_model_step_state). */
 void kb__model_fe_step_state(const kb_model *m, kb_step_state *s);
 

@@ -19,6 +19,34 @@ static void cardan_xyz(const double R[9], double *a, double *b, double *c)
     *c = atan2(-R[1], R[0]);
 }
 
+void kb__patella_kinematics(const kb_model *m, const kb_pose *p, double flex, double out[4])
+{
+    const kb_landmarks *lm = &m->implant->landmarks;
+    const double *C = lm->rotation_centre;
+    double Rf[9];
+    kb__femur_rotation(Rf, flex, p->vv, p->ie);
+    /* patella relative to the femur: Q_F = Rf^T Q, c_F = Rf^T (c - C) + C */
+    double QF[9], d[3], cF[3];
+    kb__mt_mul(QF, Rf, p->patella_Q);
+    kb__v_sub(d, p->patella_c, C);
+    kb__mt_mul_v(cF, Rf, d);
+    kb__v_add(cF, cF, C);
+    double a, b, c;
+    cardan_xyz(QF, &a, &b, &c);
+    out[0] = rad2deg(a);
+    out[1] = rad2deg(b);
+    out[2] = rad2deg(c);
+    out[3] = cF[0] - lm->patella_origin[0];
+}
+
+void kb__note_extension_pose(kb_model *m)
+{
+    if (!m->with_patella || m->have_patella_ref || fabs(m->flex) > 2.0 * M_PI / 180.0)
+        return;
+    kb__patella_kinematics(m, &m->pose, m->flex, m->patella_ref);
+    m->have_patella_ref = 1;
+}
+
 void kb_model_step_state(kb_model *m, int i, const kb_step_stats *st, kb_step_state *s)
 {
     memset(s, 0, sizeof *s);
@@ -54,10 +82,15 @@ void kb_model_step_state(kb_model *m, int i, const kb_step_stats *st, kb_step_st
     /* kinematics */
     double low[3];
     kb_implant_condyle_lowest_point(m->implant, KB_REGION_MEDIAL, Rf, p->tibia, low);
-    s->ap_medial_mm = -(low[1] - lm->condyle_lowest_medial[1]);
+    s->rollback_lowest_medial_mm = -(low[1] - lm->condyle_lowest_medial[1]);
     kb_implant_condyle_lowest_point(m->implant, KB_REGION_LATERAL, Rf, p->tibia, low);
-    s->ap_lateral_mm = -(low[1] - lm->condyle_lowest_lateral[1]);
+    s->rollback_lowest_lateral_mm = -(low[1] - lm->condyle_lowest_lateral[1]);
+    /* the flexion axis passes through C, which the femur pose maps to C - t
+     * (x_T = Rf (x_F - C) + C - t): its posterior (-y) displacement relative
+     * to the tibia is +t_y */
+    s->ap_flexion_axis_mm = p->tibia[1];
     s->femoral_rotation_deg = rad2deg(p->ie);
+    s->tibial_rotation_deg = -s->femoral_rotation_deg;
     s->varus_valgus_deg = rad2deg(p->vv);
     memcpy(s->tibia_mm, p->tibia, sizeof s->tibia_mm);
 
@@ -67,18 +100,20 @@ void kb_model_step_state(kb_model *m, int i, const kb_step_stats *st, kb_step_st
     s->unknowns[3] = rad2deg(p->vv);
     s->unknowns[4] = rad2deg(p->ie);
     if (m->with_patella) {
-        /* patella relative to the femur: Q_F = Rf^T Q, c_F = Rf^T (c - C) + C */
-        double QF[9], d[3], cF[3];
-        kb__mt_mul(QF, Rf, p->patella_Q);
+        /* patella relative to the femur: c_F = Rf^T (c - C) + C */
+        double d[3], cF[3], pk[4];
         kb__v_sub(d, p->patella_c, C);
         kb__mt_mul_v(cF, Rf, d);
         kb__v_add(cF, cF, C);
-        double a, b, c;
-        cardan_xyz(QF, &a, &b, &c);
-        s->patella_flexion_deg = rad2deg(a);
-        s->patella_spin_deg = rad2deg(b);
-        s->patella_tilt_deg = rad2deg(c);
-        s->patella_shift_mm = cF[0] - lm->patella_origin[0];
+        kb__patella_kinematics(m, p, m->flex, pk);
+        s->patella_flexion_deg = pk[0];
+        s->patella_spin_deg = pk[1];
+        s->patella_tilt_deg = pk[2];
+        s->patella_shift_mm = pk[3];
+        double *chg[4] = {&s->patella_flexion_change_deg, &s->patella_spin_change_deg,
+                          &s->patella_tilt_change_deg, &s->patella_shift_change_mm};
+        for (int k = 0; k < 4; k++)
+            *chg[k] = m->have_patella_ref ? pk[k] - m->patella_ref[k] : NAN;
         s->unknowns[5] = cF[0];
         s->unknowns[6] = cF[1];
         s->unknowns[7] = cF[2];

@@ -153,6 +153,7 @@ int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err)
     m->have_prev = 0;
     m->have_prev2 = 0;
     m->have_prev3 = 0;
+    m->have_patella_ref = 0;
     m->cand_valid = 0;
     m->chord_valid = 0;
     m->clamped = 0;
@@ -599,6 +600,7 @@ static void push_history(kb_model *m)
     m->prev = m->pose;
     m->prev_flex = m->flex;
     m->have_prev = 1;
+    kb__note_extension_pose(m);
 }
 
 static int solve_here(kb_model *m, int *iters, double *res, int ptc);

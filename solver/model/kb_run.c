@@ -15,93 +15,29 @@
 
 static double vnorm(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
 
-/* Running statistics of the simulated against the reference moments. */
-typedef struct moment_stats {
-    double n, sx[3], sy[3], sxx[3], syy[3], sxy[3], sdd[3], ymin[3], ymax[3];
-} moment_stats;
-
-static void stats_add(moment_stats *m, const double sim[3], const double ref[3])
+/* What the solver's summary adds to the metrics: the equilibrium identity
+ * and the clamp count. */
+static void summary_add(kb_cycle_summary *s, const kb_step_state *st)
 {
-    if (m->n == 0)
-        for (int k = 0; k < 3; k++)
-            m->ymin[k] = m->ymax[k] = ref[k];
-    m->n += 1;
-    for (int k = 0; k < 3; k++) {
-        double x = sim[k], y = ref[k];
-        m->sx[k] += x; m->sy[k] += y;
-        m->sxx[k] += x * x; m->syy[k] += y * y; m->sxy[k] += x * y;
-        m->sdd[k] += (x - y) * (x - y);
-        if (y < m->ymin[k]) m->ymin[k] = y;
-        if (y > m->ymax[k]) m->ymax[k] = y;
-    }
-}
-
-static void stats_finish(const moment_stats *m, kb_cycle_summary *s)
-{
-    for (int k = 0; k < 3; k++) {
-        if (m->n < 2) {
-            s->moment_rmse_Nm[k] = s->moment_nrmse_pct[k] = s->moment_r[k] = NAN;
-            continue;
-        }
-        double rmse = sqrt(m->sdd[k] / m->n);
-        double range = m->ymax[k] - m->ymin[k];
-        double cov = m->sxy[k] / m->n - (m->sx[k] / m->n) * (m->sy[k] / m->n);
-        double vx = m->sxx[k] / m->n - pow(m->sx[k] / m->n, 2);
-        double vy = m->syy[k] / m->n - pow(m->sy[k] / m->n, 2);
-        s->moment_rmse_Nm[k] = rmse;
-        s->moment_nrmse_pct[k] = range > 0 ? 100.0 * rmse / range : NAN;
-        s->moment_r[k] = (vx > 0 && vy > 0) ? cov / sqrt(vx * vy) : NAN;
-    }
-}
-
-/* Running patella peaks (largest |.|, signed) over all steps so far, and
- * the flexion maximum at which they were last committed. */
-typedef struct patella_tracker {
-    double running[4], best[4], max_flexion;
-    int any;
-} patella_tracker;
-
-static void patella_add(patella_tracker *t, kb_cycle_summary *s, const kb_step_state *st)
-{
-    const double v[4] = {st->patella_flexion_deg, st->patella_spin_deg, st->patella_tilt_deg,
-                         st->patella_shift_mm};
-    for (int k = 0; k < 4; k++)
-        if (!t->any || fabs(v[k]) > t->best[k]) {
-            t->best[k] = fabs(v[k]);
-            t->running[k] = v[k];
-        }
-    if (!t->any || st->flexion_deg > t->max_flexion) {
-        t->max_flexion = st->flexion_deg;
-        memcpy(s->patella_peaks_downward, t->running, sizeof t->running);
-    }
-    t->any = 1;
-}
-
-static void summary_add(kb_cycle_summary *s, const kb_step_state *st, double *peak_tf)
-{
-    double pf = vnorm(st->F_pf);
-    if (pf > s->peak_pf_N) {
-        s->peak_pf_N = pf;
-        s->peak_pf_flexion_deg = st->flexion_deg;
-    }
-    double tf = vnorm(st->F_tf);
-    if (tf > *peak_tf) {
-        *peak_tf = tf;
-        s->peak_tf_N = tf;
-        double fm = vnorm(st->F_tf_medial), fl = vnorm(st->F_tf_lateral);
-        s->medial_share_at_peak_tf = fm + fl > 0 ? fm / (fm + fl) : NAN;
-    }
-    if (st->ap_medial_mm > s->max_ap_medial_mm) s->max_ap_medial_mm = st->ap_medial_mm;
-    if (st->ap_lateral_mm > s->max_ap_lateral_mm) s->max_ap_lateral_mm = st->ap_lateral_mm;
-    double tib_rot = -st->femoral_rotation_deg;
-    if (fabs(tib_rot) > fabs(s->max_tibial_rotation_deg)) {
-        s->max_tibial_rotation_deg = tib_rot;
-        s->max_tibial_rotation_flexion_deg = st->flexion_deg;
-    }
     double e[3] = {st->F_tf[0] - st->FB[0], st->F_tf[1] - st->FB[1], st->F_tf[2] - st->FB[2]};
     if (vnorm(e) > s->max_equilibrium_error_N)
         s->max_equilibrium_error_N = vnorm(e);
     s->clamped_steps += st->tendon_clamped;
+}
+
+/* The temporary copies for the sweep engine (kb_run.h). */
+static void summary_copies(kb_cycle_summary *s)
+{
+    const double *v = s->metrics.value;
+    s->peak_pf_N = isfinite(v[KB_METRIC_PEAK_PF_N]) ? v[KB_METRIC_PEAK_PF_N] : 0.0;
+    s->medial_share_at_peak_tf = v[KB_METRIC_MEDIAL_SHARE_AT_PEAK_TF_PCT] / 100.0;
+    s->max_ap_medial_mm = v[KB_METRIC_MAX_ROLLBACK_MEDIAL_MM];
+    s->max_ap_lateral_mm = v[KB_METRIC_MAX_ROLLBACK_LATERAL_MM];
+    s->max_tibial_rotation_deg = v[KB_METRIC_MAX_TIBIAL_ROTATION_DEG];
+    for (int k = 0; k < 3; k++)
+        s->moment_nrmse_pct[k] = v[KB_METRIC_MOMENT_NRMSE_X_PCT + k];
+    for (int k = 0; k < 4; k++)
+        s->patella_peaks_downward[k] = v[KB_METRIC_PEAK_PATELLA_FLEXION_DEG + k];
 }
 
 static int write_incomplete_marker(const char *dir, int step, const char *reason, kb_error *err)
@@ -132,6 +68,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
                  const kb_run_options *opt, kb_cycle_summary *s, kb_error *err)
 {
     memset(s, 0, sizeof *s);
+    kb_metrics_compute(NULL, 0, 0, &s->metrics);
     s->failed_step = -1;
     const char *name = kb_cycle_name(spec->kind);
     snprintf(s->cycle, sizeof s->cycle, "%s", name);
@@ -140,6 +77,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     kb_load_cycle cycle = {0};
     kb_model *model = NULL;
     kb_state_writer *writer = NULL;
+    kb_step_state *rows = NULL;
     kb_outdir od = {0};
     char *text = NULL;
     const int steps = study->loads.steps;
@@ -193,11 +131,11 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     kb_progress_begin(&bar, label, cycle.n);
     if (opt->quiet_progress)
         bar.enabled = 0;
-    moment_stats ms = {0};
-    patella_tracker pt = {0};
-    for (int k = 0; k < 4; k++)
-        s->patella_peaks_downward[k] = NAN;
-    double peak_tf = 0.0, iters = 0.0;
+    /* the converged rows (field pointers dropped) for the metrics */
+    rows = kb_calloc(cycle.n, sizeof *rows);
+    if (!rows)
+        KB_CALL_GOTO(rc, done, kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "out of memory"));
+    double iters = 0.0;
     for (size_t i = 0; i < cycle.n; i++) {
         kb_step_stats st;
         double ts = kb_now();
@@ -215,10 +153,12 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         kb_model_step_state(model, (int)i, &st, &state);
         s->converged++;
         iters += st.iterations;
-        summary_add(s, &state, &peak_tf);
-        if (s->with_patella)
-            patella_add(&pt, s, &state);
-        stats_add(&ms, state.M, state.Mref);
+        summary_add(s, &state);
+        rows[i] = state;
+        rows[i].insert_pressure_MPa = rows[i].patella_pressure_MPa = NULL;
+        rows[i].insert_von_mises_MPa = rows[i].insert_eqps = NULL;
+        rows[i].volume_displacement_mm = rows[i].volume_von_mises_MPa = NULL;
+        rows[i].volume_eqps = NULL;
         if (opt->moments_Nm)
             memcpy(opt->moments_Nm + 3 * i, state.M, sizeof state.M);
         if (writer) {
@@ -234,7 +174,8 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     s->complete = s->failed_step < 0;
     s->mean_iterations = s->converged ? iters / s->converged : 0.0;
     kb_model_get_counters(model, &s->counters);
-    stats_finish(&ms, s);
+    kb_metrics_compute(rows, s->converged, s->with_patella, &s->metrics);
+    summary_copies(s);
     s->wall_s = kb_now() - t0;
     if (writer) {
         KB_CALL_GOTO(rc, done, kb_state_writer_finish(writer, s->complete, s->wall_s, err));
@@ -248,6 +189,11 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
                           "%s: the solver did not converge at step %d; %d converged steps written%s%s",
                           name, s->failed_step, s->converged, s->dir[0] ? " to " : "", s->dir);
 done:
+    if (rc != KB_OK && rc != KB_ENOCONV && s->converged > 0 && rows) {
+        kb_metrics_compute(rows, s->converged, s->with_patella, &s->metrics);
+        summary_copies(s);
+    }
+    kb_free(rows);
     kb_state_writer_destroy(&writer);
     kb_outdir_abort(&od);
     kb_model_destroy(&model);
@@ -261,26 +207,34 @@ void kb_run_print_summary(const kb_cycle_summary *s, int n)
     int synth = 0;
     for (int i = 0; i < n; i++)
         synth |= s[i].synthetic;
-    printf("\n%-11s %6s %9s %9s %8s %9s %8s %8s %7s  %-22s %-22s %-22s\n", "cycle", "steps",
-           "PF peak N", "PF peak", "med.shr", "AP max mm", "tib.rot", "wall s", "it/step",
-           "Mx rmse Nm/nrmse%/r", "My rmse Nm/nrmse%/r", "Mz rmse Nm/nrmse%/r");
+    printf("\n%-11s %6s %9s %9s %8s %8s %8s %8s %8s %7s  %-22s %-22s %-22s\n", "cycle", "steps",
+           "PF peak N", "PF peak", "med.shr", "AP ax mm", "rb m/l", "tib.rot", "wall s",
+           "it/step", "Mx rmse Nm/nrmse%/r", "My rmse Nm/nrmse%/r", "Mz rmse Nm/nrmse%/r");
     for (int i = 0; i < n; i++) {
         const kb_cycle_summary *c = &s[i];
-        char conv[24], bw[16], mom[3][32];
+        const double *v = c->metrics.value;
+        char conv[24], bw[16], rb[24], mom[3][32];
         snprintf(conv, sizeof conv, "%d/%d", c->converged, c->steps);
-        snprintf(bw, sizeof bw, "%.2f BW", c->peak_pf_N / c->body_weight_N);
+        snprintf(bw, sizeof bw, "%.2f BW", v[KB_METRIC_PEAK_PF_N] / c->body_weight_N);
+        snprintf(rb, sizeof rb, "%.1f/%.1f", v[KB_METRIC_MAX_ROLLBACK_MEDIAL_MM],
+                 v[KB_METRIC_MAX_ROLLBACK_LATERAL_MM]);
         for (int k = 0; k < 3; k++)
-            snprintf(mom[k], sizeof mom[k], "%.2f/%.0f/%.2f", c->moment_rmse_Nm[k],
-                     c->moment_nrmse_pct[k], c->moment_r[k]);
-        printf("%-11s %6s %9.0f %9s %7.0f%% %9.1f %7.1f%s %8.2f %7.1f  %-22s %-22s %-22s\n", c->cycle,
-               conv, c->peak_pf_N, c->with_patella ? bw : "-", 100.0 * c->medial_share_at_peak_tf,
-               fmax(c->max_ap_medial_mm, c->max_ap_lateral_mm), c->max_tibial_rotation_deg, "d",
+            snprintf(mom[k], sizeof mom[k], "%.2f/%.0f/%.2f", v[KB_METRIC_MOMENT_RMSE_X_NM + k],
+                     v[KB_METRIC_MOMENT_NRMSE_X_PCT + k], v[KB_METRIC_MOMENT_R_X + k]);
+        printf("%-11s %6s %9.0f %9s %7.0f%% %8.1f %8s %8.1f %8.2f %7.1f  %-22s %-22s %-22s\n",
+               c->cycle, conv, c->with_patella ? v[KB_METRIC_PEAK_PF_N] : 0.0,
+               c->with_patella ? bw : "-", v[KB_METRIC_MEDIAL_SHARE_AT_PEAK_TF_PCT],
+               v[KB_METRIC_MAX_AP_FLEXION_AXIS_MM], rb, v[KB_METRIC_MAX_TIBIAL_ROTATION_DEG],
                c->wall_s, c->mean_iterations, mom[0], mom[1], mom[2]);
     }
-    printf("(PF: patellofemoral force; med.shr: medial share of the TF force at its peak; AP: femoral\n"
-           " rollback of the lowest condyle points, + posterior; tib.rot: max tibial rotation, deg;\n"
-           " moments: simulated vs the load file's, RMSE / nRMSE of the reference range / Pearson r)\n");
+    printf("(PF: patellofemoral force; med.shr: medial share of the TF force at its peak; AP ax:\n"
+           " max AP translation of the femoral flexion axis, + posterior; rb m/l: max rollback of\n"
+           " the lowest medial / lateral condyle points; tib.rot: tibial rotation of the largest\n"
+           " magnitude, deg; moments: simulated vs the load file's, RMSE / nRMSE of the reference\n"
+           " range / Pearson r%s; definitions: docs/model.md, Cycle metrics)\n",
+           synth ? ", against SYNTHETIC moments" : "");
     if (synth)
         printf("\nWARNING: these loads are a " KB_SYNTHETIC_NOTICE ".\n"
-               "The moment comparison above is NOT a validation.\n");
+               "The moment comparison above is against invented moment shapes: it is NOT a "
+               "validation.\n");
 }

@@ -12,6 +12,7 @@
 
 #include "kb_error.h"
 #include "kb_geometry.h"
+#include "kb_metrics.h"
 #include "kb_model.h"
 #include "kb_study.h"
 
@@ -27,20 +28,20 @@ typedef struct kb_cycle_summary {
     int failed_step;              /* -1 when complete */
     double wall_s;
     double body_weight_N;
-    double peak_pf_N, peak_pf_flexion_deg;
-    double peak_tf_N, medial_share_at_peak_tf;
-    double max_ap_medial_mm, max_ap_lateral_mm;
-    double max_tibial_rotation_deg, max_tibial_rotation_flexion_deg;
-    double moment_rmse_Nm[3], moment_nrmse_pct[3], moment_r[3];
+    /* the cycle summary numbers of the converged steps (kb_metrics.h: one
+     * definition each, shared with the report and the sweep) */
+    kb_metrics metrics;
     double max_equilibrium_error_N; /* max |F_tf - FB| over converged steps */
     double solve_s, write_s;      /* wall time in the solver and in writing the state */
     kb_model_counters counters;   /* the solver's work (kb_model.h) */
     double mean_iterations;
     int clamped_steps;
-    /* patellar flexion, spin, tilt (deg) and shift (mm) in the downward half
-     * (the converged steps up to the first maximum of flexion): the signed
-     * value of the largest magnitude, the paper's patella-study peaks; NaN
-     * without a patella */
+    /* TEMPORARY copies of metrics.value[] for the sweep engine until it reads
+     * the metrics itself: peak_pf_N, medial share as a fraction, rollback,
+     * tibial rotation, moment nRMSE, patella peaks (downward half) */
+    double peak_pf_N, medial_share_at_peak_tf;
+    double max_ap_medial_mm, max_ap_lateral_mm, max_tibial_rotation_deg;
+    double moment_nrmse_pct[3];
     double patella_peaks_downward[4];
 } kb_cycle_summary;
 

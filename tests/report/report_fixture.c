@@ -101,13 +101,21 @@ static void fill_step(kb_step_state *s, int i, int n, double peak_pf)
     s->F_tf[2] = -(fm + fl);
     s->FB[2] = s->F_tf[2];
     s->F_pf[2] = peak_pf * sp * sp;
-    s->ap_medial_mm = 5.0 * sp;
-    s->ap_lateral_mm = 9.0 * sp;
+    s->rollback_lowest_medial_mm = 5.0 * sp;
+    s->rollback_lowest_lateral_mm = 9.0 * sp;
+    s->ap_flexion_axis_mm = 12.0 * sp;
     s->femoral_rotation_deg = -6.0 * sp;
-    s->patella_flexion_deg = -10.0 * sp;
-    s->patella_spin_deg = 4.0 * sp;
-    s->patella_tilt_deg = 3.5 * sp;
-    s->patella_shift_mm = 0.5 * sp;
+    s->tibial_rotation_deg = 6.0 * sp;
+    /* neutral-pose kinematics seated at extension (the offsets), their
+     * change from there */
+    s->patella_flexion_deg = -3.0 - 10.0 * sp;
+    s->patella_spin_deg = 1.0 + 4.0 * sp;
+    s->patella_tilt_deg = 8.0 + 3.5 * sp;
+    s->patella_shift_mm = 2.0 + 0.5 * sp;
+    s->patella_flexion_change_deg = -10.0 * sp;
+    s->patella_spin_change_deg = 4.0 * sp;
+    s->patella_tilt_change_deg = 3.5 * sp;
+    s->patella_shift_change_mm = 0.5 * sp;
     s->F_patellar_tendon = 0.6 * peak_pf * sp * sp;
     s->F_quadriceps = 0.9 * peak_pf * sp * sp;
     s->F_mcl = 150 + 50 * sp;

@@ -172,37 +172,6 @@ static void test_builtin_template_syntax(void **state)
 
 /* ------------------------------------------------------------ statistics */
 
-static void test_moment_stats(void **state)
-{
-    (void)state;
-    double sim[5], ref[5], rmse, nrmse, r;
-    for (int i = 0; i < 5; i++) {
-        ref[i] = 2.0 * i - 3.0; /* range 8 */
-        sim[i] = ref[i] + 0.5;
-    }
-    kb__moment_stats(sim, ref, 5, 1, &rmse, &nrmse, &r);
-    KB_ASSERT_NEAR(rmse, 0.5, 1e-12);
-    KB_ASSERT_NEAR(nrmse, 100.0 * 0.5 / 8.0, 1e-10);
-    KB_ASSERT_NEAR(r, 1.0, 1e-12);
-    for (int i = 0; i < 5; i++)
-        sim[i] = -ref[i];
-    kb__moment_stats(sim, ref, 5, 1, &rmse, &nrmse, &r);
-    KB_ASSERT_NEAR(r, -1.0, 1e-12);
-    /* by hand: sim (1, 2, 4), ref (1, 3, 2): differences 0, -1, 2, so RMSE = sqrt(5/3);
-     * cov = 15/3 - (7/3) 2 = 1/3, var sim = 21/3 - 49/9 = 14/9, var ref = 14/3 - 4 = 2/3 */
-    double a[3] = {1, 2, 4}, b[3] = {1, 3, 2};
-    kb__moment_stats(a, b, 3, 1, &rmse, &nrmse, &r);
-    KB_ASSERT_NEAR(rmse, sqrt(5.0 / 3.0), 1e-12);
-    KB_ASSERT_NEAR(nrmse, 100.0 * sqrt(5.0 / 3.0) / 2.0, 1e-10);
-    KB_ASSERT_NEAR(r, (1.0 / 3.0) / sqrt(14.0 / 9.0 * 2.0 / 3.0), 1e-12);
-    /* undefined cases are NaN: one sample, a constant reference */
-    kb__moment_stats(a, b, 1, 1, &rmse, &nrmse, &r);
-    assert_true(isnan(rmse) && isnan(nrmse) && isnan(r));
-    double k3[3] = {2, 2, 2};
-    kb__moment_stats(a, k3, 3, 1, &rmse, &nrmse, &r);
-    assert_true(isfinite(rmse) && isnan(nrmse) && isnan(r));
-}
-
 static void test_metrics(void **state)
 {
     (void)state;
@@ -217,26 +186,26 @@ static void test_metrics(void **state)
         rows[i].F_tf_lateral[2] = -(500 + 5 * f);
         rows[i].F_tf[2] = rows[i].F_tf_medial[2] + rows[i].F_tf_lateral[2];
         rows[i].F_pf[1] = 30.0 * f;
-        rows[i].femoral_rotation_deg = i == 30 ? -9.0 : 2.0; /* tibial rotation +9 */
+        rows[i].tibial_rotation_deg = i == 30 ? 9.0 : -2.0;
         rows[i].patella_spin_deg = i < 20 ? -0.05 * f : 0.0; /* way up only */
         rows[i].iterations = i % 3;
         rows[i].residual = 0.01 * i;
     }
     rows[N - 1].reason = KB_STEP_MAX_ITERATIONS; /* not counted */
     kb__metrics m;
-    kb__metrics_compute(rows, N, &m);
+    kb__metrics_compute(rows, N, 1, &m);
     assert_int_equal(m.n, N - 1);
-    KB_ASSERT_NEAR(m.peak_pf_N, 3000.0, 1e-9);
-    KB_ASSERT_NEAR(m.peak_pf_flexion, 100.0, 1e-12);
-    KB_ASSERT_NEAR(m.ml_cross_flexion, 50.0, 1e-9);
-    KB_ASSERT_NEAR(m.max_tib_rot_deg, 9.0, 1e-12);
-    KB_ASSERT_NEAR(m.peak_spin_deg, 0.05 * 95.0, 1e-12);
-    assert_int_equal(m.i_max_flexion, 20);
+    KB_ASSERT_NEAR(KB__MV(&m, PEAK_PF_N), 3000.0, 1e-9);
+    KB_ASSERT_NEAR(KB__MF(&m, PEAK_PF_N), 100.0, 1e-12);
+    KB_ASSERT_NEAR(KB__MV(&m, ML_EQUAL_FLEXION_DEG), 50.0, 1e-9);
+    KB_ASSERT_NEAR(KB__MV(&m, MAX_TIBIAL_ROTATION_DEG), 9.0, 1e-12);
+    KB_ASSERT_NEAR(KB__MV(&m, PEAK_PATELLA_SPIN_DEG), -0.05 * 95.0, 1e-12);
+    assert_int_equal(m.k.i_max_flexion, 20);
     assert_int_equal(m.reason_count[KB_STEP_CONVERGED + 3], N - 1);
     assert_int_equal(m.reason_count[KB_STEP_MAX_ITERATIONS + 3], 1);
     KB_ASSERT_NEAR(m.max_residual, 0.4, 1e-12);
     /* medial share at the peak total force (both 1500 N everywhere): 1000 - 5f vs 500 + 5f */
-    KB_ASSERT_NEAR(m.medial_share_at_peak_tf, 100.0 * 1000.0 / 1500.0, 1e-9);
+    KB_ASSERT_NEAR(KB__MV(&m, MEDIAL_SHARE_AT_PEAK_TF_PCT), 100.0 * 1000.0 / 1500.0, 1e-9);
 }
 
 /* ------------------------------------------------------------ parameters */
@@ -367,12 +336,12 @@ static void test_run_and_manifest(void **state)
     assert_string_equal(run->media[0].rel, "assets/run_manifest/insert.mp4");
     assert_string_equal(run->media[1].tag, "peak_pf");
     KB_ASSERT_NEAR(run->media[1].flexion_deg, 98.0, 1e-12);
-    KB_ASSERT_NEAR(run->m.peak_pf_N, 2701.0, 1e-9);
-    KB_ASSERT_NEAR(run->m.rmse[0], 0.5, 1e-9);
-    KB_ASSERT_NEAR(run->m.rmse[1], 0.25, 1e-9);
-    KB_ASSERT_NEAR(run->m.rmse[2], 1.0, 1e-9);
-    KB_ASSERT_NEAR(run->m.r[0], 1.0, 1e-9);
-    KB_ASSERT_NEAR(run->m.ml_cross_flexion, 49.0, 0.05);
+    KB_ASSERT_NEAR(KB__MV(&run->m, PEAK_PF_N), 2701.0, 1e-9);
+    KB_ASSERT_NEAR(KB__MV(&run->m, MOMENT_RMSE_X_NM), 0.5, 1e-9);
+    KB_ASSERT_NEAR(KB__MV(&run->m, MOMENT_RMSE_Y_NM), 0.25, 1e-9);
+    KB_ASSERT_NEAR(KB__MV(&run->m, MOMENT_RMSE_Z_NM), 1.0, 1e-9);
+    KB_ASSERT_NEAR(KB__MV(&run->m, MOMENT_R_X), 1.0, 1e-9);
+    KB_ASSERT_NEAR(KB__MV(&run->m, ML_EQUAL_FLEXION_DEG), 49.0, 0.05);
     kb__run_free(&run);
     assert_null(run);
 
@@ -720,7 +689,6 @@ int main(void)
         cmocka_unit_test(test_log_ticks),
         cmocka_unit_test(test_template),
         cmocka_unit_test(test_builtin_template_syntax),
-        cmocka_unit_test(test_moment_stats),
         cmocka_unit_test(test_metrics),
         cmocka_unit_test(test_params),
         cmocka_unit_test(test_verify_csv),

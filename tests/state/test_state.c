@@ -31,7 +31,8 @@ static const int32_t patella_faces[] = {0};
 static const char *const required_header =
     "step,time_s,cycle_pct,flexion_deg,converged,iterations,residual,F_tf_x_N,F_tf_y_N,F_tf_z_N,"
     "F_tf_medial_N,F_tf_lateral_N,FB_x_N,FB_y_N,FB_z_N,M_x_Nm,M_y_Nm,M_z_Nm,Mref_x_Nm,Mref_y_Nm,"
-    "Mref_z_Nm,F_pf_N,ap_medial_mm,ap_lateral_mm,femoral_rotation_deg,tibia_x_mm,tibia_y_mm,"
+    "Mref_z_Nm,F_pf_N,rollback_lowest_medial_mm,rollback_lowest_lateral_mm,femoral_rotation_deg,"
+    "tibia_x_mm,tibia_y_mm,"
     "tibia_z_mm,patella_flexion_deg,patella_spin_deg,patella_tilt_deg,patella_shift_mm,"
     "F_patellar_tendon_N,F_quadriceps_N,F_mcl_N,F_lcl_N,Fr_x_N,Fr_y_N,Fr_z_N,area_medial_mm2,"
     "area_lateral_mm2,area_pf_mm2,p_max_medial_MPa,p_max_lateral_MPa,p_max_pf_MPa";
@@ -68,10 +69,12 @@ static kb_run_info make_info(int with_patella)
 /* Every double field of kb_step_state with its length. */
 #define STEP_DOUBLES(X)                                                                    \
     X(time_s, 1) X(cycle_pct, 1) X(flexion_deg, 1) X(residual, 1) X(unknowns, 12)           \
-    X(femur_R, 9) X(femur_t, 3) X(patella_R, 9) X(patella_t, 3) X(ap_medial_mm, 1)          \
-    X(ap_lateral_mm, 1) X(femoral_rotation_deg, 1) X(varus_valgus_deg, 1) X(tibia_mm, 3)    \
+    X(femur_R, 9) X(femur_t, 3) X(patella_R, 9) X(patella_t, 3)                             \
+    X(ap_flexion_axis_mm, 1) X(rollback_lowest_medial_mm, 1) X(rollback_lowest_lateral_mm, 1) \
+    X(femoral_rotation_deg, 1) X(tibial_rotation_deg, 1) X(varus_valgus_deg, 1) X(tibia_mm, 3) \
     X(patella_flexion_deg, 1) X(patella_spin_deg, 1) X(patella_tilt_deg, 1)                 \
-    X(patella_shift_mm, 1) X(F_tf, 3) X(F_tf_medial, 3) X(F_tf_lateral, 3) X(FB, 3) X(M, 3) \
+    X(patella_shift_mm, 1) X(patella_flexion_change_deg, 1) X(patella_spin_change_deg, 1)   \
+    X(patella_tilt_change_deg, 1) X(patella_shift_change_mm, 1) X(F_tf, 3) X(F_tf_medial, 3) X(F_tf_lateral, 3) X(FB, 3) X(M, 3) \
     X(Mref, 3) X(F_pf, 3) X(F_patellar_tendon, 1) X(F_quadriceps, 1) X(F_mcl, 1)            \
     X(F_lcl, 1) X(Fr, 3) X(FG, 1) X(reaction_moment_tibia_Nm, 3)                            \
     X(reaction_flexion_moment_Nm, 1) X(area_mm2, 3) X(p_max_MPa, 3) X(p_mean_MPa, 3)        \

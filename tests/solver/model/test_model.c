@@ -191,6 +191,9 @@ static void test_kinematic_conventions(void **state)
     KB_ASSERT_NEAR(s.patella_tilt_deg, c * 180 / M_PI, 1e-9);
     KB_ASSERT_NEAR(s.patella_shift_mm, 1.5, 1e-9);
     KB_ASSERT_NEAR(s.femoral_rotation_deg, ie * 180 / M_PI, 1e-12);
+    KB_ASSERT_NEAR(s.tibial_rotation_deg, -ie * 180 / M_PI, 1e-12); /* the paper's sign */
+    /* the flexion axis (through C) moves posterior with the tibia anterior */
+    KB_ASSERT_NEAR(s.ap_flexion_axis_mm, 2.0, 1e-12);
     /* spin > 0: the proximal tip (+z of P) points lateral (+x) in F */
     double zF[3] = {T2[2], T2[5], T2[8]};
     assert_true(zF[0] > 0.0);
@@ -210,8 +213,8 @@ static void test_kinematic_conventions(void **state)
     KB_ASSERT_OK(kb_model_residual(m, 0, R, NULL, &err), &err);
     p->ie = 0.0;
     kb_model_step_state(m, 0, &st, &s);
-    KB_ASSERT_NEAR(s.ap_medial_mm, 2.0, 1e-6);
-    KB_ASSERT_NEAR(s.ap_lateral_mm, 2.0, 1e-6);
+    KB_ASSERT_NEAR(s.rollback_lowest_medial_mm, 2.0, 1e-6);
+    KB_ASSERT_NEAR(s.rollback_lowest_lateral_mm, 2.0, 1e-6);
     (void)Rxy;
     kb_model_destroy(&m);
     kb_load_cycle_free(&cycle);
@@ -265,7 +268,7 @@ static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
         cs->peak_pf_N = fmax(cs->peak_pf_N, kb__v_norm(s.F_pf));
         if (s.flexion_deg > cs->max_flexion_deg) {
             cs->max_flexion_deg = s.flexion_deg;
-            cs->ap_at_max_flexion_mm = 0.5 * (s.ap_medial_mm + s.ap_lateral_mm);
+            cs->ap_at_max_flexion_mm = 0.5 * (s.rollback_lowest_medial_mm + s.rollback_lowest_lateral_mm);
         }
         if (!with_patella)
             continue;
