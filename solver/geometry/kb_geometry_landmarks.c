@@ -77,8 +77,13 @@ int kb__parametric_landmarks(const kb_study *st, const kb__femur_geom *g,
     double xe = xc + d->condyle_width_mm / 2 + KB__EPICONDYLE_OUT_MM;
     memset(lm, 0, sizeof *lm);
     set3(lm->rotation_centre, 0, 0, Rd);
-    set3(lm->mcl_femur, -xe, 0, Rd);
-    set3(lm->lcl_femur, xe, 0, Rd);
+    /* Collateral femoral origins: the epicondyles, at the centre of the
+     * posterior condylar arc (the flexion-facet centre, through which the
+     * transepicondylar axis passes), not at the distal-arc centre C: the
+     * ligaments then keep their length while the posterior arc carries the
+     * contact (docs/model.md, "Soft tissue: what changed and why"). */
+    set3(lm->mcl_femur, -xe, g->sag.Cp[0], g->sag.Cp[1]);
+    set3(lm->lcl_femur, xe, g->sag.Cp[0], g->sag.Cp[1]);
     set3(lm->mcl_tibia, -KB__MCL_TIBIA_X_MM, 0, -KB__MCL_TIBIA_DISTAL_MM);
     set3(lm->lcl_tibia, KB__LCL_TIBIA_X_MM, KB__LCL_TIBIA_Y_MM, -KB__LCL_TIBIA_DISTAL_MM);
     set3(lm->tubercle_medial, -KB__TUBERCLE_HALF_X_MM, KB__TUBERCLE_Y_MM, KB__TUBERCLE_Z_MM);

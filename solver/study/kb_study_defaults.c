@@ -23,7 +23,12 @@ void kb_study_defaults(kb_study *s)
     p->condyle_spacing_mm = 44.0;
     p->condyle_width_mm = 20.0;
     p->sulcus_angle_deg = 145.0;
-    p->groove_depth_mm = 5.0;
+    /* a dome-compatible trochlea: with the 145 deg sulcus, coronal radius 25
+     * and condyle spacing 44 mm this depth makes the groove-bottom radius
+     * 23.97 mm = dome radius 22 / 0.92 (5 mm gave 14.9 mm, smaller than the
+     * dome, which then rode on the two flat facets; docs/model.md, "Soft
+     * tissue and patellofemoral contact: what changed and why") */
+    p->groove_depth_mm = 4.56;
     p->femur_thickness_mm = 8.0;
     p->sagittal_conformity = 0.92;
     p->coronal_conformity = 0.95;
