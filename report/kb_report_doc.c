@@ -343,6 +343,12 @@ void kb__verify_summary(const kb_report *r, char *buf, size_t size)
              r->n_verify - judged);
 }
 
+const char *kb__moment_reference(const kb__run *run)
+{
+    return run->synthetic ? "SYNTHETIC load file: invented moment shapes, not a validation"
+                          : "moments measured with the instrumented tray";
+}
+
 const char *kb__load_kind(const kb__run *run)
 {
     return run->synthetic ? "SYNTHETIC stand-in" : "measured";

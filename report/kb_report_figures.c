@@ -82,7 +82,7 @@ static int run_figures(fig_ctx *c, kb_error *err)
     extract(run, col);
     int rc = KB_OK;
     const char *ref_label = run->synthetic ? "reference (synthetic load file)" : "reference (load file)";
-    char notes[3][160], cap[256];
+    char notes[3][224], cap[256];
 
     /* moments (Fig. 5) */
     static const char *const mtitle[3] = {"Mx, sagittal plane", "My, frontal plane (varus-valgus)",
@@ -94,7 +94,9 @@ static int run_figures(fig_ctx *c, kb_error *err)
         kb__fmt(a, sizeof a, m->k.value[KB_METRIC_MOMENT_RMSE_X_NM + k], 2, "Nm");
         kb__fmt(b, sizeof b, m->k.value[KB_METRIC_MOMENT_NRMSE_X_PCT + k], 0, "%");
         kb__fmt(r, sizeof r, m->k.value[KB_METRIC_MOMENT_R_X + k], 2, NULL);
-        snprintf(notes[k], sizeof notes[k], "RMSE %s, nRMSE %s, r %s", a, b, r);
+        snprintf(notes[k], sizeof notes[k], "RMSE %s, nRMSE %s, r %s against %s", a, b, r,
+                 run->synthetic ? "SYNTHETIC invented moments (not a validation)"
+                                : "the measured moments");
         mp[k].title = mtitle[k];
         mp[k].note = notes[k];
         mp[k].xlabel = "cycle (%)";
@@ -278,7 +280,7 @@ static int compare_figure(fig_ctx *c, kb_error *err)
     static const char *const mtitle[3] = {"Mx, sagittal plane", "My, frontal plane (varus-valgus)",
                                           "Mz, axial"};
     kb__panel mp[3];
-    char notes[3][160], cap[256];
+    char notes[3][224], cap[256];
     memset(mp, 0, sizeof mp);
     for (int k = 0; k < 3; k++) {
         char a[32], b[32];

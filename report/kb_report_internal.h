@@ -463,6 +463,9 @@ int kb__run_key_values(const kb__run *run, kb__kv *kv, int cap);
 void kb__run_reasons(const kb__run *run, char *buf, size_t size);
 /* "SYNTHETIC stand-in" or "measured". */
 const char *kb__load_kind(const kb__run *run);
+/* What the simulated moments are compared with, said plainly for the cell
+ * next to the RMSE / r numbers: the synthetic files' moments are invented. */
+const char *kb__moment_reference(const kb__run *run);
 /* "model with patella" / "no-patella model". */
 const char *kb__model_kind(const kb__run *run);
 /* The command that solves this run again. */

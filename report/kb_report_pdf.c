@@ -744,7 +744,7 @@ static void sec_metrics(pdf *p)
             kb__fmt(cb[n][2], 48, run->m.k.value[KB_METRIC_MOMENT_R_X + k], 3, NULL);
             snprintf(cb[n][3], 48, "%d", run->m.n);
             const char *row[7] = {run->cycle, axis[k], cb[n][0], cb[n][1], cb[n][2], cb[n][3],
-                                  run->synthetic ? "SYNTHETIC stand-in (not a validation)" : "measured"};
+                                  kb__moment_reference(run)};
             memcpy(cells + 7 * n, row, sizeof row);
             cols[n] = run->synthetic ? &RED : NULL;
         }

@@ -17,6 +17,7 @@
 #include "kb_report_study.h"
 #include "kb_state.h"
 #include "kb_log.h"
+#include "kb_metrics.h"
 #include "kb_util.h"
 
 #define MAX_FIELDS 128
@@ -25,11 +26,16 @@
 #define TREND_R 0.7          /* |Pearson r| of the main effect for a trend */
 #define TREND_RANGE 0.05     /* smallest range of the main effect for a trend (deg, mm) */
 
+/* The paper's patellar peaks are responses to flexing: the study works on
+ * the change from the loaded extension pose (the cycle metrics
+ * peak_patella_*_change_*, kb_metrics.h), not on the seated pose that the
+ * absolute peaks next to them in summary.csv mostly measure. */
 static const char *const metric_cols[KB_STUDY_N_METRICS] = {
-    "peak_patella_flexion_deg", "peak_patella_spin_deg", "peak_patella_tilt_deg",
-    "peak_patella_shift_mm"};
+    "peak_patella_flexion_change_deg", "peak_patella_spin_change_deg",
+    "peak_patella_tilt_change_deg", "peak_patella_shift_change_mm"};
 static const char *const metric_titles[KB_STUDY_N_METRICS] = {
-    "peak patellar flexion", "peak patellar spin", "peak patellar tilt", "peak patellar shift"};
+    "peak patellar flexion change", "peak patellar spin change", "peak patellar tilt change",
+    "peak patellar shift change"};
 static const char *const metric_units[KB_STUDY_N_METRICS] = {"deg", "deg", "deg", "mm"};
 
 /* ------------------------------------------------------------ summary.csv */
@@ -204,11 +210,11 @@ int kb_study_table_read(const char *path, kb_study_table *t, kb_error *err)
             goto done;
         }
     }
-    /* swept keys: the columns between status and the first metric column */
+    /* swept keys: the columns between status and the first cycle metric
+     * (kb_metrics.h; "<cycle>.<metric>" with several cycles) */
     for (int c = 2; c < nh - 1; c++) {
-        size_t l = strlen(hdr[c]), lm = strlen(metric_cols[0]);
-        if (!strcmp(hdr[c], metric_cols[0]) ||
-            (l > lm && hdr[c][l - lm - 1] == '.' && !strcmp(hdr[c] + l - lm, metric_cols[0])))
+        const char *leaf = strrchr(hdr[c], '.');
+        if (kb_metric_find(leaf ? leaf + 1 : hdr[c]) >= 0)
             break;
         if (t->n_keys == KB_STUDY_MAX_KEYS) {
             rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
@@ -636,8 +642,9 @@ static int draw_figures(study *s, kb_error *err)
         snprintf(path, sizeof path, "%s/%s", s->tmp, s->fig_rel[q]);
         rc = kb__plot_write(&pl, &fig, path, err);
         snprintf(s->fig_caption[q], sizeof s->fig_caption[q],
-                 "%s (signed peak over the downward half of the knee bend; tilt + medial, spin + "
-                 "proximal tip lateral) against %s, one colour per %s, as in the paper's Fig. %d%s.",
+                 "%s (signed peak over the downward half of the knee bend of the change from "
+                 "the loaded extension pose; patella relative to the femoral frame, cardan "
+                 "flexion-spin-tilt; tilt + medial, spin + proximal tip lateral) against %s, one colour per %s, as in the paper's Fig. %d%s.",
                  metric_titles[q], t->key[s->x_key],
                  s->bar_key >= 0 ? t->key[s->bar_key] : "study (a single group)", 8 + q,
                  s->synthetic ? "; SYNTHETIC loads" : "");
@@ -686,8 +693,9 @@ static const char sens_intro[] =
     "Pearson r of the means is within +-0.7 or the range is below 0.05).";
 
 static const char trends_intro[] =
-    "The seed paper's patella study (MODEL.md section 9; their implant, not ours) reports the trends "
-    "below. Each sentence is computed from summary.csv: the mean of the peak magnitude at each value "
+    "The seed paper's patella study (their implant, not ours) reports the trends below. Each "
+    "sentence is computed from summary.csv on the peak change from the loaded extension pose "
+    "(the response to flexing, not the seated pose): the mean of the peak magnitude at each value "
     "of a key over the other keys, a trend when |r| >= 0.7 and the range is at least 0.05 deg (mm). "
     "This compares trends with the paper; it is not a validation.";
 

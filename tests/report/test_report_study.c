@@ -135,10 +135,10 @@ static void test_trends_flat_and_missing(void **state)
 
 static const char header[] =
     "member,status," KB_STUDY_KEY_STIFFNESS "," KB_STUDY_KEY_HEIGHT
-    ",peak_patella_flexion_deg,peak_patella_spin_deg,peak_patella_tilt_deg,"
-    "peak_patella_shift_mm,peak_pf_N,medial_share_at_peak_tf_pct,max_ap_medial_mm,"
-    "max_ap_lateral_mm,max_tibial_rotation_deg,moment_nrmse_x_pct,moment_nrmse_y_pct,"
-    "moment_nrmse_z_pct,steps_converged,steps,wall_s,reason\n";
+    ",peak_pf_N,medial_share_at_peak_tf_pct,peak_patella_flexion_change_deg,"
+    "peak_patella_spin_change_deg,peak_patella_tilt_change_deg,peak_patella_shift_change_mm,"
+    "max_rollback_medial_mm,max_rollback_lateral_mm,max_tibial_rotation_deg,moment_nrmse_x_pct,"
+    "moment_nrmse_y_pct,moment_nrmse_z_pct,steps_converged,steps,wall_s,reason\n";
 
 static void write_text(const char *path, const char *text)
 {
@@ -155,7 +155,7 @@ static void test_read_errors(void **state)
     snprintf(path, sizeof path, "%s/bad.csv", tmp_root);
     write_text(path, "member,status,x,reason\n");
     KB_ASSERT_STATUS(kb_study_table_read(path, &t, &err), KB_EINPUT, &err);
-    KB_ASSERT_CONTAINS(err.message, "bad.csv:1: header: no column 'peak_patella_flexion_deg'");
+    KB_ASSERT_CONTAINS(err.message, "bad.csv:1: header: no column 'peak_patella_flexion_change_deg'");
     char text[4096];
     snprintf(text, sizeof text, "%s0,ok,300,-2,1,2,3,4\n", header);
     write_text(path, text);
@@ -186,7 +186,7 @@ static void test_build(void **state)
                 continue;
             }
             len += (size_t)snprintf(text + len, sizeof text - len,
-                                    "%d,ok,%g,%g,%g,%g,%g,%g,2500,50,2,3,1,20,30,40,61,61,2.5,\"\"\n",
+                                    "%d,ok,%g,%g,2500,50,%g,%g,%g,%g,2,3,1,20,30,40,61,61,2.5,\"\"\n",
                                     m, K, H, paper_like(K, H, 0), paper_like(K, H, 1),
                                     paper_like(K, H, 2), paper_like(K, H, 3));
             snprintf(path, sizeof path, "%s/member-%03d/kneebend", dir, m);
@@ -219,13 +219,13 @@ static void test_build(void **state)
     size_t n = 0;
     KB_ASSERT_OK(kb_read_file(res.html_path, &html, &n, &err), &err);
     KB_ASSERT_CONTAINS(html, "SYNTHETIC LOADS:");
-    KB_ASSERT_CONTAINS(html, "Reproduced: the paper reports that |patellar flexion| falls with a "
+    KB_ASSERT_CONTAINS(html, "Reproduced: the paper reports that |patellar flexion change| falls with a "
                              "more proximal patella");
     KB_ASSERT_CONTAINS(html, "href=\"member-000/kneebend/\"");
-    KB_ASSERT_CONTAINS(html, "study_assets/peak_patella_tilt_deg.png");
+    KB_ASSERT_CONTAINS(html, "study_assets/peak_patella_tilt_change_deg.png");
     assert_null(strstr(html, "alidation report"));
     kb_free(html);
-    snprintf(path, sizeof path, "%s/study_assets/peak_patella_flexion_deg.png", dir);
+    snprintf(path, sizeof path, "%s/study_assets/peak_patella_flexion_change_deg.png", dir);
     assert_true(kb_path_exists(path));
     snprintf(path, sizeof path, "%s/.study.tmp-%ld", dir, (long)getpid());
     assert_false(kb_path_exists(path));
@@ -233,8 +233,9 @@ static void test_build(void **state)
     /* another key: charts against it (a single group), every paper trend not assessable */
     snprintf(path, sizeof path, "%s/summary.csv", dir);
     len = (size_t)snprintf(text, sizeof text,
-                           "member,status,materials.friction,peak_patella_flexion_deg,"
-                           "peak_patella_spin_deg,peak_patella_tilt_deg,peak_patella_shift_mm,reason\n");
+                           "member,status,materials.friction,peak_patella_flexion_change_deg,"
+                           "peak_patella_spin_change_deg,peak_patella_tilt_change_deg,"
+                           "peak_patella_shift_change_mm,reason\n");
     for (int i = 0; i < 3; i++)
         len += (size_t)snprintf(text + len, sizeof text - len, "%d,ok,%g,-70,%g,3,0.5,\"\"\n", i,
                                 0.05 * i, 2.0 + i);
