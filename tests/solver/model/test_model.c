@@ -3,7 +3,8 @@
  * model) and of walking (no-patella model); kinematic conventions on
  * hand-built poses; the load split and the tendon clamp; and full-cycle
  * integration tests (every step converges, equilibrium identity,
- * plausibility ranges that catch sign errors). */
+ * the knee bend's metrics against recorded values; direct tests of the
+ * contact outputs: the foundation modulus, medial/lateral, friction). */
 #include "kb_test.h"
 
 #include <stdlib.h>
@@ -13,10 +14,25 @@
 
 #include "kb_geometry.h"
 #include "kb_loads.h"
+#include "kb_metrics.h"
 #include "kb_model.h"
 #include "kb_run.h"
 #include "kb_study.h"
 #include "kb_util.h"
+
+/* The knee bend's metrics recorded on this code (test_knee_bend_cycle). */
+#define RECORDED_PF_N 3964.36
+#define RECORDED_PT_N 2659.82
+#define RECORDED_MEDIAL_PCT 51.0604
+#define RECORDED_AP_AXIS_MM 14.6041
+#define RECORDED_RB_MED_MM 1.73197
+#define RECORDED_RB_LAT_MM 2.6787
+#define RECORDED_TIB_ROT_DEG 1.24191
+#define RECORDED_MCL_N 127.293
+#define RECORDED_LCL_N 119.056
+#define RECORDED_PAT_FLEX_DEG -65.6393
+#define RECORDED_PAT_TILT_DEG -7.83015
+#define RECORDED_PAT_SHIFT_MM -1.92843
 
 static kb_study g_study;
 static kb_implant *g_implant;
@@ -190,10 +206,21 @@ static void test_kinematic_conventions(void **state)
     KB_ASSERT_NEAR(s.patella_spin_deg, b * 180 / M_PI, 1e-9);
     KB_ASSERT_NEAR(s.patella_tilt_deg, c * 180 / M_PI, 1e-9);
     KB_ASSERT_NEAR(s.patella_shift_mm, 1.5, 1e-9);
-    KB_ASSERT_NEAR(s.femoral_rotation_deg, ie * 180 / M_PI, 1e-12);
-    KB_ASSERT_NEAR(s.tibial_rotation_deg, -ie * 180 / M_PI, 1e-12); /* the paper's sign */
-    /* the flexion axis (through C) moves posterior with the tibia anterior */
-    KB_ASSERT_NEAR(s.ap_flexion_axis_mm, 2.0, 1e-12);
+    /* femoral rotation from the femur pose written to the state, not from
+     * the unknown just set: the femur's anterior axis (column 1 of femur_R)
+     * seen from above turns medial (-x) for internal rotation, so the
+     * rotation about tibial z is atan2(-R01, R11); the tibial rotation is
+     * its negative (the paper's sign) */
+    double gamma = atan2(-s.femur_R[1], s.femur_R[4]) * 180 / M_PI;
+    KB_ASSERT_NEAR(s.femoral_rotation_deg, gamma, 1e-9);
+    KB_ASSERT_NEAR(s.tibial_rotation_deg, -gamma, 1e-9);
+    assert_true(s.tibial_rotation_deg < 0.0); /* internal femoral rotation set above */
+    /* AP of the flexion axis from the pose: the axis passes through C,
+     * which sits at femur_R C + femur_t in T; + posterior = -(y - C_y) */
+    double CT[3];
+    kb__m_mul_v(CT, s.femur_R, C);
+    KB_ASSERT_NEAR(s.ap_flexion_axis_mm, -(CT[1] + s.femur_t[1] - C[1]), 1e-9);
+    assert_true(s.ap_flexion_axis_mm > 1.0); /* the tibia 2 mm anterior: femur posterior */
     /* spin > 0: the proximal tip (+z of P) points lateral (+x) in F */
     double zF[3] = {T2[2], T2[5], T2[8]};
     assert_true(zF[0] > 0.0);
@@ -220,6 +247,128 @@ static void test_kinematic_conventions(void **state)
     kb_load_cycle_free(&cycle);
 }
 
+/* ------------------------------------------------------------ contact outputs */
+
+/* The no-patella model at step 0 with the pose set by hand and evaluated
+ * with the output sums collected. */
+static kb_model *model_at_pose(const kb_study *study, kb_load_cycle *cycle, double tz, double vv)
+{
+    kb_error err = {0};
+    assert_int_equal(kb_load_cycle_synth(KB_CYCLE_KNEEBEND, 601, cycle, &err), KB_OK);
+    kb_model *m = NULL;
+    KB_ASSERT_OK(kb_model_create(study, g_implant, 0, &m, &err), &err);
+    KB_ASSERT_OK(kb_model_set_cycle(m, cycle, &err), &err);
+    double R[KB_NQ];
+    KB_ASSERT_OK(kb_model_residual(m, 0, R, NULL, &err), &err); /* prescribes step 0 */
+    kb_pose *p = kb_model_pose(m);
+    p->tibia[0] = p->tibia[1] = 0.0;
+    p->tibia[2] = tz;
+    p->vv = vv;
+    p->ie = 0.0;
+    assert_int_equal(kb__model_eval(m, p, R, NULL, 1), 0);
+    return m;
+}
+
+/* The elastic-foundation law on a hand-built penetration: the femur 0.5 mm
+ * into the insert at full extension. At the dish bottom (where condyle and
+ * dish touch at the neutral pose) the penetration is 0.5 mm and the PE
+ * 9 mm thick, so the peak pressure is K 0.5 / 9 with the foundation modulus
+ * K = (1 - nu) E / ((1 + nu)(1 - 2 nu)) = 2774 MPa (E 600, nu 0.46), not E.
+ * (Triangle centroids and the distance field add ~0.004 mm of penetration:
+ * 0.7 % of 0.5 mm.) */
+static void test_foundation_modulus(void **state)
+{
+    (void)state;
+    kb_load_cycle cycle = {0};
+    kb_model *m = model_at_pose(&g_study, &cycle, 0.5, 0.0);
+    kb_step_stats st = {.reason = KB_STEP_CONVERGED};
+    kb_step_state s;
+    kb_model_step_state(m, 0, &st, &s);
+    double E = g_study.materials.pe_youngs_modulus_MPa, nu = g_study.materials.pe_poisson_ratio;
+    double K = (1 - nu) * E / ((1 + nu) * (1 - 2 * nu));
+    double h = g_study.design.parametric.insert_min_thickness_mm;
+    print_message("EF: p_max medial %.3f lateral %.3f MPa, K d / h = %.3f MPa\n", s.p_max_MPa[0],
+                  s.p_max_MPa[1], K * 0.5 / h);
+    KB_ASSERT_REL(s.p_max_MPa[0], K * 0.5 / h, 0.015);
+    KB_ASSERT_REL(s.p_max_MPa[1], K * 0.5 / h, 0.015);
+    kb_model_destroy(&m);
+    kb_load_cycle_free(&cycle);
+}
+
+/* Varus-valgus beta > 0 moves the lateral condyle distally (MODEL.md
+ * conventions): the lateral compartment carries more. The outputs named
+ * lateral must be the larger ones, their centre of pressure at x > 0, and
+ * the frontal-plane moment of the insert force about the T origin
+ * (-x F_z with F_z < 0) positive. */
+static void test_medial_lateral_outputs(void **state)
+{
+    (void)state;
+    kb_load_cycle cycle = {0};
+    kb_model *m = model_at_pose(&g_study, &cycle, 0.3, 0.004); /* lateral 0.39, medial 0.21 mm */
+    kb_step_stats st = {.reason = KB_STEP_CONVERGED};
+    kb_step_state s;
+    kb_model_step_state(m, 0, &st, &s);
+    double fm = kb__v_norm(s.F_tf_medial), fl = kb__v_norm(s.F_tf_lateral);
+    print_message("beta 0.004 rad, 0.3 mm: medial %.1f N at x %.2f, lateral %.1f N at x %.2f, M_y %.3f Nm\n",
+                  fm, s.cop_mm[0][0], fl, s.cop_mm[1][0], s.M[1]);
+    assert_true(fl > 1.5 * fm);
+    assert_true(s.cop_mm[0][0] < -10.0 && s.cop_mm[1][0] > 10.0);
+    assert_true(s.F_tf_lateral[2] < s.F_tf_medial[2]); /* compression is -z */
+    assert_true(s.M[1] > 0.0);
+    /* the medial force acts at the medial centre of pressure: the moment of
+     * the two compartment forces about the origin is the insert moment
+     * (normal forces only here: no previous step, no friction) */
+    double My = 0.0;
+    for (int c = 0; c < 2; c++) {
+        const double *F = c ? s.F_tf_lateral : s.F_tf_medial, *X = s.cop_mm[c];
+        My += X[2] * F[0] - X[0] * F[2];
+    }
+    KB_ASSERT_NEAR(s.M[1], My / 1000.0, 0.05 * fabs(s.M[1]) + 1e-3);
+    kb_model_destroy(&m);
+    kb_load_cycle_free(&cycle);
+}
+
+/* Coulomb friction on the insert: after a converged step, sliding the
+ * tibia 0.5 mm anterior (the femur slides posterior on the insert) adds a
+ * tangential force of mu N along the femur's motion (-y); the same pose with
+ * friction 0 gives the normal forces alone. */
+static void test_friction_force(void **state)
+{
+    (void)state;
+    kb_study frictionless = g_study;
+    frictionless.materials.friction = 0.0;
+    const kb_study *studies[2] = {&g_study, &frictionless};
+    double F[2][3], N = 0;
+    for (int k = 0; k < 2; k++) {
+        kb_error err = {0};
+        kb_load_cycle cycle = {0};
+        assert_int_equal(kb_load_cycle_synth(KB_CYCLE_WALKING, 601, &cycle, &err), KB_OK);
+        kb_model *m = NULL;
+        KB_ASSERT_OK(kb_model_create(studies[k], g_implant, 0, &m, &err), &err);
+        KB_ASSERT_OK(kb_model_set_cycle(m, &cycle, &err), &err);
+        kb_step_stats st;
+        KB_ASSERT_OK(kb_model_solve_step(m, 0, &st, &err), &err);
+        assert_int_equal(st.reason, KB_STEP_CONVERGED);
+        kb_pose p = *kb_model_pose(m);
+        p.tibia[1] += 0.5;
+        double R[KB_NQ];
+        assert_int_equal(kb__model_eval(m, &p, R, NULL, 1), 0);
+        kb_step_state s;
+        kb_model_step_state(m, 0, &st, &s);
+        memcpy(F[k], s.F_tf, sizeof F[k]);
+        if (k == 1)
+            N = kb__v_norm(s.F_tf); /* normal forces only */
+        kb_model_destroy(&m);
+        kb_load_cycle_free(&cycle);
+    }
+    double dF[3] = {F[0][0] - F[1][0], F[0][1] - F[1][1], F[0][2] - F[1][2]};
+    double mu = g_study.materials.friction;
+    print_message("friction: |dF| %.2f N, dF_y %.2f N, mu N %.2f N\n", kb__v_norm(dF), dF[1], mu * N);
+    /* the contact normals lean a little from z in the dish: mu N within 5 % */
+    KB_ASSERT_REL(kb__v_norm(dF), mu * N, 0.05);
+    assert_true(dF[1] < -0.95 * kb__v_norm(dF));
+}
+
 /* ------------------------------------------------------------ full cycles */
 
 typedef struct cycle_stats {
@@ -229,6 +378,8 @@ typedef struct cycle_stats {
     double max_clamp_error_N;   /* max |F^Q - preload| on clamped steps */
     double peak_pf_N, peak_tf_N, medial_share_at_peak;
     double ap_at_max_flexion_mm, max_flexion_deg;
+    kb_metrics metrics;         /* the cycle metrics of the converged rows */
+    double mcl_at_max_flexion_N, lcl_at_max_flexion_N, pt_at_peak_pf_N;
 } cycle_stats;
 
 static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
@@ -240,9 +391,12 @@ static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
     kb_model *m = NULL;
     KB_ASSERT_OK(kb_model_create(&g_study, g_implant, with_patella, &m, &err), &err);
     KB_ASSERT_OK(kb_model_set_cycle(m, &cycle, &err), &err);
+    kb_step_state *rows = kb_calloc(cycle.n, sizeof *rows);
+    assert_non_null(rows);
     for (int i = 0; i < (int)cycle.n; i++) {
         kb_step_stats st;
         KB_ASSERT_OK(kb_model_solve_step(m, i, &st, &err), &err);
+        rows[i].reason = st.reason;
         cs->steps++;
         if (st.reason != KB_STEP_CONVERGED) {
             print_error("%s: step %d (%.1f deg) did not converge: %s, residual %g\n",
@@ -253,6 +407,8 @@ static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
         cs->converged++;
         kb_step_state s;
         kb_model_step_state(m, i, &st, &s);
+        rows[i] = s;
+        rows[i].insert_pressure_MPa = rows[i].patella_pressure_MPa = NULL;
         double d[3], tf = 0.0;
         for (int k = 0; k < 3; k++) {
             d[k] = s.F_tf[k] - s.FB[k];
@@ -269,7 +425,11 @@ static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
         if (s.flexion_deg > cs->max_flexion_deg) {
             cs->max_flexion_deg = s.flexion_deg;
             cs->ap_at_max_flexion_mm = 0.5 * (s.rollback_lowest_medial_mm + s.rollback_lowest_lateral_mm);
+            cs->mcl_at_max_flexion_N = s.F_mcl;
+            cs->lcl_at_max_flexion_N = s.F_lcl;
         }
+        if (kb__v_norm(s.F_pf) >= cs->peak_pf_N)
+            cs->pt_at_peak_pf_N = s.F_patellar_tendon;
         if (!with_patella)
             continue;
         /* MODEL.md 5: F_z^P = F_z^B - F^G - F_z^C on the tibia (F^B in the
@@ -286,31 +446,59 @@ static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
             cs->max_split_error_N = fmax(cs->max_split_error_N, fabs(m->sum.FP[2] - target));
         }
     }
+    kb_metrics_compute(rows, (int)cycle.n, with_patella, &cs->metrics);
+    kb_free(rows);
     kb_model_destroy(&m);
     kb_load_cycle_free(&cycle);
 }
 
-/* The synthetic knee bend: every step converges; F_tf = FB (MODEL.md 5);
- * the load split holds; plausibility ranges that a sign error would break
- * (peak PF 1.5-4.5 BW, medial share at the peak TF force 25-65 %, femoral
- * rollback posterior at maximum flexion). */
+/* The synthetic knee bend on the default design: every step converges;
+ * F_tf = FB (MODEL.md 5); the load split holds; and the cycle metrics
+ * against the values recorded on this code (2026-12-20, after the
+ * collateral origins moved to the posterior arc centre and the dome-
+ * compatible groove), with tolerances far below any model change worth
+ * noticing (the solver tolerance moves them by < 0.01 %): a wrong sign,
+ * swapped compartments, a wrong modulus or a lost tissue force fails here. */
 static void test_knee_bend_cycle(void **state)
 {
     (void)state;
     cycle_stats cs;
     solve_cycle(KB_CYCLE_KNEEBEND, 1, &cs);
+    const double *v = cs.metrics.value;
     print_message("knee bend: %d/%d converged, max |F_tf - FB| %.3f N, split error %.3f N, "
-                  "PF peak %.0f N (%.2f BW), medial share %.0f %%, AP at %.0f deg %.2f mm\n",
-                  cs.converged, cs.steps, cs.max_equilibrium_N, cs.max_split_error_N, cs.peak_pf_N,
-                  cs.peak_pf_N / 981.0, 100 * cs.medial_share_at_peak, cs.max_flexion_deg,
-                  cs.ap_at_max_flexion_mm);
+                  "PF peak %.6g N at %.4g deg, PT there %.6g N, medial share %.6g %%, "
+                  "AP axis %.6g mm, rollback %.6g / %.6g mm, tibial rotation %.6g deg, "
+                  "MCL/LCL at max flexion %.6g / %.6g N, patella change flex/spin/tilt/shift "
+                  "%.6g / %.6g / %.6g / %.6g, Mx nRMSE %.6g %%\n",
+                  cs.converged, cs.steps, cs.max_equilibrium_N, cs.max_split_error_N,
+                  v[KB_METRIC_PEAK_PF_N], cs.metrics.flexion_deg[KB_METRIC_PEAK_PF_N],
+                  cs.pt_at_peak_pf_N, v[KB_METRIC_MEDIAL_SHARE_AT_PEAK_TF_PCT],
+                  v[KB_METRIC_MAX_AP_FLEXION_AXIS_MM], v[KB_METRIC_MAX_ROLLBACK_MEDIAL_MM],
+                  v[KB_METRIC_MAX_ROLLBACK_LATERAL_MM], v[KB_METRIC_MAX_TIBIAL_ROTATION_DEG],
+                  cs.mcl_at_max_flexion_N, cs.lcl_at_max_flexion_N,
+                  v[KB_METRIC_PEAK_PATELLA_FLEXION_CHANGE_DEG],
+                  v[KB_METRIC_PEAK_PATELLA_SPIN_CHANGE_DEG], v[KB_METRIC_PEAK_PATELLA_TILT_CHANGE_DEG],
+                  v[KB_METRIC_PEAK_PATELLA_SHIFT_CHANGE_MM], v[KB_METRIC_MOMENT_NRMSE_X_PCT]);
     assert_int_equal(cs.converged, cs.steps);
     assert_int_equal(cs.steps, 601);
     KB_ASSERT_RANGE(cs.max_equilibrium_N, 0.0, 0.5);
     KB_ASSERT_RANGE(cs.max_split_error_N, 0.0, 0.5);
-    KB_ASSERT_RANGE(cs.peak_pf_N / 981.0, 1.5, 4.5);
-    KB_ASSERT_RANGE(cs.medial_share_at_peak, 0.25, 0.65);
-    KB_ASSERT_RANGE(cs.ap_at_max_flexion_mm, 0.0, 20.0);
+    /* the metrics module agrees with this test's own accumulation */
+    KB_ASSERT_NEAR(v[KB_METRIC_PEAK_PF_N], cs.peak_pf_N, 1e-9);
+    KB_ASSERT_NEAR(v[KB_METRIC_PEAK_TF_N], cs.peak_tf_N, 1e-9);
+    /* recorded values */
+    KB_ASSERT_NEAR(v[KB_METRIC_PEAK_PF_N], RECORDED_PF_N, 2.0);
+    KB_ASSERT_NEAR(cs.pt_at_peak_pf_N, RECORDED_PT_N, 2.0);
+    KB_ASSERT_NEAR(v[KB_METRIC_MEDIAL_SHARE_AT_PEAK_TF_PCT], RECORDED_MEDIAL_PCT, 0.05);
+    KB_ASSERT_NEAR(v[KB_METRIC_MAX_AP_FLEXION_AXIS_MM], RECORDED_AP_AXIS_MM, 0.01);
+    KB_ASSERT_NEAR(v[KB_METRIC_MAX_ROLLBACK_MEDIAL_MM], RECORDED_RB_MED_MM, 0.01);
+    KB_ASSERT_NEAR(v[KB_METRIC_MAX_ROLLBACK_LATERAL_MM], RECORDED_RB_LAT_MM, 0.01);
+    KB_ASSERT_NEAR(v[KB_METRIC_MAX_TIBIAL_ROTATION_DEG], RECORDED_TIB_ROT_DEG, 0.01);
+    KB_ASSERT_NEAR(cs.mcl_at_max_flexion_N, RECORDED_MCL_N, 0.5);
+    KB_ASSERT_NEAR(cs.lcl_at_max_flexion_N, RECORDED_LCL_N, 0.5);
+    KB_ASSERT_NEAR(v[KB_METRIC_PEAK_PATELLA_FLEXION_CHANGE_DEG], RECORDED_PAT_FLEX_DEG, 0.01);
+    KB_ASSERT_NEAR(v[KB_METRIC_PEAK_PATELLA_TILT_CHANGE_DEG], RECORDED_PAT_TILT_DEG, 0.01);
+    KB_ASSERT_NEAR(v[KB_METRIC_PEAK_PATELLA_SHIFT_CHANGE_MM], RECORDED_PAT_SHIFT_MM, 0.005);
 }
 
 /* Sit down ends seated (~0.2 BW): F_z^B - F^G - F_z^C < 0 there, so the
@@ -346,6 +534,9 @@ int main(void)
         cmocka_unit_test(test_jacobian_fd),
         cmocka_unit_test(test_no_patella_jacobian),
         cmocka_unit_test(test_kinematic_conventions),
+        cmocka_unit_test(test_foundation_modulus),
+        cmocka_unit_test(test_medial_lateral_outputs),
+        cmocka_unit_test(test_friction_force),
         cmocka_unit_test(test_knee_bend_cycle),
         cmocka_unit_test(test_sit_down_clamp),
         cmocka_unit_test(test_walking_no_patella_cycle),
