@@ -67,9 +67,13 @@ static void print_task(const kb_job_task *t, void *ctx)
         return;
     }
     const kb_cycle_summary *c = &t->sum;
-    if (t->status == KB_OK || t->status == KB_ENOCONV)
+    double pf = c->metrics.value[KB_METRIC_PEAK_PF_N];
+    if ((t->status == KB_OK || t->status == KB_ENOCONV) && c->with_patella)
         printf("  %-10s %d/%d steps converged, peak PF %.0f N (%.2f BW), %.1f s\n", c->cycle,
-               c->converged, c->steps, c->peak_pf_N, c->peak_pf_N / c->body_weight_N, s);
+               c->converged, c->steps, pf, pf / c->body_weight_N, s);
+    else if (t->status == KB_OK || t->status == KB_ENOCONV)
+        printf("  %-10s %d/%d steps converged (no-patella model), %.1f s\n", c->cycle,
+               c->converged, c->steps, s);
     else
         printf("  %-10s failed: %s\n", kb_cycle_name(t->spec.kind), t->err.message);
 }

@@ -21,6 +21,7 @@
 
 #include "kb_geometry.h"
 #include "kb_log.h"
+#include "kb_metrics.h"
 #include "kb_pool.h"
 #include "kb_render.h"
 #include "kb_report_study.h"
@@ -43,14 +44,14 @@ static int status_from_name(const char *s)
     return KB_MEMBER_FAILED;
 }
 
-/* What one cycle of a member gave (member.txt). */
+/* What one cycle of a member gave (member.txt): its run counts and the
+ * cycle metrics (kb_metrics.h) of the member's own solve. */
 typedef struct cycle_result {
     char cycle[KB_NAME_MAX];
     int complete, steps, converged, with_patella;
-    double peak_pf_N, medial_share, max_ap_medial_mm, max_ap_lateral_mm, max_tib_rot_deg;
-    double nrmse[3], wall_s;
-    double patella_peaks[4];   /* from the member's solve; have_peaks 0: read the state */
-    int have_peaks;
+    double wall_s;
+    double metric[KB_METRIC_COUNT];
+    int have_metrics;          /* 0: member.txt of an older build: read the state */
 } cycle_result;
 
 typedef struct member {
@@ -100,15 +101,13 @@ static int write_member_file(const sweep_ctx *c, int i, const member *m, kb_erro
     fprintf(f, "# kneebench sweep member (written by kneebench %s)\n", kb_version());
     fprintf(f, "member %d\nhash %016" PRIx64 "\nstatus %s\nreason %s\ncycles %d\n", i,
             m->valid ? m->hash : 0, status_names[m->status], reason, m->n_cycles);
+    /* one "run" line per cycle, then its metrics by name (NaN as "nan") */
     for (int k = 0; k < m->n_cycles; k++) {
         const cycle_result *r = &m->cycles[k];
-        fprintf(f,
-                "cycle %s %d %d %d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g "
-                "%.17g %.17g %.17g %.17g %.17g\n",
-                r->cycle, r->complete, r->steps, r->converged, r->with_patella, r->peak_pf_N,
-                r->medial_share, r->max_ap_medial_mm, r->max_ap_lateral_mm, r->max_tib_rot_deg,
-                r->nrmse[0], r->nrmse[1], r->nrmse[2], r->wall_s, r->patella_peaks[0],
-                r->patella_peaks[1], r->patella_peaks[2], r->patella_peaks[3]);
+        fprintf(f, "run %s %d %d %d %d %.17g\n", r->cycle, r->complete, r->steps, r->converged,
+                r->with_patella, r->wall_s);
+        for (int q = 0; q < KB_METRIC_COUNT; q++)
+            fprintf(f, "metric %s %s %.17g\n", r->cycle, kb_metric_def_of(q)->name, r->metric[q]);
     }
     int bad = ferror(f);
     bad |= fclose(f) != 0;
@@ -146,17 +145,34 @@ static void read_member_file(const sweep_ctx *c, int i, member *m, uint64_t *has
         }
         cycle_result r;
         memset(&r, 0, sizeof r);
-        int got = m->n_cycles < KB_MAX_CYCLES
-                      ? sscanf(line, "cycle %63s %d %d %d %d %lf %lf %lf %lf %lf %lf %lf %lf %lf "
-                                     "%lf %lf %lf %lf",
-                               r.cycle, &r.complete, &r.steps, &r.converged, &r.with_patella,
-                               &r.peak_pf_N, &r.medial_share, &r.max_ap_medial_mm,
-                               &r.max_ap_lateral_mm, &r.max_tib_rot_deg, &r.nrmse[0], &r.nrmse[1],
-                               &r.nrmse[2], &r.wall_s, &r.patella_peaks[0], &r.patella_peaks[1],
-                               &r.patella_peaks[2], &r.patella_peaks[3])
-                      : 0;
-        if (got == 14 || got == 18) { /* 14: written before the peaks were recorded */
-            r.have_peaks = got == 18;
+        char cyc[64], name[96], val[64];
+        if (sscanf(line, "metric %63s %95s %63s", cyc, name, val) == 3) {
+            /* a metric of the last run line of that cycle; unknown names
+             * (a newer build) are ignored */
+            int q = kb_metric_find(name);
+            cycle_result *last = m->n_cycles > 0 ? &m->cycles[m->n_cycles - 1] : NULL;
+            if (q >= 0 && last && strcmp(last->cycle, cyc) == 0) {
+                last->metric[q] = strtod(val, NULL);
+                last->have_metrics = 1;
+            }
+            continue;
+        }
+        double old[13];
+        int got = 0, is_old = 0;
+        if (m->n_cycles < KB_MAX_CYCLES) {
+            got = sscanf(line, "run %63s %d %d %d %d %lf", r.cycle, &r.complete, &r.steps,
+                         &r.converged, &r.with_patella, &r.wall_s);
+            if (got != 6) { /* the fixed-field line of older builds: counts and wall time */
+                got = sscanf(line, "cycle %63s %d %d %d %d %lf %lf %lf %lf %lf %lf %lf %lf %lf",
+                             r.cycle, &r.complete, &r.steps, &r.converged, &r.with_patella,
+                             &old[0], &old[1], &old[2], &old[3], &old[4], &old[5], &old[6],
+                             &old[7], &r.wall_s);
+                is_old = got == 14;
+            }
+        }
+        if (got == 6 || is_old) {
+            for (int q = 0; q < KB_METRIC_COUNT; q++)
+                r.metric[q] = NAN;
             m->cycles[m->n_cycles++] = r;
         }
     }
@@ -216,15 +232,9 @@ static void run_member(const sweep_ctx *c, int i, const kb_implant *shared, memb
             cr->steps = sum.steps;
             cr->converged = sum.converged;
             cr->with_patella = sum.with_patella;
-            cr->peak_pf_N = sum.peak_pf_N;
-            cr->medial_share = sum.medial_share_at_peak_tf;
-            cr->max_ap_medial_mm = sum.max_ap_medial_mm;
-            cr->max_ap_lateral_mm = sum.max_ap_lateral_mm;
-            cr->max_tib_rot_deg = sum.max_tibial_rotation_deg;
-            memcpy(cr->nrmse, sum.moment_nrmse_pct, sizeof cr->nrmse);
             cr->wall_s = sum.wall_s;
-            memcpy(cr->patella_peaks, sum.patella_peaks_downward, sizeof cr->patella_peaks);
-            cr->have_peaks = 1;
+            memcpy(cr->metric, sum.metrics.value, sizeof cr->metric);
+            cr->have_metrics = 1;
         }
         if (r == KB_ENOCONV && m->status != KB_MEMBER_FAILED) {
             m->status = KB_MEMBER_NOCONV;
@@ -474,40 +484,23 @@ static int run_members(sweep_ctx *c, int n_mine, int quiet_bar, kb_error *err)
 
 /* ================================================================ summary.csv */
 
-/* Peaks (signed values at the largest |.|) of the patellar kinematics over
- * the converged rows up to the maximum flexion: the downward half of a knee
- * bend. NaN without a patella or a state. */
-static void patella_peaks(const char *run_dir, double peaks[4])
+/* The cycle metrics of a member's run read back from its state, for a
+ * member.txt of an older build that did not record them. NaN where the
+ * state cannot be read. */
+static void metrics_from_state(const char *run_dir, double metric[KB_METRIC_COUNT])
 {
-    for (int k = 0; k < 4; k++)
-        peaks[k] = NAN;
+    for (int q = 0; q < KB_METRIC_COUNT; q++)
+        metric[q] = NAN;
     kb_state_reader *r = NULL;
     kb_error e = {0};
     if (kb_state_reader_open(run_dir, &r, &e) != KB_OK)
         return;
-    const kb_run_info *info = kb_state_reader_info(r);
     int n = kb_state_reader_steps(r);
     kb_step_state *rows = n > 0 ? kb_calloc((size_t)n, sizeof *rows) : NULL;
-    int got = 0;
-    if (rows && kb_state_reader_read_steps(r, 0, n, rows, &e) == KB_OK)
-        for (int i = 0; i < n; i++)
-            if (rows[i].reason == KB_STEP_CONVERGED)
-                rows[got++] = rows[i];
-    if (info->with_patella && got > 0) {
-        int imax = 0;
-        for (int i = 1; i < got; i++)
-            if (rows[i].flexion_deg > rows[imax].flexion_deg)
-                imax = i;
-        double best[4] = {-1, -1, -1, -1};
-        for (int i = 0; i <= imax; i++) {
-            const double v[4] = {rows[i].patella_flexion_deg, rows[i].patella_spin_deg,
-                                 rows[i].patella_tilt_deg, rows[i].patella_shift_mm};
-            for (int k = 0; k < 4; k++)
-                if (fabs(v[k]) > best[k]) {
-                    best[k] = fabs(v[k]);
-                    peaks[k] = v[k];
-                }
-        }
+    if (rows && kb_state_reader_read_steps(r, 0, n, rows, &e) == KB_OK) {
+        kb_metrics km;
+        kb_metrics_compute(rows, n, kb_state_reader_info(r)->with_patella, &km);
+        memcpy(metric, km.value, sizeof km.value);
     }
     kb_free(rows);
     kb_state_reader_destroy(&r);
@@ -532,13 +525,16 @@ static void csv_text(FILE *f, const char *s)
     fputc('"', f);
 }
 
-static const char *const metric_names[] = {
-    "peak_patella_flexion_deg", "peak_patella_spin_deg", "peak_patella_tilt_deg",
-    "peak_patella_shift_mm",    "peak_pf_N",             "medial_share_at_peak_tf_pct",
-    "max_ap_medial_mm",         "max_ap_lateral_mm",     "max_tibial_rotation_deg",
-    "moment_nrmse_x_pct",       "moment_nrmse_y_pct",    "moment_nrmse_z_pct",
-    "steps_converged",          "steps",                 "wall_s"};
-#define N_METRICS (sizeof metric_names / sizeof metric_names[0])
+/* summary.csv has, per cycle, every cycle metric of the metrics table
+ * (kb_metrics.h: one definition each, names with units) and these run
+ * columns. */
+static const char *const run_columns[] = {"steps_converged", "steps", "wall_s"};
+#define N_COLUMNS (KB_METRIC_COUNT + (int)(sizeof run_columns / sizeof run_columns[0]))
+
+static const char *column_name(int q)
+{
+    return q < KB_METRIC_COUNT ? kb_metric_def_of(q)->name : run_columns[q - KB_METRIC_COUNT];
+}
 
 static int write_summary(sweep_ctx *c, char *path, size_t size, kb_error *err)
 {
@@ -553,9 +549,9 @@ static int write_summary(sweep_ctx *c, char *path, size_t size, kb_error *err)
     for (int j = 0; j < kb_sweep_params(c->sw); j++)
         fprintf(f, ",%s", kb_sweep_param_path(c->sw, j));
     for (int k = 0; k < nc; k++)
-        for (size_t q = 0; q < N_METRICS; q++)
+        for (int q = 0; q < N_COLUMNS; q++)
             fprintf(f, nc > 1 ? ",%s.%s" : ",%.0s%s", kb_cycle_name(specs[k].kind),
-                    metric_names[q]);
+                    column_name(q));
     fputs(",reason\n", f);
     for (int i = 0; i < c->n; i++) {
         member m;
@@ -570,26 +566,20 @@ static int write_summary(sweep_ctx *c, char *path, size_t size, kb_error *err)
                 if (strcmp(m.cycles[q].cycle, name) == 0)
                     r = &m.cycles[q];
             if (!r) {
-                for (size_t q = 0; q < N_METRICS; q++)
+                for (int q = 0; q < N_COLUMNS; q++)
                     fputc(',', f);
                 continue;
             }
-            char run[KB_PATH_MAX + 96];
-            snprintf(run, sizeof run, "%s/member-%03d/%s", c->dir, i, name);
-            double pk[4];
-            if (r->have_peaks) /* computed by the member from the steps it wrote */
-                memcpy(pk, r->patella_peaks, sizeof pk);
-            else
-                patella_peaks(run, pk);
-            for (int q = 0; q < 4; q++)
-                csv_number(f, pk[q]);
-            csv_number(f, r->with_patella ? r->peak_pf_N : NAN);
-            csv_number(f, 100.0 * r->medial_share);
-            csv_number(f, r->max_ap_medial_mm);
-            csv_number(f, r->max_ap_lateral_mm);
-            csv_number(f, r->max_tib_rot_deg);
-            for (int a = 0; a < 3; a++)
-                csv_number(f, r->nrmse[a]);
+            double metric[KB_METRIC_COUNT];
+            if (r->have_metrics) { /* computed by the member from the steps it wrote */
+                memcpy(metric, r->metric, sizeof metric);
+            } else {
+                char run[KB_PATH_MAX + 96];
+                snprintf(run, sizeof run, "%s/member-%03d/%s", c->dir, i, name);
+                metrics_from_state(run, metric);
+            }
+            for (int q = 0; q < KB_METRIC_COUNT; q++)
+                csv_number(f, metric[q]);
             fprintf(f, ",%d,%d", r->converged, r->steps);
             csv_number(f, r->wall_s);
         }

@@ -25,21 +25,6 @@ static void summary_add(kb_cycle_summary *s, const kb_step_state *st)
     s->clamped_steps += st->tendon_clamped;
 }
 
-/* The temporary copies for the sweep engine (kb_run.h). */
-static void summary_copies(kb_cycle_summary *s)
-{
-    const double *v = s->metrics.value;
-    s->peak_pf_N = isfinite(v[KB_METRIC_PEAK_PF_N]) ? v[KB_METRIC_PEAK_PF_N] : 0.0;
-    s->medial_share_at_peak_tf = v[KB_METRIC_MEDIAL_SHARE_AT_PEAK_TF_PCT] / 100.0;
-    s->max_ap_medial_mm = v[KB_METRIC_MAX_ROLLBACK_MEDIAL_MM];
-    s->max_ap_lateral_mm = v[KB_METRIC_MAX_ROLLBACK_LATERAL_MM];
-    s->max_tibial_rotation_deg = v[KB_METRIC_MAX_TIBIAL_ROTATION_DEG];
-    for (int k = 0; k < 3; k++)
-        s->moment_nrmse_pct[k] = v[KB_METRIC_MOMENT_NRMSE_X_PCT + k];
-    for (int k = 0; k < 4; k++)
-        s->patella_peaks_downward[k] = v[KB_METRIC_PEAK_PATELLA_FLEXION_DEG + k];
-}
-
 static int write_incomplete_marker(const char *dir, int step, const char *reason, kb_error *err)
 {
     char path[4200], text[256];
@@ -175,7 +160,6 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     s->mean_iterations = s->converged ? iters / s->converged : 0.0;
     kb_model_get_counters(model, &s->counters);
     kb_metrics_compute(rows, s->converged, s->with_patella, &s->metrics);
-    summary_copies(s);
     s->wall_s = kb_now() - t0;
     if (writer) {
         KB_CALL_GOTO(rc, done, kb_state_writer_finish(writer, s->complete, s->wall_s, err));
@@ -189,10 +173,8 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
                           "%s: the solver did not converge at step %d; %d converged steps written%s%s",
                           name, s->failed_step, s->converged, s->dir[0] ? " to " : "", s->dir);
 done:
-    if (rc != KB_OK && rc != KB_ENOCONV && s->converged > 0 && rows) {
+    if (rc != KB_OK && rc != KB_ENOCONV && s->converged > 0 && rows)
         kb_metrics_compute(rows, s->converged, s->with_patella, &s->metrics);
-        summary_copies(s);
-    }
     kb_free(rows);
     kb_state_writer_destroy(&writer);
     kb_outdir_abort(&od);

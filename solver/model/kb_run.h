@@ -36,13 +36,6 @@ typedef struct kb_cycle_summary {
     kb_model_counters counters;   /* the solver's work (kb_model.h) */
     double mean_iterations;
     int clamped_steps;
-    /* TEMPORARY copies of metrics.value[] for the sweep engine until it reads
-     * the metrics itself: peak_pf_N, medial share as a fraction, rollback,
-     * tibial rotation, moment nRMSE, patella peaks (downward half) */
-    double peak_pf_N, medial_share_at_peak_tf;
-    double max_ap_medial_mm, max_ap_lateral_mm, max_tibial_rotation_deg;
-    double moment_nrmse_pct[3];
-    double patella_peaks_downward[4];
 } kb_cycle_summary;
 
 /* Options of kb_run_cycle. */

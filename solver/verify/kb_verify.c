@@ -366,8 +366,8 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
     kb_cycle_summary ls;
     KB_CALL(solve_kneebend(&lag, imp, &ls, NULL, err));
     add_check(rep, "lagged load split (paper) vs coupled", 0, 1, "reported",
-              "PF peak %.0f vs %.0f N (%+.1f N); max |F_tf - FB| %.1f N lagged", ls.peak_pf_N,
-              base.peak_pf_N, ls.peak_pf_N - base.peak_pf_N, ls.max_equilibrium_error_N);
+              "PF peak %.0f vs %.0f N (%+.1f N); max |F_tf - FB| %.1f N lagged", ls.metrics.value[KB_METRIC_PEAK_PF_N],
+              base.metrics.value[KB_METRIC_PEAK_PF_N], ls.metrics.value[KB_METRIC_PEAK_PF_N] - base.metrics.value[KB_METRIC_PEAK_PF_N], ls.max_equilibrium_error_N);
     if (quick)
         return KB_OK;
 
@@ -379,7 +379,7 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
     int rc = solve_kneebend(&fine, imp2, &fs, mf, err);
     kb_implant_destroy(&imp2);
     KB_CALL(rc);
-    double dpf = fabs(fs.peak_pf_N - base.peak_pf_N) / base.peak_pf_N;
+    double dpf = fabs(fs.metrics.value[KB_METRIC_PEAK_PF_N] - base.metrics.value[KB_METRIC_PEAK_PF_N]) / base.metrics.value[KB_METRIC_PEAK_PF_N];
     /* moment curves: max difference relative to the curve's range, per axis */
     /* moment curves: RMS of the change relative to the curve's range per
      * axis (the nRMSE used for the moment comparison), and the largest
@@ -402,7 +402,7 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
     }
     add_check(rep, "mesh convergence (half triangle size)", 1, fs.complete && dpf < 0.02 && dm < 0.02,
               "< 2 %", "PF peak %.0f -> %.0f N (%.2f %%); moment curves RMS change Mx %.2f, My %.2f, Mz %.2f %% of range (largest pointwise %.2f %%)",
-              base.peak_pf_N, fs.peak_pf_N, 100 * dpf, 100 * dk[0], 100 * dk[1], 100 * dk[2], 100 * dmax);
+              base.metrics.value[KB_METRIC_PEAK_PF_N], fs.metrics.value[KB_METRIC_PEAK_PF_N], 100 * dpf, 100 * dk[0], 100 * dk[1], 100 * dk[2], 100 * dmax);
     return KB_OK;
 }
 

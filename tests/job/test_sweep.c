@@ -16,7 +16,7 @@
 
 /* Recorded hashes (test_hash_recorded). */
 #define KNEEBENCH_FNV 0xdf13fd3c6fb3b8f0ULL
-#define DEFAULTS_HASH 0xce8f690c6ed1e6dbULL
+#define DEFAULTS_HASH 0x828489dbf0157f8bULL
 
 static kb_sweep *parse_ok(const char *text)
 {

@@ -77,7 +77,9 @@ hdr=$(head -1 "$sum")
 missing=""
 for col in member status soft_tissue.patellar_tendon_stiffness_N_per_mm soft_tissue.patella_height_offset_mm \
   peak_patella_flexion_deg peak_patella_spin_deg peak_patella_tilt_deg peak_patella_shift_mm peak_pf_N \
-  medial_share_at_peak_tf_pct max_ap_medial_mm max_ap_lateral_mm max_tibial_rotation_deg \
+  peak_patella_flexion_change_deg peak_patella_spin_change_deg peak_patella_tilt_change_deg \
+  peak_patella_shift_change_mm medial_share_at_peak_tf_pct max_ap_flexion_axis_mm \
+  max_rollback_medial_mm max_rollback_lateral_mm max_tibial_rotation_deg \
   moment_nrmse_x_pct moment_nrmse_y_pct moment_nrmse_z_pct steps_converged steps wall_s reason; do
   case ",$hdr," in *",$col,"*) ;; *) missing="$missing $col";; esac
 done
@@ -90,6 +92,28 @@ check "2 members invalid, with file:line and the value" \
 check "members 2 and 5 are the invalid ones" "grep -q '^2,invalid,500,30' $sum && grep -q '^5,invalid,1000,30' $sum"
 check "every member has member.txt; solved ones their run directory" \
   "[ -s $work/out/member-002/member.txt ] && [ -s $work/out/member-000/kneebend/state.h5 ] && [ -s $work/out/member-004/kneebend/timeseries.csv ]"
+# the summary's metrics recomputed independently from a member's timeseries.csv:
+# peak PF over the whole cycle, patellar peaks (signed, largest |.|) over the
+# downward half (up to the first maximum of flexion)
+python3 - "$sum" "$work/out/member-000/kneebend/timeseries.csv" > "$work/indep" 2>&1 <<'PYEOF'
+import csv, sys
+summ = next(r for r in csv.DictReader(open(sys.argv[1])) if r['member'] == '0')
+rows = [r for r in csv.DictReader(l for l in open(sys.argv[2]) if not l.startswith('#')) if r['converged'] == '1']
+fl = [float(r['flexion_deg']) for r in rows]
+down = rows[:fl.index(max(fl)) + 1]
+def peak(rs, col):
+    v = [float(r[col]) for r in rs]
+    return max(v, key=abs)
+checks = [('peak_pf_N', max(float(r['F_pf_N']) for r in rows)),
+          ('max_ap_flexion_axis_mm', max(float(r['ap_flexion_axis_mm']) for r in rows)),
+          ('peak_patella_tilt_deg', peak(down, 'patella_tilt_deg')),
+          ('peak_patella_tilt_change_deg', peak(down, 'patella_tilt_change_deg')),
+          ('peak_patella_spin_change_deg', peak(down, 'patella_spin_change_deg')),
+          ('peak_patella_shift_change_mm', peak(down, 'patella_shift_change_mm'))]
+bad = [f'{k} {summ[k]} vs {v:.6g}' for k, v in checks if abs(float(summ[k]) - v) > 1e-5 * max(1, abs(v))]
+print('bad:', '; '.join(bad) if bad else 'none')
+PYEOF
+check "summary.csv metrics = independent recomputation from timeseries.csv ($(tail -1 $work/indep))" "grep -q 'bad: none' $work/indep"
 check "progress bar with members done and failed" "grep -q 'sweep members' $work/e && grep -q 'failed' $work/e"
 
 # 1b. the study report (docs/sweep.md): HTML well-formed and self-contained,
@@ -114,7 +138,7 @@ print('refs', n, 'bad', bad)
 PYEOF
 check "study.html references only existing local files ($(tail -1 $work/refs))" "grep -q 'bad 0' $work/refs && ! grep -q 'refs 0 ' $work/refs"
 check "study.html links the member runs" "grep -q 'href=\"member-000/kneebend/\"' $st && grep -q 'href=\"member-004/kneebend/\"' $st"
-check "study.html has the four bar charts" "[ \$(ls $work/out/study_assets/*.png | wc -l) -eq 4 ] && grep -q 'study_assets/peak_patella_spin_deg.png' $st"
+check "study.html has the four bar charts" "[ \$(ls $work/out/study_assets/*.png | wc -l) -eq 4 ] && grep -q 'study_assets/peak_patella_spin_change_deg.png' $st"
 check "study.html: a sentence per paper trend" \
   "[ \$(grep -c -E '(Reproduced|Not reproduced|Not assessable): the paper reports' $st) -eq 6 ]"
 check "study.html: the central-patella trend is not assessable (heights -4, 4 only)" \
