@@ -51,20 +51,20 @@ typedef struct metric_row {
 
 static const metric_row table[KB_METRIC_COUNT] = {
     [KB_METRIC_PEAK_PF_N] = {DEF("peak_pf_N", "N", "whole", "max",
-                                 "|F_pf|, the patellofemoral contact force on the button"),
+                                 "norm of F_pf, the patellofemoral contact force on the button"),
                              R_MAX, H_WHOLE, 1, q_pf, 0, 0, 0},
     [KB_METRIC_PEAK_TF_N] = {DEF("peak_tf_N", "N", "whole", "max",
-                                 "|F_tf|, the total tibiofemoral contact force on the insert"),
+                                 "norm of F_tf, the total tibiofemoral contact force on the insert"),
                              R_MAX, H_WHOLE, 0, q_tf, 0, 0, 0},
     [KB_METRIC_MEDIAL_SHARE_AT_PEAK_TF_PCT] =
         {DEF("medial_share_at_peak_tf_pct", "%", "whole", "at",
-             "100 |F_tf_medial| / (|F_tf_medial| + |F_tf_lateral|) at the row of peak_tf_N "
-             "(norms of the compartment force vectors)"),
+             "100 Fm / (Fm + Fl) at the row of peak_tf_N, Fm and Fl the norms of "
+             "F_tf_medial and F_tf_lateral"),
          R_AT, H_WHOLE, 0, q_medial_share, KB_METRIC_PEAK_TF_N, 0, 0},
     [KB_METRIC_ML_EQUAL_FLEXION_DEG] =
         {DEF("ml_equal_flexion_deg", "deg", "downward", "crossing",
-             "the flexion where |F_tf_medial| - |F_tf_lateral| first falls from > 0 to <= 0, "
-             "linear between the two rows"),
+             "the flexion where Fm - Fl (norms) first falls from > 0 to <= 0, linear "
+             "between the two rows"),
          R_CROSSING, H_DOWNWARD, 0, q_flexion, 0, 0, 0},
     [KB_METRIC_MAX_AP_FLEXION_AXIS_MM] =
         {DEF("max_ap_flexion_axis_mm", "mm", "whole", "max",

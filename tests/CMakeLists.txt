@@ -41,7 +41,8 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/job/tests.cmake)
 
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
-kb_add_test(test_metrics SOURCES state/test_metrics.c LIBS kb_state)
+kb_add_test(test_metrics SOURCES state/test_metrics.c LIBS kb_state
+            ARGS ${CMAKE_SOURCE_DIR}/docs/model.md)
 
 # --- render (tests/render/tests.cmake, owned by render/) ---
 include(${CMAKE_CURRENT_SOURCE_DIR}/render/tests.cmake OPTIONAL)

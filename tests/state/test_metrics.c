@@ -5,6 +5,7 @@
 #include <stdlib.h>
 
 #include "kb_metrics.h"
+#include "kb_util.h"
 
 #define V(m, id) ((m).value[KB_METRIC_##id])
 #define F(m, id) ((m).flexion_deg[KB_METRIC_##id])
@@ -212,10 +213,17 @@ static void test_moment_stats(void **state)
     assert_true(isfinite(rmse) && isnan(nrmse) && isnan(r));
 }
 
-/* The table: every metric defined, names unique, the unit in the name. */
+static const char *g_model_md; /* docs/model.md (argv[1]) */
+
+/* The table: every metric defined, names unique, the unit in the name, and
+ * docs/model.md's "Cycle metrics" table row for row the same. */
 static void test_table(void **state)
 {
     (void)state;
+    char *doc = NULL;
+    kb_error err = {0};
+    assert_non_null(g_model_md);
+    KB_ASSERT_OK(kb_read_file(g_model_md, &doc, NULL, &err), &err);
     static const struct {
         const char *unit, *suffix;
     } units[] = {{"N", "_N"}, {"mm", "_mm"}, {"deg", "_deg"}, {"%", "_pct"}, {"Nm", "_Nm"},
@@ -235,13 +243,20 @@ static void test_table(void **state)
         }
         if (!ok)
             fail_msg("metric %s: unit '%s' is not in its name", d->name, d->unit);
+        char row[512];
+        snprintf(row, sizeof row, "| `%s` | %s | %s | %s | %s |\n", d->name, d->unit, d->half,
+                 d->reduction, d->formula);
+        if (!strstr(doc, row))
+            fail_msg("%s: no row '%s' in the Cycle metrics table", g_model_md, row);
     }
+    kb_free(doc);
     assert_null(kb_metric_def_of(KB_METRIC_COUNT));
     assert_int_equal(kb_metric_find("no_such_metric"), -1);
 }
 
-int main(void)
+int main(int argc, char **argv)
 {
+    g_model_md = argc > 1 ? argv[1] : NULL;
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_peaks_and_halves),
         cmocka_unit_test(test_failed_rows_and_no_patella),
