@@ -42,8 +42,10 @@ hdr=$(grep -v '^#' "$work/run/walking/timeseries.csv" | head -1)
 missing=""
 for col in step time_s cycle_pct flexion_deg converged iterations residual F_tf_x_N F_tf_y_N F_tf_z_N \
   F_tf_medial_N F_tf_lateral_N FB_x_N FB_y_N FB_z_N M_x_Nm M_y_Nm M_z_Nm Mref_x_Nm Mref_y_Nm Mref_z_Nm \
-  F_pf_N ap_medial_mm ap_lateral_mm femoral_rotation_deg tibia_x_mm tibia_y_mm tibia_z_mm \
-  patella_flexion_deg patella_spin_deg patella_tilt_deg patella_shift_mm F_patellar_tendon_N \
+  F_pf_N rollback_lowest_medial_mm rollback_lowest_lateral_mm femoral_rotation_deg tibia_x_mm \
+  tibia_y_mm tibia_z_mm patella_flexion_deg patella_spin_deg patella_tilt_deg patella_shift_mm \
+  ap_flexion_axis_mm tibial_rotation_deg patella_flexion_change_deg patella_spin_change_deg \
+  patella_tilt_change_deg patella_shift_change_mm F_patellar_tendon_N \
   F_quadriceps_N F_mcl_N F_lcl_N Fr_x_N Fr_y_N Fr_z_N area_medial_mm2 area_lateral_mm2 area_pf_mm2 \
   p_max_medial_MPa p_max_lateral_MPa p_max_pf_MPa; do
   case ",$hdr," in *",$col,"*) ;; *) missing="$missing $col";; esac
