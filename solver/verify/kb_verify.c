@@ -271,9 +271,14 @@ typedef struct sym_result { double vv, ie, shift; int converged, steps; } sym_re
 
 /* The meshes are generated independently of the side, so their triangles are
  * not mirror images: the elastic foundation sees a mesh-level asymmetry of
- * ~1e-3 deg / 1e-3 mm. 0.01 deg / 0.01 mm is far below any clinical reading
- * (tibial rotation ranges over degrees) and far above that noise; a sign
- * error in a medio-lateral term gives tenths of a degree. */
+ * ~1e-3 deg / 1e-3 mm. 0.01 deg is far below any clinical reading (tibial
+ * rotation ranges over degrees) and far above that noise; a sign error in a
+ * medio-lateral term gives tenths of a degree. The patellar shift gets
+ * 0.05 mm: the dome sits in a groove only 1.97 mm larger in radius (the
+ * dome-compatible trochlea), which centres it like a pendulum of that
+ * radius, softly at the small forces near extension, and the mesh noise
+ * shows as ~0.02 mm there (1.5e-3 mm in the former V-shaped groove); 0.05 mm
+ * is still 5 times below the smallest shift of the paper's study (0.27 mm). */
 static int check_symmetry(const kb_study *study, kb_verify_report *rep, kb_error *err)
 {
     kb_study st = *study;
@@ -310,8 +315,8 @@ static int check_symmetry(const kb_study *study, kb_verify_report *rep, kb_error
     }
     if (rc == KB_OK)
         add_check(rep, "mirror symmetry", 1,
-                  r.converged == (int)cyc.n && r.vv < 1e-2 && r.ie < 1e-2 && r.shift < 1e-2,
-                  "< 0.01 deg/mm", "max |VV| %.1e deg, |IE| %.1e deg, |shift| %.1e mm over %d steps",
+                  r.converged == (int)cyc.n && r.vv < 1e-2 && r.ie < 1e-2 && r.shift < 5e-2,
+                  "< 0.01 deg, shift < 0.05 mm", "max |VV| %.1e deg, |IE| %.1e deg, |shift| %.1e mm over %d steps",
                   r.vv, r.ie, r.shift, r.converged);
     kb_model_destroy(&m);
     kb_load_cycle_free(&cyc);
