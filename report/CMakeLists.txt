@@ -1,8 +1,9 @@
-# report/: the validation report of a run or a job: plots (through the OpenCV
-# shim kb_cv), report.html filled from templates/, report.pdf with cairo.
-# It reads state files, rendered media and templates; it never links solver code.
+# report/: the validation report of a run or a job: plots drawn with cairo as
+# vectors (SVG for report.html, vector paths in report.pdf), report.html filled
+# from templates/, report.pdf with cairo. It reads state files, rendered media
+# and templates; it links neither solver code nor the OpenCV shim.
 
-pkg_check_modules(KB_CAIRO REQUIRED IMPORTED_TARGET cairo cairo-pdf cairo-ft fontconfig)
+pkg_check_modules(KB_CAIRO REQUIRED IMPORTED_TARGET cairo cairo-pdf cairo-svg cairo-ft fontconfig)
 pkg_check_modules(KB_YAML REQUIRED IMPORTED_TARGET yaml-0.1)
 
 # The templates are compiled in (so the program works from any directory);
@@ -37,5 +38,5 @@ add_library(kb_report STATIC
 )
 target_include_directories(kb_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kb_report
-  PUBLIC kb_core kb_state kb_cv
-  PRIVATE PkgConfig::KB_CAIRO PkgConfig::KB_YAML ${KB_LIBM})
+  PUBLIC kb_core kb_state PkgConfig::KB_CAIRO
+  PRIVATE PkgConfig::KB_YAML ${KB_LIBM})

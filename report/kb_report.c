@@ -298,6 +298,11 @@ static int copy_media(const kb_report *r, const char *tmp, kb_error *err, int *c
 
 static void doc_free(kb__doc *d)
 {
+    for (int i = 0; i < KB_REPORT_MAX_RUNS; i++) {
+        for (int k = 0; k < KB__MAX_PLOTS; k++)
+            kb__plot_file_clear(&d->plots[i][k]);
+        kb__plot_file_clear(&d->compare_plot[i]);
+    }
     kb_free(d->targets);
     for (int i = 0; i < KB_REPORT_MAX_RUNS; i++)
         if (d->study_of[i] == i)

@@ -8,7 +8,8 @@
 #include <stdint.h>
 #include <stdio.h>
 
-#include "kb_cv.h"
+#include <cairo.h>
+
 #include "kb_report.h"
 #include "kb_state.h"
 
@@ -153,8 +154,8 @@ typedef struct kb__panel {
     const kb__bars *bars;       /* non-NULL: a grouped bar chart (series give the legend) */
 } kb__panel;
 
-/* A figure: panels in a grid of cols columns, drawn at 2x and downsampled to
- * width x height pixels. banner (may be NULL) is printed in red in the top
+/* A figure: panels in a grid of cols columns in a width x height pixel box
+ * (16..16384 each way). banner (may be NULL) is printed in red in the top
  * right corner (the SYNTHETIC mark). */
 typedef struct kb__figure {
     const kb__panel *panels;
@@ -163,24 +164,47 @@ typedef struct kb__figure {
     const char *banner;
 } kb__figure;
 
-/* Drawing resources shared by all figures (one font). */
+/* Drawing resources shared by all figures (one font face). */
 typedef struct kb__plotter {
-    kb_cv_font *font;
+    cairo_font_face_t *face;
 } kb__plotter;
 
-/* Loads the font (NULL = DejaVu Sans); KB_EINPUT if it is missing. */
+/* Loads the TrueType font at font_path (NULL = DejaVu Sans); KB_EINPUT if it
+ * is missing or not a TrueType file. */
 int kb__plotter_open(kb__plotter *p, const char *font_path, kb_error *err);
 /* Releases the font; safe on a zeroed or closed plotter. */
 void kb__plotter_close(kb__plotter *p);
 
-/* Draws the figure into a new image (caller destroys). */
-int kb__plot_draw(kb__plotter *p, const kb__figure *f, kb_cv_image **out, kb_error *err);
+/* Draws the figure onto cr as vectors (paths, glyph outlines), in the
+ * figure's pixel box at cr's origin: (0, 0) top left, (width, height) bottom
+ * right. cr's state is restored. KB_EINPUT for no panels, more than
+ * KB__PLOT_MAX_PANELS, a size out of range or panels too small for their
+ * axes; KB_EFAIL when cairo fails. */
+int kb__plot_draw(kb__plotter *p, const kb__figure *f, cairo_t *cr, kb_error *err);
 
-/* Draws the figure and writes it as PNG to path. */
+/* Records the figure as a cairo recording surface of extents width x height
+ * (the caller destroys it with cairo_surface_destroy). Replayed into a PDF
+ * context it stays vector paths. */
+int kb__plot_record(kb__plotter *p, const kb__figure *f, cairo_surface_t **out, kb_error *err);
+
+/* Draws the figure into the file at path, the format from its extension:
+ * .svg (vectors, CSS px), .pdf (vectors, one page) or .png (raster at one
+ * pixel per unit). KB_EINPUT for another extension or the errors of
+ * kb__plot_draw, KB_EFAIL when writing fails. Equal figures give equal bytes. */
 int kb__plot_write(kb__plotter *p, const kb__figure *f, const char *path, kb_error *err);
 
+/* An sRGB colour, 0..255 per channel. */
+typedef struct kb__rgb {
+    uint8_t r, g, b;
+} kb__rgb;
+
 /* The palette (colour-blind safe, Okabe-Ito order). */
-kb_rgb kb__palette(int i);
+kb__rgb kb__palette(int i);
+
+/* A cairo font face for exactly the TrueType file at path (no fontconfig
+ * substitution); KB_EINPUT when it is missing or not TrueType. The caller
+ * destroys it with cairo_font_face_destroy. */
+int kb__font_face_open(const char *path, cairo_font_face_t **out, kb_error *err);
 
 /* ------------------------------------------------------------ data model */
 
@@ -371,12 +395,17 @@ struct kb_report {
     kb__compare *compare[KB_REPORT_MAX_RUNS];   /* per run; NULL = nothing to compare */
 };
 
-/* One figure as written for a run: assets-relative path and caption. */
+/* One figure as written for a run: assets-relative path, caption, size (px)
+ * and the recording the PDF draws (owned here: kb__plot_file_clear). */
 typedef struct kb__plot_file {
     char rel[256];
     char caption[256];
     int width, height;
+    cairo_surface_t *vector;   /* the recorded figure (the PDF draws it); NULL = only the file */
 } kb__plot_file;
+
+/* Destroys pf->vector (safe when NULL) and sets it to NULL. */
+void kb__plot_file_clear(kb__plot_file *pf);
 
 #define KB__MAX_PLOTS 8
 
@@ -433,6 +462,9 @@ void kb__pdfw_table(kb__pdfw *p, int ncols, const double *width, const char *con
 /* An image file scaled to the text width, with a caption (aspect h/w used when
  * the file is not a PNG). */
 void kb__pdfw_figure(kb__pdfw *p, const char *path, double aspect_fallback, const char *caption);
+/* A recorded plot (pf->vector, drawn as vectors; without one, the file at
+ * pf->rel as an image) scaled to the text width, with a caption. */
+void kb__pdfw_plot(kb__pdfw *p, const kb__plot_file *pf, const char *caption);
 void kb__pdfw_page_break(kb__pdfw *p);
 
 /* The study template built in from templates/study.html. */

@@ -1,7 +1,7 @@
 /* kb_report_pdf.c - report.pdf with cairo: A4 portrait, DejaVu Sans loaded
  * through FreeType (so the embedded font is exactly that file), the HTML's
  * sections in the same order with the same strings, key frames in place of
- * videos, "page i of N" footers. The document is laid out twice: a first
+ * videos, the plots as vector paths, "page i of N" footers. The document is laid out twice: a first
  * pass into a discarding stream counts the pages (with identical font
  * metrics, since it is a PDF surface too), the second writes the file. The
  * creation date is fixed from the report's creation time, so equal inputs
@@ -9,6 +9,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -56,9 +57,9 @@ typedef struct kb__pdfw {
 
 /* ------------------------------------------------------------ fonts */
 
-/* A cairo font face for exactly the font file at path (a fontconfig
- * pattern naming the file: no substitution, cairo owns the FreeType face). */
-static int load_face(const char *path, cairo_font_face_t **out, kb_error *err)
+/* A fontconfig pattern naming the file (no substitution); cairo owns the
+ * FreeType face. */
+int kb__font_face_open(const char *path, cairo_font_face_t **out, kb_error *err)
 {
     FILE *f = fopen(path, "rb");
     unsigned char magic[4] = {0};
@@ -349,57 +350,100 @@ static void table_draw(pdf *p, const table *t, const char *const *cells, int nro
 
 /* ------------------------------------------------------------ images */
 
-/* Loads an image file (PNG or JPEG through the shim), optionally downsized
- * to at most max_w pixels wide, as a cairo surface. */
-static int load_image(const char *path, int max_w, cairo_surface_t **out, kb_error *err)
+/* Width and height of a baseline or progressive JPEG from its SOF marker;
+ * 0 when data is not a JPEG. */
+static int jpeg_size(const unsigned char *data, size_t n, int *w, int *h)
 {
-    kb_cv_image *img = NULL, *small = NULL;
-    KB_CALL(kb_cv_image_read(path, &img, err));
-    int rc = KB_OK;
-    int w = kb_cv_image_width(img), h = kb_cv_image_height(img);
-    if (max_w > 0 && w > max_w) {
-        int nh = (int)lround((double)h * max_w / w);
-        KB_CALL_GOTO(rc, done, kb_cv_image_create(max_w, nh > 0 ? nh : 1, (kb_rgb){0, 0, 0}, &small, err));
-        KB_CALL_GOTO(rc, done, kb_cv_image_resize(img, small, err));
-        kb_cv_image_destroy(&img);
-        img = small;
-        small = NULL;
-        w = max_w;
-        h = kb_cv_image_height(img);
+    if (n < 4 || data[0] != 0xFF || data[1] != 0xD8)
+        return 0;
+    size_t i = 2;
+    while (i + 9 < n) {
+        if (data[i] != 0xFF)
+            return 0;
+        unsigned m = data[i + 1];
+        size_t len = (size_t)data[i + 2] << 8 | data[i + 3];
+        if (m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC) {
+            *h = data[i + 5] << 8 | data[i + 6];
+            *w = data[i + 7] << 8 | data[i + 8];
+            return *w > 0 && *h > 0;
+        }
+        i += 2 + len;
     }
-    cairo_surface_t *s = cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h);
-    if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS) {
-        cairo_surface_destroy(s);
-        rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "%s: cannot make a %dx%d image", path, w, h);
-        goto done;
-    }
-    cairo_surface_flush(s);
-    unsigned char *data = cairo_image_surface_get_data(s);
-    int stride = cairo_image_surface_get_stride(s);
-    for (int y = 0; y < h; y++) {
-        const uint8_t *src = kb_cv_image_row(img, y);
-        uint32_t *dst = (uint32_t *)(data + (size_t)y * stride);
-        for (int x = 0; x < w; x++)
-            dst[x] = ((uint32_t)src[3 * x + 2] << 16) | ((uint32_t)src[3 * x + 1] << 8) | src[3 * x];
-    }
-    cairo_surface_mark_dirty(s);
-    *out = s;
-done:
-    kb_cv_image_destroy(&img);
-    kb_cv_image_destroy(&small);
-    return rc;
+    return 0;
 }
 
-/* Height / width of an image file: from a PNG's IHDR, else fallback. The
- * layout pass and the drawing pass both use this, so they agree. */
+/* A JPEG file as a cairo surface that carries the file's bytes as its JPEG
+ * mime data: the PDF embeds the JPEG as it is (the pixels stay blank). */
+static int load_jpeg(const char *path, cairo_surface_t **out, kb_error *err)
+{
+    size_t n = 0;
+    unsigned char *data = NULL;
+    FILE *f = fopen(path, "rb");
+    KB_CHECK(err, f != NULL, KB_EINPUT, "%s: cannot open the image", path);
+    if (fseek(f, 0, SEEK_END) == 0) {
+        long len = ftell(f);
+        if (len > 0 && fseek(f, 0, SEEK_SET) == 0 && (data = malloc((size_t)len)) != NULL)
+            n = fread(data, 1, (size_t)len, f);
+    }
+    fclose(f);
+    int w = 0, h = 0;
+    if (!data || !jpeg_size(data, n, &w, &h)) {
+        free(data);
+        KB_FAIL(err, KB_EINPUT, "%s: not a readable PNG or JPEG image", path);
+    }
+    cairo_surface_t *s = cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h);
+    if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS ||
+        cairo_surface_set_mime_data(s, CAIRO_MIME_TYPE_JPEG, data, n, free, data) != CAIRO_STATUS_SUCCESS) {
+        cairo_surface_destroy(s);
+        KB_FAIL(err, KB_EFAIL, "%s: cannot make a %dx%d image", path, w, h);
+    }
+    *out = s;
+    return KB_OK;
+}
+
+/* Loads an image file (PNG with cairo, JPEG passed through), a PNG
+ * downsized to at most max_w pixels wide (max_w > 0), as a cairo surface. */
+static int load_image(const char *path, int max_w, cairo_surface_t **out, kb_error *err)
+{
+    cairo_surface_t *img = cairo_image_surface_create_from_png(path);
+    if (cairo_surface_status(img) != CAIRO_STATUS_SUCCESS) {
+        cairo_surface_destroy(img);
+        return load_jpeg(path, out, err);
+    }
+    int w = cairo_image_surface_get_width(img), h = cairo_image_surface_get_height(img);
+    if (max_w > 0 && w > max_w) {
+        int nh = (int)lround((double)h * max_w / w);
+        cairo_surface_t *small = cairo_image_surface_create(CAIRO_FORMAT_RGB24, max_w, nh > 0 ? nh : 1);
+        cairo_t *cr = cairo_create(small);
+        cairo_scale(cr, (double)max_w / w, (double)(nh > 0 ? nh : 1) / h);
+        cairo_set_source_surface(cr, img, 0, 0);
+        cairo_pattern_set_filter(cairo_get_source(cr), CAIRO_FILTER_GOOD);
+        cairo_paint(cr);
+        cairo_destroy(cr);
+        cairo_surface_destroy(img);
+        img = small;
+    }
+    if (cairo_surface_status(img) != CAIRO_STATUS_SUCCESS) {
+        cairo_surface_destroy(img);
+        KB_FAIL(err, KB_EFAIL, "%s: cannot make a %dx%d image", path, w, h);
+    }
+    *out = img;
+    return KB_OK;
+}
+
+/* Height / width of an image file: from a PNG's IHDR or a JPEG's SOF, else
+ * fallback. The layout pass and the drawing pass both use this, so they agree. */
 static double image_aspect(const char *path, double fallback)
 {
-    unsigned char h[24];
+    unsigned char h[65536];
     FILE *f = fopen(path, "rb");
     if (!f)
         return fallback;
     size_t n = fread(h, 1, sizeof h, f);
     fclose(f);
+    int jw = 0, jh = 0;
+    if (jpeg_size(h, n, &jw, &jh))
+        return (double)jh / jw;
     if (n < 24 || memcmp(h, "\x89PNG\r\n\x1a\n", 8) || memcmp(h + 12, "IHDR", 4))
         return fallback;
     double w = (double)((uint32_t)h[16] << 24 | (uint32_t)h[17] << 16 | (uint32_t)h[18] << 8 | h[19]);
@@ -448,12 +492,46 @@ static void figure_file(pdf *p, const char *path, double aspect_fallback, const 
     p->y += 8;
 }
 
+/* A recorded plot (vectors) scaled to the text width with its caption;
+ * without a recording, the plot's file as an image. */
+static void plot_figure(pdf *p, const kb__plot_file *pf, const char *cap)
+{
+    if (!pf->vector) {
+        char path[KB_REPORT_PATH_MAX + 300];
+        snprintf(path, sizeof path, "%s/%s", p->dir, pf->rel);
+        figure_file(p, path, (double)pf->height / pf->width, cap);
+        return;
+    }
+    double scale = TEXT_W / pf->width, h = pf->height * scale;
+    char buf[8192], *lines[MAX_LINES];
+    set_font(p, 0, 7.5);
+    int n = wrap(p, cap, TEXT_W, buf, sizeof buf, lines);
+    need(p, h + n * 10 + 10);
+    if (!p->rc && p->draw) {
+        cairo_save(p->cr);
+        cairo_translate(p->cr, MARGIN_L, p->y);
+        cairo_scale(p->cr, scale, scale);
+        cairo_rectangle(p->cr, 0, 0, pf->width, pf->height);
+        cairo_clip(p->cr);
+        cairo_set_source_surface(p->cr, pf->vector, 0, 0);
+        cairo_paint(p->cr);
+        cairo_restore(p->cr);
+    }
+    p->y += h + 3;
+    set_font(p, 0, 7.5);
+    colour(p, MUTED);
+    for (int i = 0; i < n; i++) {
+        show(p, MARGIN_L, p->y + 7.5, lines[i]);
+        p->y += 10;
+    }
+    p->y += 8;
+}
+
 static void figure(pdf *p, const kb__plot_file *pf, int number)
 {
-    char path[KB_REPORT_PATH_MAX + 300], cap[400];
-    snprintf(path, sizeof path, "%s/%s", p->dir, pf->rel);
+    char cap[400];
     snprintf(cap, sizeof cap, "Figure %d. %s", number, pf->caption);
-    figure_file(p, path, (double)pf->height / pf->width, cap);
+    plot_figure(p, pf, cap);
 }
 
 /* Key frames two per row, each with a caption (in place of the videos). */
@@ -1010,8 +1088,8 @@ int kb__pdf_write(const kb__doc *d, const char *dir, int *pages, kb_error *err)
     p->err = err;
     int rc = KB_OK;
     char path[KB_REPORT_PATH_MAX + 32];
-    KB_CALL_GOTO(rc, done, load_face(d->font_regular, &p->face[0], err));
-    KB_CALL_GOTO(rc, done, load_face(d->font_bold, &p->face[1], err));
+    KB_CALL_GOTO(rc, done, kb__font_face_open(d->font_regular, &p->face[0], err));
+    KB_CALL_GOTO(rc, done, kb__font_face_open(d->font_bold, &p->face[1], err));
     p->draw = 0;
     KB_CALL_GOTO(rc, done, run_pass(p, NULL, err));
     p->pages = p->page;
@@ -1040,8 +1118,8 @@ int kb__pdf_render(const kb__pdf_doc *doc, int *pages, kb_error *err)
     p->custom = doc;
     p->err = err;
     int rc = KB_OK;
-    KB_CALL_GOTO(rc, done, load_face(doc->font_regular, &p->face[0], err));
-    KB_CALL_GOTO(rc, done, load_face(doc->font_bold, &p->face[1], err));
+    KB_CALL_GOTO(rc, done, kb__font_face_open(doc->font_regular, &p->face[0], err));
+    KB_CALL_GOTO(rc, done, kb__font_face_open(doc->font_bold, &p->face[1], err));
     p->draw = 0;
     KB_CALL_GOTO(rc, done, run_pass(p, NULL, err));
     p->pages = p->page;
@@ -1106,6 +1184,11 @@ void kb__pdfw_table(kb__pdfw *p, int ncols, const double *width, const char *con
 void kb__pdfw_figure(kb__pdfw *p, const char *path, double aspect_fallback, const char *caption)
 {
     figure_file(p, path, aspect_fallback, caption);
+}
+
+void kb__pdfw_plot(kb__pdfw *p, const kb__plot_file *pf, const char *caption)
+{
+    plot_figure(p, pf, caption);
 }
 
 void kb__pdfw_page_break(kb__pdfw *p) { page_break(p); }

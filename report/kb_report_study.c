@@ -494,6 +494,7 @@ typedef struct study {
     int x_key, bar_key;                 /* key indices (-1 = none) */
     int n_fig;
     char fig_rel[KB_STUDY_N_METRICS][64], fig_caption[KB_STUDY_N_METRICS][512];
+    kb__plot_file fig[KB_STUDY_N_METRICS];   /* the recorded charts (the PDF draws them) */
     char fig_note[256];                 /* why there is no chart, or "" */
     /* sensitivity rows: n_keys x 4 */
     char (*sens)[6][96];
@@ -631,10 +632,16 @@ static int draw_figures(study *s, kb_error *err)
             panel.series[b].label = blab[b];
         }
         kb__figure fig = {&panel, 1, 1, 900, 430, s->synthetic ? "SYNTHETIC LOADS" : NULL};
-        snprintf(s->fig_rel[q], sizeof s->fig_rel[q], "study_assets/%s.png", metric_cols[q]);
+        snprintf(s->fig_rel[q], sizeof s->fig_rel[q], "study_assets/%s.svg", metric_cols[q]);
         char path[KB_REPORT_PATH_MAX + 200];
         snprintf(path, sizeof path, "%s/%s", s->tmp, s->fig_rel[q]);
-        rc = kb__plot_write(&pl, &fig, path, err);
+        kb__plot_file *pf = &s->fig[q];
+        snprintf(pf->rel, sizeof pf->rel, "%s", s->fig_rel[q]);
+        pf->width = fig.width;
+        pf->height = fig.height;
+        rc = kb__plot_record(&pl, &fig, &pf->vector, err);
+        if (rc == KB_OK)
+            rc = kb__plot_write(&pl, &fig, path, err);
         snprintf(s->fig_caption[q], sizeof s->fig_caption[q],
                  "%s (signed peak over the downward half of the knee bend; tilt + medial, spin + "
                  "proximal tip lateral) against %s, one colour per %s, as in the paper's Fig. %d%s.",
@@ -897,10 +904,9 @@ static void pdf_body(kb__pdfw *p, void *ctx)
     if (s->fig_note[0])
         kb__pdfw_para(p, s->fig_note, 9, 1);
     for (int q = 0; q < s->n_fig; q++) {
-        char path[KB_REPORT_PATH_MAX + 200], cap[640];
-        snprintf(path, sizeof path, "%s/%s", s->tmp, s->fig_rel[q]);
+        char cap[640];
         snprintf(cap, sizeof cap, "Figure %d. %s", q + 1, s->fig_caption[q]);
-        kb__pdfw_figure(p, path, 430.0 / 900.0, cap);
+        kb__pdfw_plot(p, &s->fig[q], cap);
     }
 
     kb__pdfw_heading(p, 1, "3 Sensitivity");
@@ -1080,6 +1086,8 @@ done:
         kb_remove_tree(s->tmp, NULL);
     kb_study_table_free(&s->t);
     kb_free(s->sens);
+    for (int q = 0; q < KB_STUDY_N_METRICS; q++)
+        kb__plot_file_clear(&s->fig[q]);
     kb_free(s);
     return rc;
 }

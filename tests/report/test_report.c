@@ -7,6 +7,10 @@
 #include <stdlib.h>
 #include <unistd.h>
 
+#include <libxml/parser.h>
+#include <libxml/xpath.h>
+#include <libxml/xpathInternals.h>
+
 #include "kb_report_internal.h"
 #include "kb_util.h"
 #include "report_fixture.h"
@@ -653,6 +657,18 @@ static void test_compare(void **state)
     assert_int_equal(kb_alloc_live(), live);
 }
 
+/* The colour of pixel (x, y) of an RGB24 cairo image surface. */
+static kb__rgb surface_pixel(cairo_surface_t *s, int x, int y)
+{
+    cairo_surface_flush(s);
+    const uint32_t *row = (const uint32_t *)(cairo_image_surface_get_data(s) +
+                                             (size_t)y * cairo_image_surface_get_stride(s));
+    uint32_t v = row[x];
+    return (kb__rgb){(uint8_t)(v >> 16), (uint8_t)(v >> 8), (uint8_t)v};
+}
+
+/* The vector plot rasterised: the series colour in the middle column, the
+ * band's tint, white corners, the red banner; a figure without panels fails. */
 static void test_plot_pixels(void **state)
 {
     (void)state;
@@ -673,16 +689,15 @@ static void test_plot_pixels(void **state)
     p.bands[0] = (kb__band){2, 3, "band"};
     p.n_bands = 1;
     kb__figure f = {&p, 1, 1, 600, 400, "SYNTHETIC"};
-    kb_cv_image *img = NULL;
-    KB_ASSERT_OK(kb__plot_draw(&pl, &f, &img, &err), &err);
-    assert_int_equal(kb_cv_image_width(img), 600);
-    assert_int_equal(kb_cv_image_height(img), 400);
+    cairo_surface_t *img = cairo_image_surface_create(CAIRO_FORMAT_RGB24, 600, 400);
+    cairo_t *cr = cairo_create(img);
+    KB_ASSERT_OK(kb__plot_draw(&pl, &f, cr, &err), &err);
     /* find the series colour (palette 0) somewhere in the middle column, and
      * the band's tint above it; the corners stay white */
-    kb_rgb blue = kb__palette(0);
+    kb__rgb blue = kb__palette(0);
     int found_line = 0, found_band = 0;
     for (int yy = 0; yy < 400; yy++) {
-        kb_rgb c = kb_cv_image_pixel(img, 300, yy);
+        kb__rgb c = surface_pixel(img, 300, yy);
         if (abs(c.r - blue.r) < 40 && abs(c.g - blue.g) < 40 && abs(c.b - blue.b) < 40)
             found_line = 1;
         if (c.g > c.r + 20 && c.g > 200 && c.b > 200 && c.r < 235)
@@ -690,21 +705,133 @@ static void test_plot_pixels(void **state)
     }
     assert_true(found_line);
     assert_true(found_band);
-    kb_rgb corner = kb_cv_image_pixel(img, 2, 398);
+    kb__rgb corner = surface_pixel(img, 2, 398);
     assert_true(corner.r == 255 && corner.g == 255 && corner.b == 255);
     /* the banner is red ink in the top right */
     int red = 0;
     for (int yy = 0; yy < 20; yy++)
         for (int xx = 500; xx < 600; xx++) {
-            kb_rgb c = kb_cv_image_pixel(img, xx, yy);
+            kb__rgb c = surface_pixel(img, xx, yy);
             red |= c.r > 150 && c.g < 100 && c.b < 100;
         }
     assert_true(red);
-    kb_cv_image_destroy(&img);
     kb__figure bad = {&p, 0, 1, 600, 400, NULL};
-    KB_ASSERT_STATUS(kb__plot_draw(&pl, &bad, &img, &err), KB_EINPUT, &err);
+    KB_ASSERT_STATUS(kb__plot_draw(&pl, &bad, cr, &err), KB_EINPUT, &err);
+    cairo_destroy(cr);
+    cairo_surface_destroy(img);
     kb__plotter_close(&pl);
     assert_int_equal(kb_alloc_live(), live);
+}
+
+/* The points of an SVG path's d attribute made of M/L/Z commands only. */
+static int path_points(const char *d, double *xy, int cap)
+{
+    int n = 0;
+    while (*d) {
+        while (*d == ' ' || *d == 'M' || *d == 'L')
+            d++;
+        if (*d == 'Z' || !*d)
+            break;
+        char *end;
+        double x = strtod(d, &end), y = strtod(end, &end);
+        if (end == d || n == cap)
+            return -1;
+        xy[2 * n] = x;
+        xy[2 * n + 1] = y;
+        n++;
+        d = end;
+    }
+    return n;
+}
+
+/* The d attributes of the SVG's paths whose style has the given stroke
+ * colour, in document order (xmlFree each). */
+static int stroked_paths(xmlDocPtr doc, kb__rgb c, char **d, int cap)
+{
+    char colour[160], xp[256];
+    /* cairo prints each channel as 100 * c / 255 with %f, trailing zeros cut */
+    char ch[3][32];
+    const uint8_t v[3] = {c.r, c.g, c.b};
+    for (int k = 0; k < 3; k++) {
+        snprintf(ch[k], sizeof ch[k], "%f", 100.0 * v[k] / 255.0);
+        char *e = ch[k] + strlen(ch[k]) - 1;
+        while (*e == '0')
+            *e-- = '\0';
+        if (*e == '.')
+            *e = '\0';
+    }
+    snprintf(colour, sizeof colour, "stroke:rgb(%s%%,%s%%,%s%%)", ch[0], ch[1], ch[2]);
+    snprintf(xp, sizeof xp, "//svg:path[contains(@style, '%s')]", colour);
+    xmlXPathContextPtr x = xmlXPathNewContext(doc);
+    xmlXPathRegisterNs(x, BAD_CAST "svg", BAD_CAST "http://www.w3.org/2000/svg");
+    xmlXPathObjectPtr r = xmlXPathEvalExpression(BAD_CAST xp, x);
+    int n = 0;
+    for (int i = 0; r && r->nodesetval && i < r->nodesetval->nodeNr && n < cap; i++)
+        d[n++] = (char *)xmlGetProp(r->nodesetval->nodeTab[i], BAD_CAST "d");
+    xmlXPathFreeObject(r);
+    xmlXPathFreeContext(x);
+    return n;
+}
+
+/* An SVG plot is well-formed XML (libxml2, no recovery) of the figure's
+ * size, and its curve passes through the data: each point of the series,
+ * mapped through the axes frame found in the same file (x 0..100, y ticks
+ * 0..10), is a vertex of the curve's path within 0.01 px. */
+static void test_plot_svg(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[256], path[300];
+    snprintf(dir, sizeof dir, "%s/tests/report/svg-%ld", KB_BINARY_DIR, (long)getpid());
+    KB_ASSERT_OK(kb_mkdir_p(dir, &err), &err);
+    snprintf(path, sizeof path, "%s/plot.svg", dir);
+    kb__plotter pl;
+    KB_ASSERT_OK(kb__plotter_open(&pl, NULL, &err), &err);
+    const double x[5] = {0, 25, 50, 75, 100}, y[5] = {0, 10, 5, 2.5, 7.5};
+    kb__panel p;
+    memset(&p, 0, sizeof p);
+    p.title = "points <&> at known places";   /* markup characters must be escaped (glyphs are paths) */
+    p.xlabel = "cycle (%)";
+    p.ylabel = "force (N)";
+    p.fix_x = 1;
+    p.x_hi = 100;
+    p.zero_y = 1;
+    p.series[0] = (kb__series){x, y, 5, 0, 0, "data"};
+    p.n_series = 1;
+    kb__figure f = {&p, 1, 1, 640, 360, NULL};
+    KB_ASSERT_OK(kb__plot_write(&pl, &f, path, &err), &err);
+    kb__plotter_close(&pl);
+
+    xmlDocPtr doc = xmlReadFile(path, NULL, XML_PARSE_NONET);
+    assert_non_null(doc);
+    xmlNodePtr root = xmlDocGetRootElement(doc);
+    assert_string_equal((const char *)root->name, "svg");
+    xmlChar *w = xmlGetProp(root, BAD_CAST "width"), *h = xmlGetProp(root, BAD_CAST "height");
+    assert_string_equal((const char *)w, "640px");
+    assert_string_equal((const char *)h, "360px");
+    xmlFree(w);
+    xmlFree(h);
+
+    char *frames[4], *curves[4];
+    int nf = stroked_paths(doc, (kb__rgb){90, 90, 90}, frames, 4);
+    int nc = stroked_paths(doc, kb__palette(0), curves, 4);
+    assert_int_equal(nf, 1);       /* the axes frame */
+    assert_int_equal(nc, 2);       /* the legend sample, then the curve */
+    double fr[2 * 8], cv[2 * 8];
+    assert_int_equal(path_points(frames[0], fr, 8), 4);
+    assert_int_equal(path_points(curves[1], cv, 8), 5);
+    const double x0 = fr[0], y0 = fr[1], x1 = fr[4], y1 = fr[5];
+    assert_true(x1 - x0 > 300 && y1 - y0 > 150);
+    for (int i = 0; i < 5; i++) {
+        KB_ASSERT_NEAR(cv[2 * i], x0 + x[i] / 100.0 * (x1 - x0), 0.01);
+        KB_ASSERT_NEAR(cv[2 * i + 1], y1 - y[i] / 10.0 * (y1 - y0), 0.01);
+    }
+    for (int i = 0; i < nf; i++)
+        xmlFree(frames[i]);
+    for (int i = 0; i < nc; i++)
+        xmlFree(curves[i]);
+    xmlFreeDoc(doc);
+    KB_ASSERT_OK(kb_remove_tree(dir, &err), &err);
 }
 
 int main(void)
@@ -728,6 +855,7 @@ int main(void)
         cmocka_unit_test(test_targets),
         cmocka_unit_test(test_compare),
         cmocka_unit_test(test_plot_pixels),
+        cmocka_unit_test(test_plot_svg),
     };
     int failed = cmocka_run_group_tests(tests, NULL, NULL);
     if (!failed)

@@ -18,6 +18,7 @@
 #include <libxml/xpath.h>
 
 #include "kb_report.h"
+#include "kb_report_internal.h"
 #include "kb_state.h"
 #include "kb_util.h"
 #include "report_fixture.h"
@@ -252,6 +253,61 @@ static const char *const section_titles[] = {
 
 /* ------------------------------------------------------------ tests */
 
+/* The plots of report.pdf are vector paths: the only raster images in it
+ * (pdfimages -list) are the n_keyframes key frames, each the fixture's
+ * 320x180 PNG, yet the page of Figure 1 rasterised by poppler shows the
+ * moment curve in the palette's first colour. */
+static void pdf_plots_are_vectors(const char *pdf, int pages, int n_keyframes)
+{
+    char cmd[1600];
+    FMT(cmd, "pdfimages -list '%s'", pdf);
+    char *list = run_cmd(cmd);
+    int n_images = 0, line_no = 0;
+    for (char *line = strtok(list, "\n"); line; line = strtok(NULL, "\n"))
+        if (++line_no > 2) { /* two header lines */
+            int page, num, w, h;
+            char type[16];
+            assert_int_equal(sscanf(line, "%d %d %15s %d %d", &page, &num, type, &w, &h), 5);
+            if (w != 320 || h != 180)
+                print_error("a raster image of %dx%d on page %d: a plot embedded as pixels?\n", w, h, page);
+            assert_int_equal(w, 320);
+            assert_int_equal(h, 180);
+            n_images++;
+        }
+    free(list);
+    assert_int_equal(n_images, n_keyframes);
+    int fig_page = 0;
+    for (int pg = 1; pg <= pages && !fig_page; pg++) {
+        char *t = pdf_text(pdf, pg, pg);
+        if (strstr(t, "Figure 1. "))
+            fig_page = pg;
+        free(t);
+    }
+    assert_true(fig_page > 0);
+    char png[1500];
+    FMT(png, "%s.fig", pdf);
+    FMT(cmd, "pdftoppm -f %d -l %d -r 100 -png -singlefile '%s' '%s'", fig_page, fig_page, pdf, png);
+    free(run_cmd(cmd));
+    FMT(png, "%s.fig.png", pdf);
+    cairo_surface_t *img = cairo_image_surface_create_from_png(png);
+    assert_int_equal(cairo_surface_status(img), CAIRO_STATUS_SUCCESS);
+    kb__rgb blue = kb__palette(0);
+    int w = cairo_image_surface_get_width(img), h = cairo_image_surface_get_height(img), n_blue = 0;
+    for (int y = 0; y < h; y++) {
+        const uint32_t *row = (const uint32_t *)(cairo_image_surface_get_data(img) +
+                                                 (size_t)y * cairo_image_surface_get_stride(img));
+        for (int x = 0; x < w; x++) {
+            int r = (row[x] >> 16) & 255, g = (row[x] >> 8) & 255, b = row[x] & 255;
+            n_blue += abs(r - blue.r) < 30 && abs(g - blue.g) < 30 && abs(b - blue.b) < 30;
+        }
+    }
+    cairo_surface_destroy(img);
+    unlink(png);
+    if (n_blue < 300)
+        print_error("page %d of %s: %d pixels of the curve colour\n", fig_page, pdf, n_blue);
+    assert_true(n_blue >= 300);
+}
+
 static void test_measured_job(void **state)
 {
     (void)state;
@@ -287,7 +343,7 @@ static void test_measured_job(void **state)
     KB_ASSERT_CONTAINS(html, "src=\"assets/kneebend/insert.mp4\"");
     KB_ASSERT_CONTAINS(html, "src=\"assets/sitdown/insert.mp4\"");
     KB_ASSERT_CONTAINS(html, "poster=\"assets/kneebend/keyframe_insert_max_flexion.png\"");
-    KB_ASSERT_CONTAINS(html, "src=\"assets/kneebend/moments.png\"");
+    KB_ASSERT_CONTAINS(html, "src=\"assets/kneebend/moments.svg\"");
     KB_ASSERT_CONTAINS(html, "materials.pe_youngs_modulus_MPa");
     KB_ASSERT_CONTAINS(html, "2 of 3 judged checks passed; 1 reported only");
     KB_ASSERT_CONTAINS(html, "Jacobian vs finite differences, max rel. error");
@@ -318,6 +374,7 @@ static void test_measured_job(void **state)
         }
     assert_int_equal(n_fonts, 2);
     free(fonts);
+    pdf_plots_are_vectors(path, pages, 2 * 3 + 1 * 3);
     char *text = pdf_text(path, 0, 0);
     for (size_t i = 0; i < sizeof section_titles / sizeof section_titles[0]; i++)
         KB_ASSERT_CONTAINS(text, section_titles[i]);
@@ -450,8 +507,8 @@ static void test_reproducible(void **state)
         kb_report_desc desc = {.creation_time = DATE};
         KB_ASSERT_OK(kb_report_build(job, &desc, out[k], NULL, &err), &err);
     }
-    static const char *const files[] = {"report.pdf", "report.html", "assets/kneebend/moments.png",
-                                        "assets/sitdown/patella.png", "assets/report.css"};
+    static const char *const files[] = {"report.pdf", "report.html", "assets/kneebend/moments.svg",
+                                        "assets/sitdown/patella.svg", "assets/report.css"};
     for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
         FMT(a, "%s/%s", out[0], files[i]);
         FMT(b, "%s/%s", out[1], files[i]);
@@ -578,7 +635,7 @@ static void test_no_patella_run(void **state)
     check_html(run);
     FMT(path, "%s/report.html", run);
     char *html = slurp(path);
-    assert_null(strstr(html, "patella.png"));
+    assert_null(strstr(html, "patella.svg"));
     assert_null(strstr(html, "Peak patellofemoral force"));
     KB_ASSERT_CONTAINS(html, "no-patella model");
     KB_ASSERT_CONTAINS(html, "Medial share of the TF force at its peak");
@@ -659,7 +716,7 @@ static void test_rigid_vs_deformable(void **state)
     assert_int_equal(res.n_rigid_compared, 1);
     assert_int_equal(res.n_rigid_absent, 2);
     assert_int_equal(res.n_plots, 3 * 7 + 1);
-    FMT(path, "%s/assets/kneebend/rigid_vs_deformable.png", job);
+    FMT(path, "%s/assets/kneebend/rigid_vs_deformable.svg", job);
     assert_true(exists(path));
     check_html(job);
 
@@ -691,7 +748,7 @@ static void test_rigid_vs_deformable(void **state)
     KB_ASSERT_CONTAINS(section, "22.0 MPa at 98.0 deg");
     KB_ASSERT_CONTAINS(section, "0.0040 at 98.0 deg");
     KB_ASSERT_CONTAINS(section, "61 of 61 steps compared");
-    KB_ASSERT_CONTAINS(section, "src=\"assets/kneebend/rigid_vs_deformable.png\"");
+    KB_ASSERT_CONTAINS(section, "src=\"assets/kneebend/rigid_vs_deformable.svg\"");
     /* Mx, My and the PF force pass, Mz (10 %) warns */
     KB_ASSERT_CONTAINS(section, "<tr class=\"warn\"><td>Mz moment curve (axial)</td>");
     KB_ASSERT_CONTAINS(section, "<tr class=\"pass\"><td>Peak PF force</td>");

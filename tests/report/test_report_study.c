@@ -222,10 +222,10 @@ static void test_build(void **state)
     KB_ASSERT_CONTAINS(html, "Reproduced: the paper reports that |patellar flexion| falls with a "
                              "more proximal patella");
     KB_ASSERT_CONTAINS(html, "href=\"member-000/kneebend/\"");
-    KB_ASSERT_CONTAINS(html, "study_assets/peak_patella_tilt_deg.png");
+    KB_ASSERT_CONTAINS(html, "study_assets/peak_patella_tilt_deg.svg");
     assert_null(strstr(html, "alidation report"));
     kb_free(html);
-    snprintf(path, sizeof path, "%s/study_assets/peak_patella_flexion_deg.png", dir);
+    snprintf(path, sizeof path, "%s/study_assets/peak_patella_flexion_deg.svg", dir);
     assert_true(kb_path_exists(path));
     snprintf(path, sizeof path, "%s/.study.tmp-%ld", dir, (long)getpid());
     assert_false(kb_path_exists(path));

@@ -1,18 +1,19 @@
 # tests/report/: the report stage (included from tests/CMakeLists.txt).
 pkg_check_modules(KB_XML2 REQUIRED IMPORTED_TARGET libxml-2.0)
 
-# units: ticks, templates, statistics, parameters, inputs, plot pixels, marks
-kb_add_test(test_report SOURCES report/test_report.c report/report_fixture.c LIBS kb_report)
+# units: ticks, templates, statistics, parameters, inputs, plot pixels and SVG, marks
+kb_add_test(test_report SOURCES report/test_report.c report/report_fixture.c
+            LIBS kb_report kb_cv PkgConfig::KB_XML2)
 
 # the study report of a sweep: trend logic on hand-made tables, summary.csv,
 # a whole study report from fixture runs
 kb_add_test(test_report_study SOURCES report/test_report_study.c report/report_fixture.c
-            LIBS kb_report TIMEOUT 120)
+            LIBS kb_report kb_cv TIMEOUT 120)
 
 # whole reports: HTML well-formed and self-contained, PDF pages/text/fonts,
 # synthetic and incomplete runs, reproducible bytes, atomic failure
 kb_add_test(test_report_output SOURCES report/test_report_output.c report/report_fixture.c
-            LIBS kb_report PkgConfig::KB_XML2 TIMEOUT 300)
+            LIBS kb_report kb_cv PkgConfig::KB_XML2 TIMEOUT 300)
 
 # the site the browser checks load (a synthetic job with three videos)
 set(KB_REPORT_SITE ${CMAKE_BINARY_DIR}/tests/report/site)
