@@ -85,7 +85,7 @@ int main(int argc, char **argv)
            best.n_media, best.pdf_pages);
     printf("  best of %d: total %.3f s\n", repeats, best.total_s);
     printf("    read states            %.3f s\n", best.load_s);
-    printf("    plots (PNG, 2x + AA)   %.3f s  (%.1f ms per plot)\n", best.plots_s,
+    printf("    plots (SVG + recording) %.3f s  (%.1f ms per plot)\n", best.plots_s,
            best.n_plots ? 1000.0 * best.plots_s / best.n_plots : 0.0);
     printf("    report.html            %.3f s\n", best.html_s);
     printf("    report.pdf             %.3f s\n", best.pdf_s);
