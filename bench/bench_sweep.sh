@@ -1,25 +1,23 @@
 #!/usr/bin/env bash
 # bench/bench_sweep.sh - wall time of the 28-member patella study
 # (examples/patella-study.yaml, no videos, no report) from scratch, and where
-# the time goes: implant builds, per-member solve and write time, and the
-# summary. Target (issue 6): <= 20 s on the 2-core machine.
+# the time goes: the member cycles against the rest (implant build, process
+# start, summary). Target: <= 20 s on the 2-core machine.
 # Usage: bench/bench_sweep.sh [KNEEBENCH] [JOBS]
 set -eu
 kb="${1:-build/kneebench}"; jobs="${2:-$(nproc)}"
 src="$(cd "$(dirname "$0")/.." && pwd)"
 out=$(mktemp -d); trap 'rm -rf "$out"' EXIT
 t0=$(date +%s.%N)
-"$kb" sweep "$src/examples/patella-study.yaml" --out "$out/s" --jobs "$jobs" --no-report -q || true
+# A failing sweep (a member failed, bad input) fails the bench: set -e.
+"$kb" sweep "$src/examples/patella-study.yaml" --out "$out/s" --jobs "$jobs" --no-report -q
 t1=$(date +%s.%N)
 python3 - "$out/s" "$t0" "$t1" "$jobs" <<'PY'
-import csv, glob, sys
+import csv, sys
 d, t0, t1, jobs = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
 rows = list(csv.DictReader(open(d + '/summary.csv')))
 ok = sum(r['status'] == 'ok' for r in rows)
 member_s = [float(r['wall_s']) for r in rows if r['wall_s']]
-solve = write = 0.0
-for f in glob.glob(d + '/member-*/log.txt'):
-    pass
 wall = t1 - t0
 print('patella study: %d members (%d ok), %d jobs: %.1f s wall (target <= 20 s)' % (len(rows), ok, jobs, wall))
 print('  member cycle wall time (kb_run_cycle: model setup + solve + state write): '
