@@ -104,7 +104,7 @@ herr_t kb__h5_read_rows(hid_t dset, hsize_t row, hsize_t rows, int rank, const h
 int kb__csv_write_header(FILE *f, const kb_run_info *info);
 int kb__csv_write_row(FILE *f, const kb_step_state *s);
 
-/* ---- state.xdmf ---- */
+/* ---- state.xdmf, state-xdmf2.xmf ---- */
 typedef struct kb__xdmf_body {
     size_t n_vertices, n_triangles;
     int moving;           /* vertices per step in /xdmf/<body>_vertices */
@@ -116,11 +116,18 @@ typedef struct kb__xdmf_body {
 typedef struct kb__xdmf_volume {
     size_t n_nodes, n_elements, n_faces;
 } kb__xdmf_volume;
-/* Writes the XDMF 3 temporal collection over h5_name (relative to the XDMF):
- * one time per snapshot, snap_steps[k] (rows of /steps and /fields, n_rows in
- * all; times per row) with moved-mesh row k (n_snaps rows). */
-int kb__xdmf_write(const char *path, const char *h5_name, const kb__xdmf_body bodies[KB_BODY_COUNT],
-                   const kb__xdmf_volume *volume, int n_rows, const double *times, int n_snaps,
-                   const int *snap_steps, kb_error *err);
+/* How a file selects a row of a dataset: the Xdmf3 "path|start:stride:count:dims"
+ * form (state.xdmf, the Xdmf3 readers) or explicit HyperSlab items
+ * (state-xdmf2.xmf, the legacy XDMF reader). */
+typedef enum kb__xdmf_form { KB__XDMF3, KB__XDMF2 } kb__xdmf_form;
+/* Writes an XDMF description of h5_name (relative to the XDMF file): one
+ * temporal collection per body (per block: femur, insert_contact, insert,
+ * patella_contact, patella, insert_volume, those that exist), one time per
+ * snapshot, snap_steps[k] (rows of /steps and /fields, n_rows in all; times
+ * per row) with moved-mesh row k (n_snaps rows). KB_EFAIL when the file
+ * cannot be written. */
+int kb__xdmf_write(const char *path, const char *h5_name, kb__xdmf_form form,
+                   const kb__xdmf_body bodies[KB_BODY_COUNT], const kb__xdmf_volume *volume,
+                   int n_rows, const double *times, int n_snaps, const int *snap_steps, kb_error *err);
 
 #endif

@@ -1,5 +1,5 @@
 /* kb_state_writer.c - writes state.h5 step by step, streams timeseries.csv,
- * and writes state.xdmf at finish. The per-step fields are written as they
+ * and writes state.xdmf and state-xdmf2.xmf at finish. The per-step fields are written as they
  * come (one step per chunk); the scalar /steps rows are gathered and written
  * FLUSH_ROWS at a time, then steps_written is updated and the file flushed,
  * so an interrupted run keeps the steps of its last flush (complete = 0).
@@ -18,6 +18,7 @@ struct kb_state_writer {
     char h5_path[KB__STATE_PATH_MAX + 16];
     char csv_path[KB__STATE_PATH_MAX + 16];
     char xdmf_path[KB__STATE_PATH_MAX + 16];
+    char xdmf2_path[KB__STATE_PATH_MAX + 24];   /* state-xdmf2.xmf, for the legacy reader */
     hid_t file;
     hid_t steps[KB__STATE_MAX_QUANTITIES];
     hid_t pressure[KB_BODY_COUNT]; /* /fields/<body>_pressure (insert, patella) or -1 */
@@ -361,6 +362,7 @@ static int create_impl(const char *dir, const kb_run_info *info, kb_state_writer
     snprintf(w->h5_path, sizeof w->h5_path, "%s/state.h5", dir);
     snprintf(w->csv_path, sizeof w->csv_path, "%s/timeseries.csv", dir);
     snprintf(w->xdmf_path, sizeof w->xdmf_path, "%s/state.xdmf", dir);
+    snprintf(w->xdmf2_path, sizeof w->xdmf2_path, "%s/state-xdmf2.xmf", dir);
     w->n_steps = info->n_steps;
     w->every = info->xdmf_every > 1 ? info->xdmf_every : 1;
     w->file = H5Fcreate(w->h5_path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
@@ -607,7 +609,9 @@ static int finish_impl(kb_state_writer *w, int complete, double wall_time_s, kb_
     w->csv = NULL;
     KB_CHECK(err, !bad, KB_EFAIL, "%s: write failed: %s", w->csv_path, strerror(errno));
     kb__xdmf_volume vol = {w->n_nodes, w->n_elements, w->n_faces};
-    return kb__xdmf_write(w->xdmf_path, "state.h5", w->bodies, &vol, w->n_rows, w->times,
+    KB_CALL(kb__xdmf_write(w->xdmf_path, "state.h5", KB__XDMF3, w->bodies, &vol, w->n_rows, w->times,
+                           w->n_snaps, w->snap_steps, err));
+    return kb__xdmf_write(w->xdmf2_path, "state.h5", KB__XDMF2, w->bodies, &vol, w->n_rows, w->times,
                           w->n_snaps, w->snap_steps, err);
 }
 

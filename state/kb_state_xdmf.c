@@ -1,18 +1,28 @@
-/* kb_state_xdmf.c - state.xdmf: an XDMF 3 temporal collection over state.h5
- * for ParaView. Each step is a spatial collection of triangle grids:
+/* kb_state_xdmf.c - state.xdmf and state-xdmf2.xmf: XDMF descriptions of
+ * state.h5 for ParaView, one temporal collection per body so that each body
+ * is one block, named and in the same place, at every time:
  *   femur            /mesh/femur/triangles on /xdmf/femur_vertices[snapshot]
  *   insert_contact   /xdmf/insert_pressure_triangles on /mesh/insert/vertices,
  *                    Cell attribute pressure_MPa = /fields/insert_pressure[step]
  *   insert           /xdmf/insert_other_triangles (the rest of the insert)
- *   patella_contact, patella: the same on /xdmf/patella_vertices[snapshot].
- * The times are the snapshot steps (/xdmf/snapshot_steps: every
- * outputs.xdmf_every_steps-th step and the last), so the moved meshes are
- * stored for those only; the fields keep every step and the snapshot picks
- * its row. Rows are selected with the Xdmf3 hyperslab syntax (see put_row).
- * A deformable run adds, per snapshot, the insert_volume grid (hexahedra on
- * /mesh/insert_volume/nodes with Node attribute displacement_mm and Cell
- * attributes von_mises_MPa, eqps of that snapshot) and the Cell attributes
- * von_mises_MPa, eqps on insert_contact.
+ *   patella_contact, patella: the same on /xdmf/patella_vertices[snapshot]
+ *   insert_volume    deformable runs: hexahedra on /mesh/insert_volume/nodes,
+ *                    Node attribute displacement_mm, Cell attributes
+ *                    von_mises_MPa, eqps of that snapshot
+ * (a deformable run's insert_contact also carries the per-face von_mises_MPa
+ * and eqps). The times are the snapshot steps (/xdmf/snapshot_steps: every
+ * outputs.xdmf_every_steps-th step and the last): the moved meshes are stored
+ * for those only, the fields keep every step and a snapshot picks its row.
+ *
+ * The two files differ only in how a row is selected, because no form is read
+ * by every XDMF reader of ParaView 5.11: state.xdmf uses the Xdmf3 form
+ * "state.h5:/path|start:stride:count:dims" (the Xdmf3 readers; they skip
+ * ItemType="HyperSlab" items as "unrecognized array type"), state-xdmf2.xmf
+ * explicit HyperSlab items (the legacy XDMF reader, which cannot parse the
+ * Xdmf3 form). In state.xdmf each time of a body is a spatial collection
+ * holding the body's grid: that is what makes the Xdmf3 readers keep the
+ * grid's name on the block; the legacy reader names the block from a grid
+ * directly under the temporal collection.
  * The pressure fields cover only some triangles of a body, so each body is
  * split into the triangles that carry a value and the others: together they
  * are the whole mesh, with no coincident faces. */
@@ -24,6 +34,7 @@
 typedef struct xdmf_ctx {
     FILE *f;
     const char *h5;
+    kb__xdmf_form form;
     int n_rows, row;   /* /fields rows: all steps, this snapshot's step */
     int n_snaps, snap; /* /xdmf/<body>_vertices rows: snapshots, this one */
     const kb__xdmf_volume *volume;
@@ -38,26 +49,51 @@ static void put_hdf(const xdmf_ctx *x, const char *dims, const char *type, int p
             dims, type, precision, x->h5, dataset);
 }
 
-/* Row `row` of an (n_rows x rest) dataset, rest = "a" or "a b", in the
- * Xdmf3 hyperslab form "file:/path|start:stride:count:dataset dims". ParaView
- * 5.11 reads this form; it skips ItemType="HyperSlab" items of XDMF 2
- * ("unrecognized array type"). */
+/* Row `row` of an (n_rows x rest) dataset, rest = "a" or "a b" (rest_rank 1
+ * or 2): the Xdmf3 form "file:/path|start:stride:count:dataset dims" or an
+ * explicit HyperSlab item (start, stride, count rows, then the dataset). */
 static void put_row(const xdmf_ctx *x, int row, int n_rows, const char *rest, int rest_rank,
                     const char *type, int precision, const char *dataset)
 {
     const char *zeros = rest_rank == 2 ? "0 0" : "0", *ones = rest_rank == 2 ? "1 1" : "1";
+    if (x->form == KB__XDMF3) {
+        fprintf(x->f,
+                "<DataItem Dimensions=\"1 %s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">"
+                "%s:%s|%d %s:1 %s:1 %s:%d %s</DataItem>\n",
+                rest, type, precision, x->h5, dataset, row, zeros, ones, rest, n_rows, rest);
+        return;
+    }
     fprintf(x->f,
-            "<DataItem Dimensions=\"1 %s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">"
-            "%s:%s|%d %s:1 %s:1 %s:%d %s</DataItem>\n",
-            rest, type, precision, x->h5, dataset, row, zeros, ones, rest, n_rows, rest);
+            "<DataItem ItemType=\"HyperSlab\" Dimensions=\"1 %s\" Type=\"HyperSlab\">\n"
+            "<DataItem Dimensions=\"3 %d\" Format=\"XML\">%d %s 1 %s 1 %s</DataItem>\n"
+            "<DataItem Dimensions=\"%d %s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">"
+            "%s:%s</DataItem>\n</DataItem>\n",
+            rest, rest_rank + 1, row, zeros, ones, rest, n_rows, rest, type, precision, x->h5, dataset);
 }
 
-static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name,
+/* Opens the grid of one body at this snapshot: in state.xdmf inside a
+ * spatial collection that carries the time. */
+static void open_grid(const xdmf_ctx *x, const char *grid_name, double time)
+{
+    if (x->form == KB__XDMF3)
+        fprintf(x->f,
+                "<Grid Name=\"step_%d\" GridType=\"Collection\" CollectionType=\"Spatial\">\n"
+                "<Time Value=\"%.17g\"/>\n<Grid Name=\"%s\" GridType=\"Uniform\">\n",
+                x->row, time, grid_name);
+    else
+        fprintf(x->f, "<Grid Name=\"%s\" GridType=\"Uniform\">\n<Time Value=\"%.17g\"/>\n", grid_name,
+                time);
+}
+
+static void close_grid(const xdmf_ctx *x) { fputs(x->form == KB__XDMF3 ? "</Grid>\n</Grid>\n" : "</Grid>\n", x->f); }
+
+/* One body's (or body part's) grid at this snapshot. */
+static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name, double time,
                      const kb__xdmf_body *b, const char *topology, size_t n_triangles,
                      const char *pressure)
 {
     char dims[64], path[128];
-    fprintf(x->f, "<Grid Name=\"%s\" GridType=\"Uniform\">\n", grid_name);
+    open_grid(x, grid_name, time);
     fprintf(x->f, "<Topology TopologyType=\"Triangle\" NumberOfElements=\"%zu\">\n", n_triangles);
     snprintf(dims, sizeof dims, "%zu 3", n_triangles);
     put_hdf(x, dims, "Int", 4, topology);
@@ -84,36 +120,15 @@ static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name,
             fputs("</Attribute>\n", x->f);
         }
     }
-    fputs("</Grid>\n", x->f);
+    close_grid(x);
 }
 
-static void put_body(const xdmf_ctx *x, int body, const kb__xdmf_body *b)
-{
-    const char *name = kb__body_names[body];
-    char grid[64], topology[128], field[128];
-    if (b->n_vertices == 0 || b->n_triangles == 0)
-        return;
-    if (b->n_pressure == 0) {
-        snprintf(topology, sizeof topology, "/mesh/%s/triangles", name);
-        put_grid(x, name, name, b, topology, b->n_triangles, NULL);
-        return;
-    }
-    snprintf(grid, sizeof grid, "%s_contact", name);
-    snprintf(topology, sizeof topology, "/xdmf/%s_pressure_triangles", name);
-    snprintf(field, sizeof field, "/fields/%s_pressure", name);
-    put_grid(x, name, grid, b, topology, b->n_pressure, field);
-    if (b->n_other > 0) {
-        snprintf(topology, sizeof topology, "/xdmf/%s_other_triangles", name);
-        put_grid(x, name, name, b, topology, b->n_other, NULL);
-    }
-}
-
-/* The insert's volume mesh at snapshot x->snap (deformable runs). */
-static void put_volume(const xdmf_ctx *x)
+/* The insert's volume mesh at this snapshot (deformable runs). */
+static void put_volume(const xdmf_ctx *x, double time)
 {
     const kb__xdmf_volume *v = x->volume;
     char dims[64];
-    fputs("<Grid Name=\"insert_volume\" GridType=\"Uniform\">\n", x->f);
+    open_grid(x, "insert_volume", time);
     fprintf(x->f, "<Topology TopologyType=\"Hexahedron\" NumberOfElements=\"%zu\">\n", v->n_elements);
     snprintf(dims, sizeof dims, "%zu 8", v->n_elements);
     put_hdf(x, dims, "Int", 4, "/mesh/insert_volume/hexahedra");
@@ -127,32 +142,88 @@ static void put_volume(const xdmf_ctx *x)
     put_row(x, x->snap, x->n_snaps, dims, 1, "Float", 4, "/fields/insert_volume/von_mises");
     fputs("</Attribute>\n<Attribute Name=\"eqps\" AttributeType=\"Scalar\" Center=\"Cell\">\n", x->f);
     put_row(x, x->snap, x->n_snaps, dims, 1, "Float", 4, "/fields/insert_volume/eqps");
-    fputs("</Attribute>\n</Grid>\n", x->f);
+    fputs("</Attribute>\n", x->f);
+    close_grid(x);
 }
 
-int kb__xdmf_write(const char *path, const char *h5_name, const kb__xdmf_body bodies[KB_BODY_COUNT],
-                   const kb__xdmf_volume *volume, int n_rows, const double *times, int n_snaps,
-                   const int *snap_steps, kb_error *err)
+/* The blocks of the files, in their order: the grids of body b (part 0 the
+ * pressure triangles or the whole body, part 1 the others), or the volume. */
+typedef struct block {
+    const char *name;
+    int body, part; /* body -1: the insert volume */
+} block;
+
+/* Fills blocks[] with the blocks that exist (a body without triangles or
+ * without the other part, no volume in a rigid run, are left out). */
+static int list_blocks(const kb__xdmf_body bodies[KB_BODY_COUNT], const kb__xdmf_volume *volume,
+                       block blocks[2 * KB_BODY_COUNT + 1], char names[2 * KB_BODY_COUNT][64])
+{
+    int n = 0;
+    for (int b = 0; b < KB_BODY_COUNT; b++) {
+        const kb__xdmf_body *xb = &bodies[b];
+        if (xb->n_vertices == 0 || xb->n_triangles == 0)
+            continue;
+        if (xb->n_pressure == 0) {
+            blocks[n++] = (block){kb__body_names[b], b, 0};
+            continue;
+        }
+        snprintf(names[n], sizeof names[n], "%s_contact", kb__body_names[b]);
+        blocks[n] = (block){names[n], b, 0};
+        n++;
+        if (xb->n_other > 0)
+            blocks[n++] = (block){kb__body_names[b], b, 1};
+    }
+    if (volume->n_elements > 0)
+        blocks[n++] = (block){"insert_volume", -1, 0};
+    return n;
+}
+
+static void put_block(const xdmf_ctx *x, const kb__xdmf_body bodies[KB_BODY_COUNT], const block *bl,
+                      double time)
+{
+    if (bl->body < 0) {
+        put_volume(x, time);
+        return;
+    }
+    const char *name = kb__body_names[bl->body];
+    const kb__xdmf_body *b = &bodies[bl->body];
+    char topology[128], field[128];
+    if (b->n_pressure == 0) {
+        snprintf(topology, sizeof topology, "/mesh/%s/triangles", name);
+        put_grid(x, name, bl->name, time, b, topology, b->n_triangles, NULL);
+    } else if (bl->part == 0) {
+        snprintf(topology, sizeof topology, "/xdmf/%s_pressure_triangles", name);
+        snprintf(field, sizeof field, "/fields/%s_pressure", name);
+        put_grid(x, name, bl->name, time, b, topology, b->n_pressure, field);
+    } else {
+        snprintf(topology, sizeof topology, "/xdmf/%s_other_triangles", name);
+        put_grid(x, name, bl->name, time, b, topology, b->n_other, NULL);
+    }
+}
+
+int kb__xdmf_write(const char *path, const char *h5_name, kb__xdmf_form form,
+                   const kb__xdmf_body bodies[KB_BODY_COUNT], const kb__xdmf_volume *volume,
+                   int n_rows, const double *times, int n_snaps, const int *snap_steps, kb_error *err)
 {
     FILE *f = fopen(path, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot create: %s", path, strerror(errno));
-    xdmf_ctx x = {f, h5_name, n_rows, 0, n_snaps, 0, volume};
-    fputs("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-          "<Xdmf xmlns:xi=\"http://www.w3.org/2001/XInclude\" Version=\"3.0\">\n<Domain>\n"
-          "<Grid Name=\"kneebench\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
-          f);
-    for (x.snap = 0; x.snap < n_snaps; x.snap++) {
-        x.row = snap_steps[x.snap];
-        fprintf(f, "<Grid Name=\"step_%d\" GridType=\"Collection\" CollectionType=\"Spatial\">\n",
-                x.row);
-        fprintf(f, "<Time Value=\"%.17g\"/>\n", times[x.row]);
-        for (int b = 0; b < KB_BODY_COUNT; b++)
-            put_body(&x, b, &bodies[b]);
-        if (volume->n_elements > 0)
-            put_volume(&x);
+    xdmf_ctx x = {f, h5_name, form, n_rows, 0, n_snaps, 0, volume};
+    block blocks[2 * KB_BODY_COUNT + 1];
+    char names[2 * KB_BODY_COUNT][64];
+    int n_blocks = list_blocks(bodies, volume, blocks, names);
+    fprintf(f,
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+            "<Xdmf xmlns:xi=\"http://www.w3.org/2001/XInclude\" Version=\"%s\">\n<Domain>\n",
+            form == KB__XDMF3 ? "3.0" : "2.0");
+    for (int k = 0; k < n_blocks; k++) {
+        fprintf(f, "<Grid Name=\"%s\" GridType=\"Collection\" CollectionType=\"Temporal\">\n", blocks[k].name);
+        for (x.snap = 0; x.snap < n_snaps; x.snap++) {
+            x.row = snap_steps[x.snap];
+            put_block(&x, bodies, &blocks[k], times[x.row]);
+        }
         fputs("</Grid>\n", f);
     }
-    fputs("</Grid>\n</Domain>\n</Xdmf>\n", f);
+    fputs("</Domain>\n</Xdmf>\n", f);
     int bad = ferror(f);
     bad |= fclose(f) != 0;
     KB_CHECK(err, !bad, KB_EFAIL, "%s: write failed: %s", path, strerror(errno));

@@ -41,6 +41,11 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/job/tests.cmake)
 
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
+# ParaView opens a rigid and a deformable run (skipped, exit 77, without pvbatch/xvfb-run;
+# 2-4 minutes when ParaView is installed)
+add_test(NAME test_paraview COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/state/test_paraview.sh
+         $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_paraview PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)
 
 # --- render (tests/render/tests.cmake, owned by render/) ---
 include(${CMAKE_CURRENT_SOURCE_DIR}/render/tests.cmake OPTIONAL)

@@ -680,20 +680,48 @@ static void check_xdmf(int with_patella)
         assert_int_equal(system(cmd), 0);
     }
     KB_ASSERT_CONTAINS(xml, "<Xdmf xmlns:xi=\"http://www.w3.org/2001/XInclude\" Version=\"3.0\">");
-    KB_ASSERT_CONTAINS(xml, "CollectionType=\"Temporal\"");
-    assert_int_equal(count(xml, "<Grid Name=\"step_"), N_ROWS);
-    assert_int_equal(count(xml, "<Time Value="), N_ROWS);
-    assert_int_equal(count(xml, "<Grid Name=\"femur\""), N_ROWS);
-    assert_int_equal(count(xml, "<Grid Name=\"insert_contact\""), N_ROWS);
-    assert_int_equal(count(xml, "<Grid Name=\"insert\""), N_ROWS);
+    /* one temporal collection per body, in the documented order, each holding
+     * per snapshot a spatial collection (the time) with the body's grid */
+    const int n_blocks = with_patella ? 4 : 3;
+    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), n_blocks);
+    const char *femur = strstr(xml, "<Grid Name=\"femur\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    const char *contact = strstr(xml, "<Grid Name=\"insert_contact\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    const char *insert = strstr(xml, "<Grid Name=\"insert\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    assert_true(femur && contact && insert && femur < contact && contact < insert);
+    assert_int_equal(count(xml, "<Grid Name=\"step_"), n_blocks * N_ROWS);
+    assert_int_equal(count(xml, "<Time Value="), n_blocks * N_ROWS);
+    assert_int_equal(count(xml, "<Grid Name=\"femur\" GridType=\"Uniform\">"), N_ROWS);
+    assert_int_equal(count(xml, "<Grid Name=\"insert_contact\" GridType=\"Uniform\">"), N_ROWS);
+    assert_int_equal(count(xml, "<Grid Name=\"insert\" GridType=\"Uniform\">"), N_ROWS);
     /* the patella's only triangle carries pressure: no second patella grid */
-    assert_int_equal(count(xml, "<Grid Name=\"patella_contact\""), with_patella ? N_ROWS : 0);
+    assert_int_equal(count(xml, "<Grid Name=\"patella_contact\" GridType=\"Uniform\">"), with_patella ? N_ROWS : 0);
     assert_int_equal(count(xml, "<Grid Name=\"patella\""), 0);
     assert_int_equal(count(xml, "Center=\"Cell\""), (with_patella ? 2 : 1) * N_ROWS);
     hid_t file = H5Fopen(h5, H5F_ACC_RDONLY, H5P_DEFAULT);
     assert_true(file >= 0);
     int refs = expect_references_exist(xml, file);
     assert_int_equal(refs, (with_patella ? 10 : 7) * N_ROWS);
+    kb_free(xml);
+
+    /* state-xdmf2.xmf: the same blocks with grids straight in the temporal
+     * collections and every row an explicit HyperSlab of an existing dataset */
+    snprintf(path, sizeof path, "%s/state-xdmf2.xmf", dir);
+    KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
+    expect_well_formed(xml);
+    KB_ASSERT_CONTAINS(xml, "Version=\"2.0\">");
+    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), n_blocks);
+    assert_int_equal(count(xml, "CollectionType=\"Spatial\""), 0);
+    assert_int_equal(count(xml, "<Time Value="), n_blocks * N_ROWS);
+    assert_int_equal(count(xml, "<Grid Name=\"femur\" GridType=\"Uniform\">"), N_ROWS);
+    assert_int_equal(count(xml, "|"), 0);
+    /* moved vertices (femur, patella_contact) and pressure (insert_contact, patella_contact) per snapshot */
+    assert_int_equal(count(xml, "ItemType=\"HyperSlab\""), (with_patella ? 4 : 2) * N_ROWS);
+    char slab[256];
+    snprintf(slab, sizeof slab, "<DataItem Dimensions=\"3 3\" Format=\"XML\">2 0 0 1 1 1 1 4 3</DataItem>\n"
+             "<DataItem Dimensions=\"%d 4 3\" NumberType=\"Float\" Precision=\"4\" Format=\"HDF\">"
+             "state.h5:/xdmf/femur_vertices</DataItem>", N_ROWS);
+    KB_ASSERT_CONTAINS(xml, slab);
+    assert_int_equal(expect_references_exist(xml, file), refs);
     expect_moved_femur(file);
     H5Fclose(file);
     kb_free(xml);
@@ -776,7 +804,10 @@ static void test_deformable_fields(void **state)
     char *xml = NULL;
     KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
     expect_well_formed(xml);
-    assert_int_equal(count(xml, "<Time Value="), 3);
+    /* femur, insert_contact, insert, patella_contact and the volume, 3 snapshots each */
+    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), 5);
+    KB_ASSERT_CONTAINS(xml, "<Grid Name=\"insert_volume\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    assert_int_equal(count(xml, "<Time Value="), 5 * 3);
     assert_int_equal(count(xml, "TopologyType=\"Hexahedron\" NumberOfElements=\"2\""), 3);
     assert_int_equal(count(xml, "Name=\"displacement_mm\" AttributeType=\"Vector\" Center=\"Node\""), 3);
     assert_int_equal(count(xml, "<Attribute Name=\"von_mises_MPa\""), 6); /* volume + insert_contact */
@@ -837,7 +868,7 @@ static void test_xdmf_snapshot_stride(void **state)
     char *xml = NULL;
     KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
     expect_well_formed(xml);
-    assert_int_equal(count(xml, "<Time Value="), 3);
+    assert_int_equal(count(xml, "<Time Value="), 4 * 3); /* 4 blocks, 3 snapshots */
     const int want_steps[3] = {0, 3, 4};
     for (int k = 0; k < 3; k++) {
         step_data d;
