@@ -17,7 +17,9 @@ for tool in pvbatch xvfb-run; do
         exit 77
     fi
 done
-work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+# the work files (and the X authority file) in the build tree, not /tmp: stale-temporary cleanups
+# elsewhere on a shared machine have removed xvfb-run's /tmp files mid-run
+work=$(mktemp -d "$PWD/paraview-test.XXXXXX"); trap 'rm -rf "$work"' EXIT
 fail=0
 run_case() { # name, expect-volume flag, study lines...
     local name="$1" flag="$2"; shift 2
@@ -27,14 +29,23 @@ run_case() { # name, expect-volume flag, study lines...
         echo "FAIL: $name: kneebench run failed:"; tail -20 "$work/$name.log"; fail=1; return
     fi
     # Debian's ParaView is built for X only: pvbatch needs a display (xvfb-run), --force-offscreen aborts
-    # a random first display number: other users of the machine may run Xvfb too
-    if xvfb-run -a -n $((100 + RANDOM % 800)) pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag \
-            > "$work/$name.pv" 2>&1; then
+    # a random first display number: other users of the machine may run Xvfb too; a lost X
+    # connection (the display, not a check) is retried once
+    local try rc
+    for try in 1 2; do
+        xvfb-run -a -n $((100 + RANDOM % 800)) -f "$work/Xauthority" pvbatch "$src/scripts/paraview_open.py" \
+            "$work/$name/kneebend" $flag > "$work/$name.pv" 2>&1
+        rc=$?
+        grep -q "bad X server connection" "$work/$name.pv" || break
+        echo "note: $name: pvbatch lost its X display (try $try)"
+    done
+    if [ $rc -eq 0 ]; then
         grep -E '^(ok|skipped):' "$work/$name.pv"
         echo "PASS: $name: ParaView reads the run as described"
     else
-        grep -E '^(ok|FAILED|skipped):|paraview_open|Traceback|Error' "$work/$name.pv" | grep -v vtkXdmfHeavyData
-        echo "FAIL: $name: paraview_open.py"
+        grep -E '^(ok|FAILED|skipped):' "$work/$name.pv"
+        grep -vE '^(ok|FAILED|skipped):|vtkXdmfHeavyData|^ *[0-9]+ +0x' "$work/$name.pv" | tail -15
+        echo "FAIL: $name: paraview_open.py exit status $rc"
         fail=1
     fi
 }
