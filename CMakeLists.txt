@@ -24,7 +24,7 @@ if(KB_SANITIZE)
 endif()
 if(KB_FUZZ)
   if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
-    message(FATAL_ERROR "KB_FUZZ needs clang: cmake -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++")
+    message(FATAL_ERROR "KB_FUZZ needs clang: cmake -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14")
   endif()
   # coverage instrumentation and ASan/UBSan for every library; the fuzz
   # programs add the libFuzzer runtime (build only them: --target fuzz_all)

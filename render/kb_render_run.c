@@ -207,8 +207,9 @@ static int worker_init(worker *w, kb_renderer *r, int view, const char *tmp_dir,
         const char *p = kb_cv_video_path(w->video), *slash = strrchr(p, '/');
         snprintf(w->video_name, sizeof w->video_name, "%s", slash ? slash + 1 : p);
     }
-    KB_CHECK(err, pthread_create(&w->thread, NULL, worker_main, w) == 0, KB_EFAIL,
-             "render: cannot start an encoder thread: %s", strerror(errno));
+    int started = pthread_create(&w->thread, NULL, worker_main, w);
+    KB_CHECK(err, started == 0, KB_EFAIL, "render: cannot start an encoder thread: %s",
+             strerror(started)); /* pthread_create returns the error; errno is not set */
     w->started = 1;
     return KB_OK;
 }

@@ -10,6 +10,7 @@ PACKAGES=(cmake g++ make pkg-config
   libosmesa6-dev libpng-dev libassimp-dev libopencv-dev fonts-dejavu-core
   libcairo2-dev libhdf5-dev libcyaml-dev libyaml-dev libcmocka-dev libopenmpi-dev openmpi-bin
   libzip-dev libxml2-dev libxlsxwriter-dev
+  clang-14 libclang-rt-14-dev
   ffmpeg poppler-utils hdf5-tools chromium
   procps)
 

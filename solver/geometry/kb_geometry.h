@@ -151,8 +151,12 @@ int kb_mesh_export(const kb_mesh *m, const char *path, kb_error *err);
 /* Mesh checks and measures. */
 double kb_mesh_volume(const kb_mesh *m);      /* mm^3, positive when outward oriented */
 double kb_mesh_area(const kb_mesh *m);        /* mm^2 */
-/* 1 when every edge is shared by exactly two triangles with opposite orientation. */
+/* 1 when every edge is shared by exactly two triangles with opposite orientation
+ * (0 also when out of memory: use kb_mesh_check_closed to tell them apart). */
 int kb_mesh_is_closed_oriented(const kb_mesh *m);
+/* The same check with its failure told apart: *closed = 1 or 0 as above;
+ * KB_EFAIL (out of memory for the edge list) is an error, not "open". */
+int kb_mesh_check_closed(const kb_mesh *m, int *closed, kb_error *err);
 void kb_mesh_free(kb_mesh *m);                /* releases arrays, zeroes; accepts NULL */
 
 #endif

@@ -228,12 +228,19 @@ static int cmp_u64(const void *a, const void *b)
 
 int kb_mesh_is_closed_oriented(const kb_mesh *m)
 {
+    int closed = 0;
+    return kb_mesh_check_closed(m, &closed, NULL) == KB_OK && closed;
+}
+
+int kb_mesh_check_closed(const kb_mesh *m, int *closed, kb_error *err)
+{
+    *closed = 0;
     if (!m || m->n_triangles == 0)
-        return 0;
+        return KB_OK;
     size_t ne = 3 * m->n_triangles;
     uint64_t *e = kb_malloc(ne * sizeof *e);
-    if (!e)
-        return 0;
+    KB_CHECK(err, e, KB_EFAIL, "out of memory checking a mesh of %zu triangles (%zu bytes)",
+             m->n_triangles, ne * sizeof *e);
     for (size_t t = 0; t < m->n_triangles; t++)
         for (int k = 0; k < 3; k++) {
             uint32_t a = (uint32_t)m->triangles[3 * t + k];
@@ -252,7 +259,8 @@ int kb_mesh_is_closed_oriented(const kb_mesh *m)
             ok = 0;
     }
     kb_free(e);
-    return ok;
+    *closed = ok;
+    return KB_OK;
 }
 
 void kb_mesh_free(kb_mesh *m)

@@ -113,17 +113,19 @@ static void mat_mul(const struct aiMatrix4x4 *a, const struct aiMatrix4x4 *b, st
 }
 
 static int acc_node(const struct aiScene *s, const struct aiNode *nd, const struct aiMatrix4x4 *parent,
-                    mesh_acc *acc)
+                    mesh_acc *acc, const char *path, kb_error *err)
 {
     struct aiMatrix4x4 M;
     mat_mul(parent, &nd->mTransformation, &M);
     const float *A = &M.a1;
     for (unsigned int k = 0; k < nd->mNumMeshes; k++) {
+        KB_CHECK(err, nd->mMeshes[k] < s->mNumMeshes, KB_EINPUT,
+                 "%s: node '%s' names mesh %u of %u", path, nd->mName.data, nd->mMeshes[k],
+                 s->mNumMeshes);
         const struct aiMesh *me = s->mMeshes[nd->mMeshes[k]];
         size_t base = acc->nv;
         double *v = kb_realloc(acc->v, (acc->nv + me->mNumVertices) * 3 * sizeof(double) + 1);
-        if (!v)
-            return KB_EFAIL;
+        KB_CHECK(err, v, KB_EFAIL, "%s: out of memory for %u vertices", path, me->mNumVertices);
         acc->v = v;
         for (unsigned int i = 0; i < me->mNumVertices; i++) {
             double p[3] = {me->mVertices[i].x, me->mVertices[i].y, me->mVertices[i].z};
@@ -131,20 +133,25 @@ static int acc_node(const struct aiScene *s, const struct aiNode *nd, const stru
                 acc->v[3 * (base + i) + r] = A[4 * r] * p[0] + A[4 * r + 1] * p[1] + A[4 * r + 2] * p[2] + A[4 * r + 3];
         }
         acc->nv += me->mNumVertices;
+        KB_CHECK(err, acc->nv <= INT32_MAX, KB_EINPUT, "%s: more than %d vertices", path, INT32_MAX);
         int32_t *t = kb_realloc(acc->t, (acc->nt + me->mNumFaces) * 3 * sizeof(int32_t) + 1);
-        if (!t)
-            return KB_EFAIL;
+        KB_CHECK(err, t, KB_EFAIL, "%s: out of memory for %u faces", path, me->mNumFaces);
         acc->t = t;
         for (unsigned int f = 0; f < me->mNumFaces; f++) {
             if (me->mFaces[f].mNumIndices != 3)
                 continue; /* points and lines are not part of a solid */
-            for (int q = 0; q < 3; q++)
-                acc->t[3 * acc->nt + q] = (int32_t)(base + me->mFaces[f].mIndices[q]);
+            for (int q = 0; q < 3; q++) {
+                unsigned int index = me->mFaces[f].mIndices[q];
+                KB_CHECK(err, index < me->mNumVertices, KB_EINPUT,
+                         "%s: face %u refers to vertex %u of %u", path, f, index,
+                         me->mNumVertices);
+                acc->t[3 * acc->nt + q] = (int32_t)(base + index);
+            }
             acc->nt++;
         }
     }
     for (unsigned int c = 0; c < nd->mNumChildren; c++)
-        KB_CALL(acc_node(s, nd->mChildren[c], &M, acc));
+        KB_CALL(acc_node(s, nd->mChildren[c], &M, acc, path, err));
     return KB_OK;
 }
 
@@ -237,7 +244,9 @@ static int check_mesh(const char *path, const char *units, kb_mesh *m, kb_error 
         KB_CHECK(err, isfinite(m->vertices[v]), KB_EINPUT,
                  "%s: vertex %zu has a non-finite coordinate (%g): expected finite numbers", path,
                  v / 3, m->vertices[v]);
-    KB_CHECK(err, kb_mesh_is_closed_oriented(m), KB_EINPUT,
+    int closed = 0;
+    KB_CALL(kb_mesh_check_closed(m, &closed, err));
+    KB_CHECK(err, closed, KB_EINPUT,
              "%s: the mesh is not closed and consistently oriented (every edge must be shared by "
              "exactly two triangles in opposite directions): repair it in the CAD tool", path);
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
@@ -267,19 +276,28 @@ int kb_mesh_import(const kb_mesh_component *comp, kb_mesh *out, kb_error *err)
     KB_CHECK(err, !strcmp(units, "mm") || !strcmp(units, "m"), KB_EINPUT,
              "%s: units '%s': expected \"mm\" or \"m\"", path, units);
     KB_CHECK(err, kb_path_exists(path), KB_EINPUT, "%s: cannot open the mesh file", path);
-    const struct aiScene *s = aiImportFile(path, aiProcess_JoinIdenticalVertices | aiProcess_Triangulate);
+    /* ValidateDataStructure runs first and refuses a damaged scene (face
+     * indices past the vertices, counts that do not match) that the later
+     * steps would otherwise trip over (assimp aborts in an assertion). */
+    const struct aiScene *s = aiImportFile(path, aiProcess_ValidateDataStructure |
+                                                     aiProcess_JoinIdenticalVertices |
+                                                     aiProcess_Triangulate);
     KB_CHECK(err, s && s->mRootNode, KB_EINPUT, "%s: assimp cannot read it: %s", path, aiGetErrorString());
     mesh_acc acc = {0};
     struct aiMatrix4x4 I;
     memset(&I, 0, sizeof I);
     I.a1 = I.b2 = I.c3 = I.d4 = 1;
-    int rc = acc_node(s, s->mRootNode, &I, &acc);
+    int rc = acc_node(s, s->mRootNode, &I, &acc, path, err);
     aiReleaseImport(s);
     out->vertices = acc.v;
     out->triangles = acc.t;
     out->n_vertices = acc.nv;
     out->n_triangles = acc.nt;
-    for (size_t v = 0; rc == KB_OK && v < 3 * out->n_vertices; v++)
+    if (rc != KB_OK) {
+        kb_mesh_free(out);
+        return rc; /* acc_node said why */
+    }
+    for (size_t v = 0; v < 3 * out->n_vertices; v++)
         if (!isfinite(out->vertices[v])) {
             rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
                               "%s: vertex %zu has a non-finite coordinate (%g): expected finite "
@@ -287,7 +305,7 @@ int kb_mesh_import(const kb_mesh_component *comp, kb_mesh *out, kb_error *err)
             kb_mesh_free(out);
             return rc;
         }
-    if (rc == KB_OK && out->n_vertices)
+    if (out->n_vertices)
         rc = weld(out);
     if (rc != KB_OK) {
         kb_mesh_free(out);
