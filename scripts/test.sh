@@ -15,7 +15,7 @@ jobs=$(nproc 2>/dev/null || echo 2)
 # The fast tests (seconds each in the normal build) that the sanitizer build
 # runs; the end-to-end CLI tests and the implant-building unit tests take
 # minutes under ASan and run in the normal build only.
-ASAN_TESTS='^(test_core|test_csv|test_study|test_loads|test_state|test_metrics|test_pool|test_sweep|test_sweep_mpi|test_cv|test_render|test_report|test_report_study|fuzz_.*_replay)$'
+ASAN_TESTS='^(test_core|test_csv|test_study|test_loads|test_state|test_metrics|test_pool|test_sweep|test_cv|test_render|test_report|test_report_study|fuzz_.*_replay)$'
 ASAN_TARGETS="test_core test_csv test_study test_loads test_state test_metrics test_pool test_sweep
   test_cv test_render test_report test_report_study kneebench fuzz_all"
 
@@ -36,8 +36,11 @@ if [ "${KB_TEST_SANITIZE:-1}" != 0 ]; then
   export ASAN_OPTIONS="detect_leaks=1"
   export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
   export LSAN_OPTIONS="suppressions=$PWD/tests/sanitize/lsan.supp:print_suppressions=0"
-  export OMPI_MCA_mca_base_component_disable_dlclose=1 # name Open MPI's frames (lsan.supp)
   (cd build-asan && ctest --output-on-failure -j "$jobs" -R "$ASAN_TESTS")
+  # The MPI sweep under ASan with leak detection off: Open MPI unloads its
+  # components at MPI_Finalize, so the leaks it keeps until exit have no
+  # frames to match a suppression against (memory errors are still fatal).
+  (cd build-asan && ASAN_OPTIONS="detect_leaks=0" ctest --output-on-failure -R '^test_sweep_mpi$')
 fi
 
 if [ "${KB_TEST_FUZZ:-1}" != 0 ]; then
