@@ -21,11 +21,10 @@ ASAN_TARGETS="test_core test_csv test_study test_loads test_state test_metrics t
 
 if [ "${KB_TEST_SANITIZE:-1}" != 0 ]; then
   echo "test: sanitizer build (build-asan/, ASan + UBSan)"
-  if [ ! -f build-asan/CMakeCache.txt ]; then
-    launcher=""
-    command -v ccache > /dev/null && launcher="-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache"
-    cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKB_SANITIZE=ON $launcher > /dev/null
-  fi
+  launcher=""
+  command -v ccache > /dev/null && launcher="-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache"
+  # configured every time (cheap), so that new targets are known before the list below
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKB_SANITIZE=ON $launcher > /dev/null
   targets=()
   for t in $ASAN_TARGETS; do
     if grep -q "^$t:" <(cmake --build build-asan --target help 2>/dev/null | sed -n 's/^\.\.\. \([^ ]*\).*/\1:/p'); then

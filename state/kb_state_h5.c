@@ -1,6 +1,7 @@
 /* kb_state_h5.c - small HDF5 helpers for the state writer and reader:
  * attributes, strings, fixed arrays, extendible one-row-per-step datasets,
  * and turning HDF5's error stack into a kb_error message. */
+#include <errno.h>
 #include <stdarg.h>
 #include <stdatomic.h>
 #include <string.h>
@@ -48,6 +49,7 @@ static herr_t first_error(unsigned n, const H5E_error2_t *e, void *data)
 int kb__h5_error(kb_error *err, int status, const char *src_file, int src_line,
                  const char *fmt, ...)
 {
+    int os_error = errno; /* what the failed write left: a full disk, a quota */
     char msg[KB_ERROR_MSG_MAX], h5[256] = "";
     va_list ap;
     va_start(ap, fmt);
@@ -56,6 +58,10 @@ int kb__h5_error(kb_error *err, int status, const char *src_file, int src_line,
     /* Walking upward starts at the most specific entry (the root cause). */
     H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, first_error, h5);
     H5Eclear2(H5E_DEFAULT);
+    if ((os_error == ENOSPC || os_error == EDQUOT || os_error == EFBIG) && !strstr(h5, "errno")) {
+        size_t n = strlen(h5);
+        snprintf(h5 + n, sizeof h5 - n, "%s%s", n ? ": " : "", strerror(os_error));
+    }
     if (h5[0])
         return kb_error_set(err, status, src_file, src_line, "%s (HDF5: %s)", msg, h5);
     return kb_error_set(err, status, src_file, src_line, "%s", msg);

@@ -51,7 +51,7 @@ ck "output directory under a file" "outputs:\n  dir: $work/l/kneebend.csv/out\n"
 check "config --check passes a good sweep and counts its members" "[ $rc -eq 0 ] && grep -q 'ok (28 sweep members)' $work/o"
 
 # --- two runs into one --out; a killed run's leftovers ----------------------
-printf 'name: reliability\nloads:\n  steps: 20\n' > "$work/s.yaml"
+printf 'name: reliability\nloads:\n  steps: 60\n' > "$work/s.yaml"
 out="$work/run"
 mkdir -p "$out/kneebend.tmp-$dead"; : > "$out/kneebend.tmp-$dead/state.h5"  # killed earlier
 "$kb" run "$work/s.yaml" --cycle kneebend --out "$out" --no-render > "$work/a.out" 2> "$work/a.err" & pa=$!
