@@ -40,3 +40,8 @@ kb_add_fuzz(fuzz_loads_akf LIBS kb_loads)
 kb_add_fuzz(fuzz_loads_xlsx LIBS kb_loads PkgConfig::FUZZ_LIBZIP)
 kb_add_fuzz(fuzz_mesh LIBS kb_geometry)
 kb_add_fuzz(fuzz_state LIBS kb_state)
+# assimp's own leaks (lsan.supp) are matched by library name: full stacks
+if(KB_BUILD_TESTS)
+  set_tests_properties(fuzz_mesh_replay PROPERTIES ENVIRONMENT
+    "ASAN_OPTIONS=detect_leaks=1:fast_unwind_on_malloc=0")
+endif()

@@ -33,7 +33,10 @@ for bin in build-fuzz/fuzz/fuzz_*; do
   corpus="build-fuzz/corpus/$name"; art="build-fuzz/artifacts/$name"
   mkdir -p "$corpus" "$art"
   log="build-fuzz/$name.log"
-  "$bin" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2048 -max_len=65536 \
+  opts="$ASAN_OPTIONS"
+  # assimp's own leaks are suppressed by library name, which needs full stacks
+  [ "$name" = fuzz_mesh ] && opts="$opts:fast_unwind_on_malloc=0"
+  ASAN_OPTIONS="$opts" "$bin" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2048 -max_len=65536 \
     -print_final_stats=1 -artifact_prefix="$art/" \
     "$corpus" "tests/fuzz/corpus/$name" "tests/fuzz/crashes/$name" > "$log" 2>&1
   rc=$?
