@@ -366,8 +366,10 @@ void kb_csv_put_text(kb_csv_writer *w, const char *text)
     if (!text || !*text)
         return;
     size_t n = strlen(text);
+    /* a leading UTF-8 byte order mark would be skipped at the start of a file */
     int quote = text[0] == '#' || is_blank(text[0]) || is_blank(text[n - 1]) ||
-                strchr(text, w->delimiter) || strpbrk(text, "\"\r\n") != NULL;
+                !strncmp(text, "\xef\xbb\xbf", 3) || strchr(text, w->delimiter) ||
+                strpbrk(text, "\"\r\n") != NULL;
     if (!quote) {
         fputs(text, w->f);
         return;

@@ -40,8 +40,8 @@
  *   kb_csv_put_text(&w, "member"); kb_csv_put_double(&w, 1.5);
  *   KB_CALL(kb_csv_end_row(&w, path, err));
  * A text field is quoted when it holds the delimiter, a quote, a line break,
- * a leading '#' or blanks at either end, so that kb_csv_next gives back
- * exactly the text that was put.
+ * a leading '#' or byte order mark, or blanks at either end, so that
+ * kb_csv_next gives back exactly the text that was put.
  */
 #ifndef KB_CSV_H
 #define KB_CSV_H
