@@ -6,12 +6,13 @@
  * out/default/verify.csv, out/default/report.html (+ assets/) and
  * out/default/report.pdf.
  *
- * The solves and the verification run as forked processes, two at a time
- * (kb_job_default_solve, job/kb_job.h; this is a 2-core machine and the
- * serial HDF5 library is not thread-safe); they share the implant built
- * once before the fork. The job directory is assembled in a temporary directory and replaces an
- * earlier out/default only when every cycle is solved; rendering and the
- * report then work in place, each atomically. */
+ * The job itself is kb_job_default_run (job/kb_job.h): the solves and the
+ * verification run as forked processes, two at a time (this is a 2-core
+ * machine and the serial HDF5 library is not thread-safe), sharing the
+ * implant built once before the fork; the job directory is assembled in a
+ * temporary directory and replaces an earlier out/default only when every
+ * cycle is solved; rendering and the report then work in place, each
+ * atomically. This file parses the options and prints what the job reports. */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 
@@ -74,6 +75,32 @@ static void print_task(const kb_job_task *t, void *ctx)
         printf("  %-10s failed: %s\n", kb_cycle_name(t->spec.kind), t->err.message);
 }
 
+static void print_solved(const kb_cycle_summary *sums, int n, void *ctx)
+{
+    (void)ctx;
+    printf("\n");
+    kb_run_print_summary(sums, n);
+}
+
+static void print_render_begin(void *ctx)
+{
+    (void)ctx;
+    printf("\nrendering (OSMesa, H.264)\n");
+}
+
+static void print_rendered(const kb_cycle_summary *c, const kb_render_summary *rs, void *ctx)
+{
+    (void)ctx;
+    printf("  %-10s %d videos, %d key frames, %.1f s (%.0f frames/s)\n", c->cycle, rs->n_videos,
+           rs->n_keyframes, rs->seconds, rs->frames_per_second);
+}
+
+static void print_report_begin(void *ctx)
+{
+    (void)ctx;
+    printf("\nwriting the report\n");
+}
+
 int kb_cmd_default(int argc, char **argv, kb_error *err)
 {
     static const struct option longopts[] = {
@@ -104,76 +131,20 @@ int kb_cmd_default(int argc, char **argv, kb_error *err)
     kb_study_defaults(&study);
     printf("kneebench default job: built-in study, cycles kneebend, sitdown, standup\n"
            "(loads: %s)\n\n", KB_SYNTHETIC_NOTICE);
-    if (!no_render)
-        KB_CALL(kb_render_check_environment(err));
-    KB_CALL(kb_mkdir_p("out", err));
-
-    /* 1-2: solve and verify into a temporary job directory */
-    kb_outdir od;
-    KB_CALL(kb_outdir_begin(&od, JOB_DIR, 1, err));
-    kb_cycle_summary sums[KB_MAX_CYCLES];
-    int n_sums = 0;
-    double t_build = 0.0;
-    kb_job_default_hooks hooks = {.implant_built = print_implant, .task_done = print_task};
-    int rc = kb_job_default_solve(&study, od.tmp_path, MAX_PARALLEL, &hooks, sums, &n_sums,
-                                  &t_build, err);
-    if (rc == KB_OK || rc == KB_ENOCONV) {
-        kb_error cerr = {0};
-        int c = kb_outdir_commit(&od, &cerr);
-        if (c != KB_OK) {
-            kb_outdir_abort(&od);
-            *err = cerr;
-            return c;
-        }
-    }
-    kb_outdir_abort(&od);
+    kb_job_default_hooks hooks = {.implant_built = print_implant,
+                                  .task_done = print_task,
+                                  .solved = print_solved,
+                                  .render_begin = print_render_begin,
+                                  .rendered = print_rendered,
+                                  .report_begin = print_report_begin};
+    kb_job_default_result r;
+    int rc = kb_job_default_run(&study, JOB_DIR, !no_render, MAX_PARALLEL, &hooks, &r, err);
     if (rc != KB_OK && rc != KB_ENOCONV)
         return rc;
-    int solve_rc = rc;
-    double t_solved = kb_now();
-    /* the summaries name the temporary directory: point them at the job */
-    for (int i = 0; i < n_sums; i++)
-        snprintf(sums[i].dir, sizeof sums[i].dir, JOB_DIR "/%s", sums[i].cycle);
-    printf("\n");
-    kb_run_print_summary(sums, n_sums);
-
-    /* 3: render */
-    double t_render = 0.0;
-    if (!no_render) {
-        printf("\nrendering (OSMesa, H.264)\n");
-        double tr = kb_now();
-        for (int i = 0; i < n_sums; i++) {
-            kb_render_desc rd = {.width = study.outputs.video_width,
-                                 .height = study.outputs.video_height,
-                                 .fps = study.outputs.video_fps,
-                                 .pressure_scale_MPa = study.outputs.pressure_scale_MPa};
-            kb_render_summary rs;
-            KB_CALL(kb_render_run(sums[i].dir, &rd, &rs, err));
-            printf("  %-10s %d videos, %d key frames, %.1f s (%.0f frames/s)\n", sums[i].cycle,
-                   rs.n_videos, rs.n_keyframes, rs.seconds, rs.frames_per_second);
-        }
-        t_render = kb_now() - tr;
-    }
-
-    /* 4: report */
-    double t_report0 = kb_now();
-    kb_report_timing timings[4] = {
-        {"implant build (meshes, distance field)", t_build},
-        {"solve + verify (2 processes)", t_solved - t0 - t_build},
-        {"render", t_render},
-    };
-    kb_report_desc desc = {.command_line = "kneebench", .timings = timings, .n_timings = 3};
-    kb_report_result res;
-    printf("\nwriting the report\n");
-    KB_CALL(kb_report_build(JOB_DIR, &desc, NULL, &res, err));
-    double t_report = kb_now() - t_report0;
-    printf("\n  %s\n  %s (%d pages)\n", res.html_path, res.pdf_path, res.pdf_pages);
+    printf("\n  %s\n  %s (%d pages)\n", r.report.html_path, r.report.pdf_path, r.report.pdf_pages);
     printf("\ntime: implant %.1f s, solve + verify %.1f s, render %.1f s, report %.1f s; total %.1f s\n",
-           t_build, t_solved - t0 - t_build, t_render, t_report, kb_now() - t0);
+           r.t_build_s, r.t_solve_s, r.t_render_s, r.t_report_s, kb_now() - t0);
     printf("\nThe loads were a " KB_SYNTHETIC_NOTICE ": this is a plausibility report, "
            "not a validation.\n");
-    if (solve_rc == KB_ENOCONV)
-        return kb_error_set(err, KB_ENOCONV, __FILE__, __LINE__,
-                            "a cycle did not converge at every step (see the table and the report)");
-    return KB_OK;
+    return rc;
 }

@@ -11,8 +11,8 @@ target_link_libraries(kb_sweep PUBLIC kb_core kb_study kb_geometry PRIVATE PkgCo
 
 add_library(kb_job STATIC kb_pool.c kb_job_sweep.c kb_job_default.c)
 target_include_directories(kb_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kb_job PUBLIC kb_core kb_study kb_sweep kb_model kb_verify kb_report
-                      PRIVATE kb_geometry kb_state kb_render ${KB_LIBM})
+target_link_libraries(kb_job PUBLIC kb_core kb_study kb_sweep kb_model kb_verify kb_report kb_render
+                      PRIVATE kb_geometry kb_state ${KB_LIBM})
 
 # MPI is optional: when found, the sweep engine (kb_job_sweep.c) is built
 # with KB_HAVE_MPI and linked to MPI (mpirun -n R kneebench sweep ...).

@@ -18,6 +18,7 @@
 #include <stdint.h>
 
 #include "kb_error.h"
+#include "kb_render.h"
 #include "kb_report.h"
 #include "kb_run.h"
 #include "kb_study.h"
@@ -138,6 +139,11 @@ typedef struct kb_job_task {
 typedef struct kb_job_default_hooks {
     void (*implant_built)(const kb_study *study, double seconds, void *ctx);
     void (*task_done)(const kb_job_task *task, void *ctx);
+    /* kb_job_default_run only: */
+    void (*solved)(const kb_cycle_summary *sums, int n, void *ctx); /* the job directory is in place */
+    void (*render_begin)(void *ctx);
+    void (*rendered)(const kb_cycle_summary *cycle, const kb_render_summary *r, void *ctx);
+    void (*report_begin)(void *ctx);
     void *ctx;
 } kb_job_default_hooks;
 
@@ -154,5 +160,28 @@ typedef struct kb_job_default_hooks {
 int kb_job_default_solve(const kb_study *study, const char *dir, int jobs,
                          const kb_job_default_hooks *hooks, kb_cycle_summary *sums, int *n_sums,
                          double *t_build, kb_error *err);
+
+/* What kb_job_default_run did. */
+typedef struct kb_job_default_result {
+    kb_cycle_summary sums[KB_MAX_CYCLES]; /* dir names the job directory's cycle */
+    int n_sums;
+    double t_build_s, t_solve_s, t_render_s, t_report_s; /* wall time of each stage */
+    kb_report_result report;              /* paths and page count of the report */
+} kb_job_default_result;
+
+/* The whole default job into dir (`kneebench` writes out/default):
+ *   1-2. kb_job_default_solve into a temporary directory that replaces an
+ *        earlier dir only when every cycle was solved (KB_OK or KB_ENOCONV;
+ *        any other failure leaves the earlier dir untouched);
+ *   3.   with render, every cycle rendered (kb_render_run with the study's
+ *        video settings; the OSMesa environment is checked before step 1);
+ *   4.   the report of dir (kb_report_build, its timings those of 1-3).
+ * res is zeroed first and filled as far as the job got. Returns KB_OK;
+ * KB_ENOCONV "a cycle did not converge at every step (see the table and the
+ * report)" when a cycle did not converge (after rendering and the report,
+ * which say so); or the first failure's status and message. */
+int kb_job_default_run(const kb_study *study, const char *dir, int render, int jobs,
+                       const kb_job_default_hooks *hooks, kb_job_default_result *res,
+                       kb_error *err);
 
 #endif

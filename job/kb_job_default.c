@@ -1,5 +1,6 @@
-/* kb_job_default.c - the default job's solves and quick verification in
- * the fork pool (kb_job.h, kb_job_default_solve). */
+/* kb_job_default.c - the default job (kb_job.h): its solves and quick
+ * verification in the fork pool (kb_job_default_solve), and the whole job
+ * around them (kb_job_default_run: atomic job directory, render, report). */
 #define _POSIX_C_SOURCE 200809L
 #include "kb_job.h"
 
@@ -9,6 +10,7 @@
 #include "kb_geometry.h"
 #include "kb_log.h"
 #include "kb_pool.h"
+#include "kb_render.h"
 #include "kb_util.h"
 #include "kb_verify.h"
 
@@ -146,5 +148,87 @@ int kb_job_default_solve(const kb_study *study, const char *dir, int jobs,
             *err = tasks[i].err;
             return KB_ENOCONV;
         }
+    return KB_OK;
+}
+
+int kb_job_default_run(const kb_study *study, const char *dir, int render, int jobs,
+                       const kb_job_default_hooks *hooks, kb_job_default_result *res,
+                       kb_error *err)
+{
+    static const kb_job_default_hooks none = {0};
+    if (!hooks)
+        hooks = &none;
+    memset(res, 0, sizeof *res);
+    if (render)
+        KB_CALL(kb_render_check_environment(err));
+    char parent[KB_PATH_MAX];
+    snprintf(parent, sizeof parent, "%s", dir);
+    char *slash = strrchr(parent, '/');
+    if (slash && slash != parent) {
+        *slash = '\0';
+        KB_CALL(kb_mkdir_p(parent, err));
+    }
+    /* 1-2: solve and verify into a temporary job directory */
+    double t0 = kb_now();
+    kb_outdir od;
+    KB_CALL(kb_outdir_begin(&od, dir, 1, err));
+    int rc = kb_job_default_solve(study, od.tmp_path, jobs, hooks, res->sums, &res->n_sums,
+                                  &res->t_build_s, err);
+    if (rc == KB_OK || rc == KB_ENOCONV) {
+        kb_error cerr = {0};
+        int c = kb_outdir_commit(&od, &cerr);
+        if (c != KB_OK) {
+            kb_outdir_abort(&od);
+            *err = cerr;
+            return c;
+        }
+    }
+    kb_outdir_abort(&od);
+    if (rc != KB_OK && rc != KB_ENOCONV)
+        return rc;
+    int solve_rc = rc;
+    res->t_solve_s = kb_now() - t0 - res->t_build_s;
+    /* the summaries name the temporary directory: point them at the job */
+    for (int i = 0; i < res->n_sums; i++)
+        snprintf(res->sums[i].dir, sizeof res->sums[i].dir, "%.*s/%s", KB_PATH_MAX - KB_NAME_MAX - 2,
+                 dir, res->sums[i].cycle);
+    if (hooks->solved)
+        hooks->solved(res->sums, res->n_sums, hooks->ctx);
+
+    /* 3: render */
+    if (render) {
+        if (hooks->render_begin)
+            hooks->render_begin(hooks->ctx);
+        double tr = kb_now();
+        for (int i = 0; i < res->n_sums; i++) {
+            kb_render_desc rd = {.width = study->outputs.video_width,
+                                 .height = study->outputs.video_height,
+                                 .fps = study->outputs.video_fps,
+                                 .pressure_scale_MPa = study->outputs.pressure_scale_MPa};
+            kb_render_summary rs;
+            KB_CALL(kb_render_run(res->sums[i].dir, &rd, &rs, err));
+            if (hooks->rendered)
+                hooks->rendered(&res->sums[i], &rs, hooks->ctx);
+        }
+        res->t_render_s = kb_now() - tr;
+    }
+
+    /* 4: report */
+    double t_report0 = kb_now();
+    char solve_title[64];
+    snprintf(solve_title, sizeof solve_title, "solve + verify (%d processes)", jobs);
+    kb_report_timing timings[3] = {
+        {"implant build (meshes, distance field)", res->t_build_s},
+        {solve_title, res->t_solve_s},
+        {"render", res->t_render_s},
+    };
+    kb_report_desc desc = {.command_line = "kneebench", .timings = timings, .n_timings = 3};
+    if (hooks->report_begin)
+        hooks->report_begin(hooks->ctx);
+    KB_CALL(kb_report_build(dir, &desc, NULL, &res->report, err));
+    res->t_report_s = kb_now() - t_report0;
+    if (solve_rc == KB_ENOCONV)
+        return kb_error_set(err, KB_ENOCONV, __FILE__, __LINE__,
+                            "a cycle did not converge at every step (see the table and the report)");
     return KB_OK;
 }
