@@ -4,8 +4,9 @@
  *                         of a sweep (job/kb_sweep.h) solved in a fork pool,
  *                         member files, resume, summary.csv, MPI ranks, and
  *                         the study report.
- *   kb_job_default_solve  the default job's solves and quick verification
- *                         (`kneebench` with no command) in a fork pool.
+ *   kb_job_default_run    the default job (`kneebench` with no command): its
+ *                         solves and quick verification in a fork pool
+ *                         (kb_job_default_solve), render, report.
  *
  * Both run their tasks through one fork pool (job/kb_pool.h): workers are
  * forked processes sharing the implant the parent built before the fork,
