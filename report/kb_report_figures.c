@@ -12,8 +12,8 @@
 
 enum {
     Q_PCT, Q_FLEX, Q_STEP, Q_MX, Q_MY, Q_MZ, Q_RX, Q_RY, Q_RZ, Q_TF_MED, Q_TF_LAT, Q_PF,
-    Q_AP_MED, Q_AP_LAT, Q_AP_AXIS, Q_FEM_ROT, Q_P_FLEX, Q_P_SPIN, Q_P_TILT, Q_P_SHIFT, Q_PT, Q_QUAD, Q_MCL,
-    Q_LCL, Q_A_MED, Q_A_LAT, Q_A_PF, Q_P_MED, Q_P_LAT, Q_P_PF, Q_ITER, Q_RES, Q_COUNT
+    Q_AP_MED, Q_AP_LAT, Q_AP_AXIS, Q_FEM_ROT, Q_P_FLEX, Q_P_SPIN, Q_P_TILT, Q_P_SHIFT,
+    Q_D_FLEX, Q_D_SPIN, Q_D_TILT, Q_D_SHIFT, Q_PT, Q_QUAD, Q_MCL, Q_LCL, Q_A_MED, Q_A_LAT, Q_A_PF, Q_P_MED, Q_P_LAT, Q_P_PF, Q_ITER, Q_RES, Q_COUNT
 };
 
 static double vnorm(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
@@ -28,7 +28,9 @@ static void extract(const kb__run *run, double *col[Q_COUNT])
             s->Mref[1], s->Mref[2], vnorm(s->F_tf_medial), vnorm(s->F_tf_lateral), vnorm(s->F_pf),
             s->rollback_lowest_medial_mm, s->rollback_lowest_lateral_mm, s->ap_flexion_axis_mm,
             s->femoral_rotation_deg, s->patella_flexion_deg,
-            s->patella_spin_deg, s->patella_tilt_deg, s->patella_shift_mm, s->F_patellar_tendon,
+            s->patella_spin_deg, s->patella_tilt_deg, s->patella_shift_mm,
+            s->patella_flexion_change_deg, s->patella_spin_change_deg, s->patella_tilt_change_deg,
+            s->patella_shift_change_mm, s->F_patellar_tendon,
             s->F_quadriceps, s->F_mcl, s->F_lcl, s->area_mm2[0], s->area_mm2[1], s->area_mm2[2],
             s->p_max_MPa[0], s->p_max_MPa[1], s->p_max_MPa[2], s->iterations, s->residual};
         for (int q = 0; q < Q_COUNT; q++)
@@ -180,12 +182,15 @@ static int run_figures(fig_ctx *c, kb_error *err)
             pp[k].xlabel = "flexion (deg)";
             pp[k].ylabel = k == 3 ? "shift (mm)" : "angle (deg)";
             pp[k].zero_y = 1;
-            pp[k].series[0] = line(col[Q_FLEX], col[Q_P_FLEX + k], n, k, 0, NULL);
-            pp[k].n_series = 1;
+            pp[k].series[0] = line(col[Q_FLEX], col[Q_P_FLEX + k], n, k, 0, "from the neutral pose");
+            pp[k].series[1] = line(col[Q_FLEX], col[Q_D_FLEX + k], n, k, 1,
+                                   "change from the loaded extension pose");
+            pp[k].n_series = 2;
         }
         snprintf(cap, sizeof cap,
                  "Patellar kinematics relative to the femoral component (flexion-spin-tilt cardan "
-                 "sequence, shift along the flexion axis), %s.",
+                 "sequence, shift along the flexion axis) from the neutral pose (solid) and as the "
+                 "change from the loaded extension pose (dashed), %s.",
                  run->cycle);
         KB_CALL_GOTO(rc, done, emit(c, "patella.png", cap, pp, 4, 2, 1000, 640, err));
     }
