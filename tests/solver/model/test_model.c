@@ -516,6 +516,42 @@ static void test_sit_down_clamp(void **state)
     KB_ASSERT_RANGE(cs.max_equilibrium_N, 0.0, 0.5);
 }
 
+/* Stand up starts flexed (95 deg): the patellar changes are measured from
+ * the loaded extension pose that the ramp from full extension solves
+ * first, not from the flexed first step. So at step 0 the flexion change is
+ * large, and at the end of the cycle, back at extension under about the
+ * same load, every change is small (friction leaves a little hysteresis). */
+static void test_stand_up_extension_reference(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb_load_cycle cycle = {0};
+    assert_int_equal(kb_load_cycle_synth(KB_CYCLE_STANDUP, 601, &cycle, &err), KB_OK);
+    kb_model *m = NULL;
+    KB_ASSERT_OK(kb_model_create(&g_study, g_implant, 1, &m, &err), &err);
+    KB_ASSERT_OK(kb_model_set_cycle(m, &cycle, &err), &err);
+    kb_step_state first = {0}, last = {0};
+    for (int i = 0; i < (int)cycle.n; i++) {
+        kb_step_stats st;
+        KB_ASSERT_OK(kb_model_solve_step(m, i, &st, &err), &err);
+        assert_int_equal(st.reason, KB_STEP_CONVERGED);
+        kb_model_step_state(m, i, &st, i == 0 ? &first : &last);
+    }
+    print_message("stand up: flexion change %.2f deg at %.1f deg; at %.1f deg changes %.3f / "
+                  "%.3f / %.3f deg, %.3f mm\n", first.patella_flexion_change_deg,
+                  first.flexion_deg, last.flexion_deg, last.patella_flexion_change_deg,
+                  last.patella_spin_change_deg, last.patella_tilt_change_deg,
+                  last.patella_shift_change_mm);
+    assert_true(first.flexion_deg > 90.0 && first.patella_flexion_change_deg < -50.0);
+    KB_ASSERT_NEAR(last.flexion_deg, 0.0, 0.5);
+    KB_ASSERT_NEAR(last.patella_flexion_change_deg, 0.0, 0.5);
+    KB_ASSERT_NEAR(last.patella_spin_change_deg, 0.0, 0.5);
+    KB_ASSERT_NEAR(last.patella_tilt_change_deg, 0.0, 1.0);
+    KB_ASSERT_NEAR(last.patella_shift_change_mm, 0.0, 0.25);
+    kb_model_destroy(&m);
+    kb_load_cycle_free(&cycle);
+}
+
 /* The no-patella model on walking: every step converges, F_tf = FB. */
 static void test_walking_no_patella_cycle(void **state)
 {
@@ -539,6 +575,7 @@ int main(void)
         cmocka_unit_test(test_friction_force),
         cmocka_unit_test(test_knee_bend_cycle),
         cmocka_unit_test(test_sit_down_clamp),
+        cmocka_unit_test(test_stand_up_extension_reference),
         cmocka_unit_test(test_walking_no_patella_cycle),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
