@@ -416,7 +416,7 @@ void kb_study_trends(const kb_study_table *t, kb_study_trend trends[KB_STUDY_N_T
             tr->verdict = clear ? KB_TREND_NOT_REPRODUCED : KB_TREND_REPRODUCED;
             snprintf(tr->sentence, sizeof tr->sentence,
                      "%s: the paper reports no clear trend of patellar tilt; in this model the mean "
-                     "|tilt| %s.", clear ? "Not reproduced" : "Reproduced", detail);
+                     "|tilt change| %s.", clear ? "Not reproduced" : "Reproduced", detail);
         }
     }
 
@@ -451,8 +451,9 @@ void kb_study_trends(const kb_study_table *t, kb_study_trend trends[KB_STUDY_N_T
             tr->verdict = both ? KB_TREND_REPRODUCED : KB_TREND_NOT_REPRODUCED;
             snprintf(tr->sentence, sizeof tr->sentence,
                      "%s: the paper reports that tilt and shift are smallest for a central patella; "
-                     "in this model the mean |tilt| is smallest at a height of %g mm (%.3g deg) and "
-                     "the mean |shift| at %g mm (%.3g mm), the most central height swept being %g mm.",
+                     "in this model the mean |tilt change| is smallest at a height of %g mm "
+                     "(%.3g deg) and the mean |shift change| at %g mm (%.3g mm), the most central "
+                     "height swept being %g mm.",
                      both ? "Reproduced" : "Not reproduced", xs[0][at_min[0]], ys[0][at_min[0]],
                      xs[1][at_min[1]], ys[1][at_min[1]], xs[0][central[0]]);
         }
