@@ -272,14 +272,14 @@ static double legend(kb__plotter *pl, cairo_t *cr, const kb__panel *p, double x,
 
 /* A series as one path per unbroken run of usable points (NaN breaks the
  * line), or dots (style 2); a lone point is a dot. */
-static int draw_series(cairo_t *cr, const kb__panel *p, const axes *a, const kb__series *se)
+static void draw_series(cairo_t *cr, const kb__panel *p, const axes *a, const kb__series *se)
 {
     kb__rgb c = kb__palette(se->colour);
     if (se->style == 2) {
         for (int i = 0; i < se->n; i++)
             if (usable(p, se->x[i], se->y[i]))
                 dot(cr, map_x(a, se->x[i]), map_y(a, se->y[i]), 2.0, c);
-        return 0;
+        return;
     }
     int i = 0;
     while (i < se->n) {
@@ -308,7 +308,6 @@ static int draw_series(cairo_t *cr, const kb__panel *p, const axes *a, const kb_
             cairo_set_dash(cr, NULL, 0, 0.0);
         }
     }
-    return 0;
 }
 
 /* The bars of a grouped bar chart and the group labels under the axis. */

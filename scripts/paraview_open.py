@@ -142,6 +142,10 @@ def main(argv):
     for b in ("femur", "insert_contact", "insert"):
         check(b in declared, "block %s declared" % b)
 
+    # The render view first, while few files are open: the readers hold many (the legacy reader
+    # opens state.h5 once per data item it reads) and with the X connection opened after them,
+    # (at a file descriptor above 1023, it seems) pvbatch aborted with "bad X server connection".
+    view = CreateView("RenderView")
     legacy = XDMFReader(FileNames=[xdmf2])
     t3 = Xdmf3ReaderT(FileName=[xdmf3])
     s3 = Xdmf3ReaderS(FileName=[xdmf3])
@@ -220,8 +224,9 @@ def main(argv):
 
     # the picture: the insert (both of its blocks) coloured by pressure at the peak snapshot
     t = steps[k_peak]
+    for _, r in readers[1:]:
+        Delete(r)
     insert = ExtractBlock(Input=legacy, Selectors=["/Root/insert_contact", "/Root/insert"])
-    view = CreateView("RenderView")
     view.ViewSize = [1000, 700]
     view.OrientationAxesVisibility = 0
     view.Background = [1, 1, 1]
@@ -252,8 +257,7 @@ def main(argv):
     Delete(shown)
     Delete(insert)
     Delete(view)
-    for _, r in readers:
-        Delete(r)
+    Delete(legacy)
     if failures:
         print("paraview_open.py: %d check(s) failed" % len(failures))
         return 1

@@ -4,14 +4,14 @@
 # the legacy XDMF reader and both Xdmf3 readers, the time steps against
 # timeseries.csv, the insert pressure against timeseries.csv and state.h5, the
 # deformable insert's hexahedral volume, and the picture of the insert.
-# Skipped (exit 77, CTest SKIP_RETURN_CODE) when ParaView's pvbatch or xvfb-run
-# is not installed: ParaView is not part of scripts/setup.sh (too big for CI).
+# Skipped (exit 77, CTest SKIP_RETURN_CODE) when ParaView's pvbatch or Xvfb is
+# not installed: ParaView is not part of scripts/setup.sh (too big for CI).
 # Both runs are 40-step knee bends (the deformable one on a coarse FE mesh):
 # about 2-4 minutes on a loaded 2-core machine.
 # Usage: test_paraview.sh KNEEBENCH SOURCE_DIR
 set -u
 kb="$1"; src="$2"
-for tool in pvbatch xvfb-run; do
+for tool in pvbatch Xvfb; do
     if ! command -v "$tool" > /dev/null 2>&1; then
         echo "SKIP: $tool is not installed (apt-get install paraview xvfb); the ParaView check did not run"
         exit 77
@@ -19,7 +19,28 @@ for tool in pvbatch xvfb-run; do
 done
 # the work files (and the X authority file) in the build tree, not /tmp: stale-temporary cleanups
 # elsewhere on a shared machine have removed xvfb-run's /tmp files mid-run
-work=$(mktemp -d "$PWD/paraview-test.XXXXXX"); trap 'rm -rf "$work"' EXIT
+work=$(mktemp -d "$PWD/paraview-test.XXXXXX")
+xpid=""
+trap '[ -n "$xpid" ] && kill "$xpid" 2> /dev/null; rm -rf "$work"' EXIT
+# Debian's ParaView is built for X only: pvbatch needs a display, --force-offscreen aborts. The test
+# runs its own Xvfb (no authority file: xvfb-run keeps one in /tmp, and on this shared machine
+# pvbatch has lost its xvfb-run display mid-run) on a free display number, stopped by its pid.
+start_display() {
+    local n
+    for n in $(seq $((100 + RANDOM % 800)) 999); do
+        [ -e "/tmp/.X$n-lock" ] && continue
+        Xvfb ":$n" -screen 0 1280x1024x24 -nolisten tcp > "$work/xvfb.log" 2>&1 &
+        xpid=$!
+        sleep 2
+        if kill -0 "$xpid" 2> /dev/null; then
+            export DISPLAY=":$n"
+            return 0
+        fi
+        xpid=""
+    done
+    return 1
+}
+start_display || { echo "FAIL: no Xvfb display could be started"; cat "$work/xvfb.log"; exit 1; }
 fail=0
 run_case() { # name, expect-volume flag, study lines...
     local name="$1" flag="$2"; shift 2
@@ -28,16 +49,16 @@ run_case() { # name, expect-volume flag, study lines...
     if ! "$kb" run "$work/$name.yaml" --out "$work/$name" --no-render -q > "$work/$name.log" 2>&1; then
         echo "FAIL: $name: kneebench run failed:"; tail -20 "$work/$name.log"; fail=1; return
     fi
-    # Debian's ParaView is built for X only: pvbatch needs a display (xvfb-run), --force-offscreen aborts
-    # a random first display number: other users of the machine may run Xvfb too; a lost X
-    # connection (the display, not a check) is retried once
+    # a lost X connection (the display, not a check) is retried once on a new display
     local try rc
     for try in 1 2; do
-        xvfb-run -a -n $((100 + RANDOM % 800)) -f "$work/Xauthority" pvbatch "$src/scripts/paraview_open.py" \
-            "$work/$name/kneebend" $flag > "$work/$name.pv" 2>&1
+        pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag > "$work/$name.pv" 2>&1
         rc=$?
         grep -q "bad X server connection" "$work/$name.pv" || break
-        echo "note: $name: pvbatch lost its X display (try $try)"
+        echo "note: $name: pvbatch lost its X display $DISPLAY (try $try)"
+        kill "$xpid" 2> /dev/null
+        xpid=""
+        start_display || break
     done
     if [ $rc -eq 0 ]; then
         grep -E '^(ok|skipped):' "$work/$name.pv"
