@@ -39,6 +39,9 @@ fi
 
 logs=$(mktemp -d); trap 'rm -rf "$logs"' EXIT
 uptime > "$logs/load_start"
+# the source revision at the start (the build is assumed to be of it; "+changes" when the tree differs)
+rev=$(git -C "$src" rev-parse --short HEAD 2>/dev/null || echo unknown)
+[ -n "$(git -C "$src" status --porcelain --untracked-files=no 2>/dev/null)" ] && rev="$rev+changes"
 date -u '+%Y-%m-%d %H:%M UTC' > "$logs/date"
 
 # One bench run: name, index, command...; keeps its output and the 1-minute
@@ -66,7 +69,7 @@ for i in $(seq "$runs"); do bench sweep "$i" "$src/bench/bench_sweep.sh" "$kb"; 
 [ "$fe" = 1 ] && bench fe 1 "$build/bench/bench_fe" --knee
 uptime > "$logs/load_end"
 
-python3 - "$logs" "$out" "$runs" "$(git -C "$src" rev-parse --short HEAD 2>/dev/null || echo unknown)" <<'PY'
+python3 - "$logs" "$out" "$runs" "$rev" <<'PY'
 import glob, os, re, statistics, sys
 
 logs, out, runs, rev = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4]
