@@ -13,7 +13,7 @@
 
 enum {
     Q_PCT, Q_FLEX, Q_STEP, Q_MX, Q_MY, Q_MZ, Q_RX, Q_RY, Q_RZ, Q_TF_MED, Q_TF_LAT, Q_PF,
-    Q_AP_MED, Q_AP_LAT, Q_FEM_ROT, Q_P_FLEX, Q_P_SPIN, Q_P_TILT, Q_P_SHIFT, Q_PT, Q_QUAD, Q_MCL,
+    Q_AP_MED, Q_AP_LAT, Q_AP_AXIS, Q_FEM_ROT, Q_P_FLEX, Q_P_SPIN, Q_P_TILT, Q_P_SHIFT, Q_PT, Q_QUAD, Q_MCL,
     Q_LCL, Q_A_MED, Q_A_LAT, Q_A_PF, Q_P_MED, Q_P_LAT, Q_P_PF, Q_ITER, Q_RES, Q_COUNT
 };
 
@@ -27,7 +27,8 @@ static void extract(const kb__run *run, double *col[Q_COUNT])
         double v[Q_COUNT] = {
             s->cycle_pct, s->flexion_deg, s->step, s->M[0], s->M[1], s->M[2], s->Mref[0],
             s->Mref[1], s->Mref[2], vnorm(s->F_tf_medial), vnorm(s->F_tf_lateral), vnorm(s->F_pf),
-            s->ap_medial_mm, s->ap_lateral_mm, s->femoral_rotation_deg, s->patella_flexion_deg,
+            s->rollback_lowest_medial_mm, s->rollback_lowest_lateral_mm, s->ap_flexion_axis_mm,
+            s->femoral_rotation_deg, s->patella_flexion_deg,
             s->patella_spin_deg, s->patella_tilt_deg, s->patella_shift_mm, s->F_patellar_tendon,
             s->F_quadriceps, s->F_mcl, s->F_lcl, s->area_mm2[0], s->area_mm2[1], s->area_mm2[2],
             s->p_max_MPa[0], s->p_max_MPa[1], s->p_max_MPa[2], s->iterations, s->residual};
@@ -113,14 +114,16 @@ static int moments_figure(fig_ctx *c, kb_error *err)
     const kb__run *run = c->run;
     const kb__metrics *m = &run->m;
     const char *ref_label = run->synthetic ? "reference (synthetic load file)" : "reference (load file)";
-    char notes[3][160], cap[256];
+    char notes[3][224], cap[256];
     kb__panel mp[3];
     for (int k = 0; k < 3; k++) {
         char a[32], b[32], r[32];
-        kb__fmt(a, sizeof a, m->rmse[k], 2, "Nm");
-        kb__fmt(b, sizeof b, m->nrmse[k], 0, "%");
-        kb__fmt(r, sizeof r, m->r[k], 2, NULL);
-        snprintf(notes[k], sizeof notes[k], "RMSE %s, nRMSE %s, r %s", a, b, r);
+        kb__fmt(a, sizeof a, m->k.value[KB_METRIC_MOMENT_RMSE_X_NM + k], 2, "Nm");
+        kb__fmt(b, sizeof b, m->k.value[KB_METRIC_MOMENT_NRMSE_X_PCT + k], 0, "%");
+        kb__fmt(r, sizeof r, m->k.value[KB_METRIC_MOMENT_R_X + k], 2, NULL);
+        snprintf(notes[k], sizeof notes[k], "RMSE %s, nRMSE %s, r %s against %s", a, b, r,
+                 run->synthetic ? "SYNTHETIC invented moments (not a validation)"
+                                : "the measured moments");
         cycle_panel(&mp[k], moment_titles[k], "moment (Nm)");
         mp[k].note = notes[k];
         mp[k].series[0] = line(c->col[Q_PCT], c->col[Q_MX + k], run->rows, 0, 0, "simulated");
@@ -168,15 +171,17 @@ static int kinematics_figure(fig_ctx *c, kb_error *err)
     char cap[256];
     kb__panel kp[2];
     flexion_panel(&kp[0], "Femoral AP translation (+ posterior)", "translation (mm)");
-    kp[0].series[0] = line(c->col[Q_FLEX], c->col[Q_AP_MED], n, 0, 0, "medial condyle");
-    kp[0].series[1] = line(c->col[Q_FLEX], c->col[Q_AP_LAT], n, 1, 0, "lateral condyle");
-    kp[0].n_series = 2;
+    kp[0].series[0] = line(c->col[Q_FLEX], c->col[Q_AP_AXIS], n, 2, 0, "flexion axis");
+    kp[0].series[1] = line(c->col[Q_FLEX], c->col[Q_AP_MED], n, 0, 1, "medial lowest point");
+    kp[0].series[2] = line(c->col[Q_FLEX], c->col[Q_AP_LAT], n, 1, 1, "lateral lowest point");
+    kp[0].n_series = 3;
     flexion_panel(&kp[1], "Femoral rotation (internal +)", "rotation (deg)");
     kp[1].series[0] = line(c->col[Q_FLEX], c->col[Q_FEM_ROT], n, 2, 0, "femoral rotation");
     kp[1].n_series = 1;
     snprintf(cap, sizeof cap,
-             "Femoral AP translation of the lowest medial and lateral condyle points and femoral "
-             "rotation about the tibial axis (cf. Fig. 7), %s.",
+             "Femoral AP translation of the flexion axis (the seed paper's AP translation) and "
+             "rollback of the lowest medial and lateral condyle points, and femoral rotation "
+             "about the tibial axis (cf. Fig. 7), %s.",
              c->run->cycle);
     return emit(c, "kinematics.svg", cap, kp, 2, 2, 1000, 400, err);
 }
@@ -318,7 +323,7 @@ static int compare_figure(fig_ctx *c, kb_error *err)
             yr[(size_t)k * (nr + 1) + i] = s->reason > 0 ? s->M[k] : NAN;
     }
     kb__panel mp[3];
-    char notes[3][160], cap[256];
+    char notes[3][224], cap[256];
     for (int k = 0; k < 3; k++) {
         char a[32], b[32];
         kb__fmt(a, sizeof a, cmp->rms_pct[k], 2, "%");
