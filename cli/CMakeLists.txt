@@ -24,5 +24,6 @@ target_link_libraries(kneebench PRIVATE
   kb_report
   kb_sweep
   kb_job
+  kb_preflight
 )
 set_target_properties(kneebench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
