@@ -65,7 +65,13 @@ check "--member out of range is a usage error" "[ $rc -eq 2 ] && grep -q 'member
 printf 'sweep:\n  grid:\n    materials.frction: [1]\n' > "$work/bad.yaml"
 "$kb" sweep "$work/bad.yaml" --out "$work/x" > /dev/null 2> "$work/e"; rc=$?
 check "bad key path exits 2 with file:line" "[ $rc -eq 2 ] && grep -q 'bad.yaml:3' $work/e && grep -q 'materials.frction' $work/e"
-"$kb" config --check "$work/s.yaml" > /dev/null 2>&1; check "config --check accepts a sweep file" "[ $? -eq 0 ]"
+# config --check checks the members too (job/kb_preflight.h): s.yaml's third
+# patella height is out of range; without it the file is accepted
+"$kb" config --check "$work/s.yaml" > /dev/null 2> "$work/e"; rc=$?
+check "config --check names the invalid sweep member with file:line (rc $rc)" \
+  "[ $rc -eq 2 ] && grep -q 's.yaml:12' $work/e && grep -q 'value 30' $work/e"
+sed '/^      - 30$/d' "$work/s.yaml" > "$work/ok.yaml"
+"$kb" config --check "$work/ok.yaml" > /dev/null 2>&1; check "config --check accepts a valid sweep file" "[ $? -eq 0 ]"
 
 # 1. the sweep: four members solve, two have an invalid value
 "$kb" sweep "$work/s.yaml" --jobs 2 --out "$work/out" > "$work/o" 2> "$work/e"; rc=$?
