@@ -47,28 +47,34 @@
 /* Hertz: quarter block [0, L]^2 x [-L, 0]; refinement level k scales every
  * element size by 1/k (fine zone [0, 1.3] mm at 0.65/k, growth 2.56^(1/k),
  * largest 80/k mm); sphere pressed 0.05 mm (a = 1 mm). */
-static int hertz(void)
+static int hertz(double load)
 {
-    printf("bench_fe --hertz: rigid sphere R 20 mm, E 600 MPa, nu 0.45, indentation 0.05 mm "
-           "(a = 1 mm), quarter block 120 mm, uniform refinement of a graded mesh\n");
-    printf("%6s %8s %10s %10s %12s %9s %10s %9s %12s %9s %8s\n", "level", "h/a", "unknowns", "F (N)",
-           "Hertz F (N)", "F err %", "p0 (MPa)", "p err %", "dF/dd err %", "setup s", "solve s");
+    printf("bench_fe --hertz: rigid sphere R 20 mm pressed with %.0f N (load control) on a quarter "
+           "block 120 mm, E 600 MPa, nu 0.45, uniform refinement of a graded mesh\n", load);
+    printf("%6s %8s %10s %11s %9s %10s %9s %10s %10s %9s %12s %9s %8s\n", "level", "h (mm)", "unknowns",
+           "approach", "err %", "p0 (MPa)", "err %", "area mm2", "pi a^2", "err %", "dF/dd err %",
+           "setup s", "solve s");
     double levels[] = {1.0, 1.5, 2.0, 3.0, 4.0};
     for (int k = 0; k < 5; k++) {
         kb_error err = {0};
         kb_fe_hertz h;
-        if (kb_fe_hertz_run(levels[k], &h, &err) != KB_OK) {
+        if (kb_fe_hertz_run(load, levels[k], &h, &err) != KB_OK) {
             fprintf(stderr, "bench_fe: %s\n", err.message);
             return 1;
         }
-        printf("%6.1f %8.3f %10ld %10.3f %12.3f %+9.2f %10.3f %+9.2f %+12.2f %9.2f %8.3f\n", levels[k],
-               h.element_mm, h.unknowns, h.force_N, h.hertz_force_N, 100 * h.force_error,
-               h.peak_pressure_MPa, 100 * h.pressure_error, 100 * h.stiffness_error, h.setup_s,
-               h.solve_s);
+        /* Hertz: E* = E / (1 - nu^2), a = (3 F R / 4 E*)^(1/3), approach a^2 / R,
+         * p0 = 3 F / (2 pi a^2), dF/d(approach) = 2 E* a */
+        double Es = h.youngs_modulus_MPa / (1 - h.poisson_ratio * h.poisson_ratio);
+        double a = cbrt(3.0 * h.force_N * h.radius_mm / (4.0 * Es)), d = a * a / h.radius_mm;
+        double p0 = 3.0 * h.force_N / (2.0 * M_PI * a * a), A = M_PI * a * a;
+        printf("%6.1f %8.3f %10ld %11.5f %+9.2f %10.3f %+9.2f %10.3f %10.3f %+9.2f %+12.2f %9.2f %8.3f\n",
+               levels[k], h.element_mm, h.unknowns, h.approach_mm, 100 * (h.approach_mm / d - 1),
+               h.peak_pressure_MPa, 100 * (h.peak_pressure_MPa / p0 - 1), h.contact_area_mm2, A,
+               100 * (h.contact_area_mm2 / A - 1), 100 * (h.stiffness_N_per_mm / (2 * Es * a) - 1),
+               h.setup_s, h.solve_s);
     }
-    printf("(p err: peak nodal pressure against the Hertz p0 of the computed force; dF/dd: the "
-           "solver's wrench derivative against Hertz 2 E* a; the 120 mm block stiffens the "
-           "half-space by about 0.3 %%)\n");
+    printf("(errors against Hertz for the force reached; area: the contact area at the face "
+           "integration points; the 120 mm block stiffens the half-space slightly)\n");
     return 0;
 }
 
@@ -420,7 +426,7 @@ static int knee_bend(const kb_study *st0, const kb_fe_mesh_options *mo, int fiel
 int main(int argc, char **argv)
 {
     int steps = 600, layers = 0, elastic = 0, frictionless = 0, full_check = 0, fd_step = -1, fields = 0;
-    int knee = 0, no_fields = 0;
+    int knee = 0, no_fields = 0, hertz_mode = 0;
     double load = 500.0, peak_load = -1.0, max_flex = 120.0, element = 1.0;
     for (int a = 1; a < argc; a++) {
         if (!strcmp(argv[a], "--steps") && a + 1 < argc) steps = atoi(argv[++a]);
@@ -435,7 +441,7 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--verbose")) kb_log_set_level(KB_LOG_DEBUG);
         else if (!strcmp(argv[a], "--fd-step") && a + 1 < argc) fd_step = atoi(argv[++a]);
         else if (!strcmp(argv[a], "--fields")) fields = 1;
-        else if (!strcmp(argv[a], "--hertz")) return hertz();
+        else if (!strcmp(argv[a], "--hertz")) hertz_mode = 1;
         else if (!strcmp(argv[a], "--knee")) knee = 1;
         else if (!strcmp(argv[a], "--no-fields")) no_fields = 1;
         else {
@@ -445,6 +451,8 @@ int main(int argc, char **argv)
             return 2;
         }
     }
+    if (hertz_mode)
+        return hertz(load);
     if (peak_load < 0)
         peak_load = load;
     kb_error err = {0};

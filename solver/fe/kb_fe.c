@@ -183,6 +183,7 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
     fe->cand_X = kb__fe_alloc(fe, sizeof(double) * 3 * M);
     fe->cand_area = kb__fe_calloc(fe, M, sizeof(double));
     fe->cand_eps = kb__fe_calloc(fe, M, sizeof(double));
+    fe->cand_contact_area = kb__fe_calloc(fe, M, sizeof(double));
     fe->cand_region = kb__fe_calloc(fe, M, sizeof(int));
     fe->cand_dof = kb__fe_alloc(fe, sizeof(long) * 3 * M);
     fe->ccol = kb__fe_calloc(fe, M, sizeof(double *));
@@ -205,7 +206,7 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
     fe->geom_state = kb__fe_calloc(fe, m->n_elements, 1);
     double *face_count = kb_calloc(M, sizeof(double));
     if (!fe->cand_node || !fe->node_cand || !fe->node_vol || !fe->node_pblock || !fe->cand_X ||
-        !fe->cand_area || !fe->cand_eps || !fe->cand_region || !fe->cand_dof || !fe->ccol ||
+        !fe->cand_area || !fe->cand_eps || !fe->cand_contact_area || !fe->cand_region || !fe->cand_dof || !fe->ccol ||
         !fe->cand_block || !fe->u_cand || !fe->u0_cand || !fe->ref_xi || !fe->watch_list ||
         !fe->hist || !fe->elem_has_plastic || !fe->elem_in_en || !fe->u0 || !fe->u_full ||
         !fe->node_pressure || !fe->face_pressure || !fe->triangle_pressure || !fe->vm ||
@@ -340,7 +341,7 @@ void kb_fe_destroy(kb_fe **p)
     for (int v = 0; v < fe->nv; v++)
         kb_free(fe->vcol[v]);
     void *arrays[] = {fe->dof, fe->cand_node, fe->node_cand, fe->cand_X, fe->cand_area, fe->cand_eps,
-                      fe->cand_region, fe->cand_dof, fe->ccol, fe->vnode, fe->node_vol, fe->vcol,
+                      fe->cand_contact_area, fe->cand_region, fe->cand_dof, fe->ccol, fe->vnode, fe->node_vol, fe->vcol,
                       fe->Cvv, fe->hist, fe->elem_has_plastic, fe->u0, fe->u0_cand, fe->ref_xi,
                       fe->blocks, fe->z, fe->cand_block, fe->node_pblock, fe->en, fe->elem_in_en,
                       fe->u_cand, fe->watch_list, fe->Css, fe->G, fe->J, fe->LU,

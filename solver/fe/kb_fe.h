@@ -284,7 +284,12 @@ typedef struct kb_fe_result {
     double moment_Nmm[3];
     double dwrench[36];
     int contact_nodes;             /* surface nodes carrying pressure */
-    double contact_area_mm2;       /* nodal areas of those nodes */
+    double contact_area_mm2;       /* contact area: the 4 x 4 sub-cells of each contact face
+                                      that carry pressure (a face with a loaded node, the
+                                      sub-cell's midpoint touching the indenter), reference
+                                      areas; converges to the true patch (the nodal areas of the
+                                      loaded nodes read it too large by about half an element
+                                      around the rim) */
     double peak_pressure_MPa;      /* largest nodal pressure */
     double force_region_N[3][3];   /* force on the insert per kb_region (medial, lateral, other) */
     int plastic_elements;          /* elements with a plastic point in this solve */
@@ -355,6 +360,22 @@ const kb_fe_mesh *kb_fe_get_mesh(const kb_fe *fe);
  * numerical failure is result->reason. */
 int kb_fe_solve(kb_fe *fe, const kb_fe_indenter *indenter, kb_fe_result *result, kb_error *err);
 
+/* Load control: moves the indenter along the unit direction d (T frame, a
+ * translation from its given pose) until the contact force on the insert
+ * along d equals load_N (> 0; the insert is pushed along d), i.e. finds the
+ * approach for a load. Each trial is a kb_fe_solve from the committed state;
+ * Newton on the approach with dF/ds = d . D d (the wrench derivative's
+ * translation block), safeguarded by bisection once the load is bracketed,
+ * and advancing in doubling steps from 0.01 mm while there is no contact.
+ * Converged when |F . d - load_N| <= max(1e-9 load_N, 1e-6 N). On return
+ * ind holds the pose of the last solve, *approach_mm (may be NULL) its
+ * distance from the given pose along d, and *result that solve (its reason
+ * is KB_FE_MAX_ITERATIONS when the load was not met in 60 solves). The
+ * derivative option must be on (it is the Newton slope). Errors as
+ * kb_fe_solve, plus KB_EINPUT for a non-unit d or load_N <= 0. */
+int kb_fe_solve_load(kb_fe *fe, kb_fe_indenter *ind, const double d[3], double load_N,
+                     double *approach_mm, kb_fe_result *result, kb_error *err);
+
 /* Exact yield check of the last solve. Solves skip the (full-field) check
  * while the contact pressure is low or the forces barely changed since the
  * last check (options.yield_screen_fraction); call this once the caller's
@@ -393,6 +414,8 @@ typedef struct kb_fe_contact_node {
     double force_N[3];             /* contact force on the insert (normal and friction), N */
     double pressure_MPa;           /* normal contact pressure (0 when not active) */
     double area_mm2;               /* nodal area */
+    double contact_area_mm2;       /* the node's share of kb_fe_result.contact_area_mm2 (0 when
+                                      not loaded): the shares sum to the contact area */
 } kb_fe_contact_node;
 
 /* Copies the contact nodes of the last solve into out (at most capacity;
@@ -436,20 +459,25 @@ void kb_fe_destroy(kb_fe **p);
 
 /* --------------------------------------------------------- verification */
 
-/* The Hertz problem: a rigid sphere (R 20 mm) pressed 0.05 mm (contact radius
- * 1 mm) into a quarter of a 120 mm elastic block (E 600 MPa, nu 0.45, the two
- * symmetry planes held, frictionless), the graded mesh refined uniformly by
- * the factor `refinement` (fine zone at 0.65/refinement mm). Errors are
- * relative: the force against Hertz, the peak pressure against the Hertz p0
- * of the computed force, dF/d(delta) against 2 E* a. */
+/* The Hertz problem under load control: a rigid sphere (R 20 mm) pressed
+ * with load_N (the whole sphere's load; kb_fe_solve_load) into a quarter of a
+ * 120 mm elastic block (E 600 MPa, nu 0.45, the two symmetry planes held,
+ * frictionless). The mesh scales with the Hertz contact radius a_H of the
+ * load: fine zone [0, 1.3 a_H] at 0.65 a_H / refinement, growth
+ * 2.56^(1/refinement), largest element 80 / refinement mm. Reports the FE
+ * solution only (whole-sphere values: the quarter's force and area times 4);
+ * the Hertz references are the caller's to compute. */
 typedef struct kb_fe_hertz {
+    double load_N, radius_mm, youngs_modulus_MPa, poisson_ratio;  /* the problem */
     double element_mm;             /* element size in the fine zone */
     long unknowns;
-    double force_N, hertz_force_N, force_error;
-    double peak_pressure_MPa, hertz_p0_MPa, pressure_error;
-    double stiffness_error;
+    double force_N;                /* contact force reached (= load_N within the tolerance) */
+    double approach_mm;            /* rigid approach of the sphere (indentation) */
+    double peak_pressure_MPa;      /* largest nodal pressure */
+    double contact_area_mm2;       /* kb_fe_result.contact_area_mm2 times 4 */
+    double stiffness_N_per_mm;     /* dF/d(approach) from the wrench derivative, times 4 */
     double setup_s, solve_s;
 } kb_fe_hertz;
-int kb_fe_hertz_run(double refinement, kb_fe_hertz *out, kb_error *err);
+int kb_fe_hertz_run(double load_N, double refinement, kb_fe_hertz *out, kb_error *err);
 
 #endif

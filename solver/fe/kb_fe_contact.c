@@ -89,11 +89,43 @@ static void mul3(double *O, const double A[9], const double *B, int nc)
             O[nc * i + c] = A[3 * i] * B[c] + A[3 * i + 1] * B[nc + c] + A[3 * i + 2] * B[2 * nc + c];
 }
 
+/* Coulomb friction regularised over the slip es (C2): the traction
+ * t = -mu lambda g(|s|/es) s/|s| with g(r) = 1 - (1 - r)^3 below r = 1 and 1
+ * beyond, i.e. an elastic stick of stiffness 3 mu lambda / es that reaches
+ * full sliding friction mu lambda exactly at the slip es, smoothly (g' and
+ * g'' vanish there). Because it is exactly saturated beyond es, a committed
+ * state keeps its friction when the commit keeps each node's tangential slip,
+ * capped at es, as the next step's reference (kb_fe_commit). Writes t,
+ * dt/dlambda and Ts = dt/ds (3 x 3 row-major). */
+static void friction_traction(double mu, double lam, double es, const double st[3], double t[3],
+                              double dtdl[3], double Ts[9])
+{
+    double sn = kb__v_norm(st), r = sn / es;
+    if (r < 1.0) {
+        /* g(r) / r = 3 - 3 r + r^2, smooth at r = 0 */
+        double q = 3.0 - 3.0 * r + r * r, dq = 2.0 * r - 3.0, c = -mu * lam / es;
+        for (int i = 0; i < 3; i++) {
+            dtdl[i] = -mu / es * q * st[i];
+            t[i] = lam * dtdl[i];
+            for (int j = 0; j < 3; j++)
+                Ts[3 * i + j] = c * (q * (i == j) + (sn > 0 ? dq * st[i] * st[j] / (sn * es) : 0.0));
+        }
+    } else {
+        double c = -mu * lam / sn;
+        for (int i = 0; i < 3; i++) {
+            dtdl[i] = -mu * st[i] / sn;
+            t[i] = lam * dtdl[i];
+            for (int j = 0; j < 3; j++)
+                Ts[3 * i + j] = c * ((i == j) - st[i] * st[j] / (sn * sn));
+        }
+    }
+}
+
 void kb__fe_contact_law(const kb_fe *fe, const kb_fe_indenter *ind, int cand, const double x[3],
                         const double F[3], const double y[3], int want_q, kb__fe_contact_eval *ce)
 {
     double A = fe->cand_area[cand], eps = fe->cand_eps[cand];
-    double mu = fe->opt.friction, es = fe->opt.slip_regularization_mm;
+    double mu = fe->opt.friction, es = KB__FE_SLIP_SATURATION * fe->opt.slip_regularization_mm;
     double phi, gT[3], H[9];
     kb__fe_indenter_eval(ind, x, &phi, gT, H);
     memcpy(ce->x, x, sizeof ce->x);
@@ -126,17 +158,8 @@ void kb__fe_contact_law(const kb_fe *fe, const kb_fe_indenter *ind, int cand, co
     for (int i = 0; i < 3; i++)
         st[i] = s[i] - ns * n[i];
     double t[3] = {0, 0, 0}, dtdl[3] = {0, 0, 0}, Ts[9] = {0};
-    if (mu > 0.0) {
-        double rho = sqrt(kb__v_dot(st, st) + es * es);
-        for (int i = 0; i < 3; i++) {
-            t[i] = -mu * lam * st[i] / rho;
-            dtdl[i] = -mu * st[i] / rho;
-        }
-        double r3 = rho * rho * rho;
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++)
-                Ts[3 * i + j] = -mu * lam * ((i == j) / rho - st[i] * st[j] / r3);
-    }
+    if (mu > 0.0)
+        friction_traction(mu, lam, es, st, t, dtdl, Ts);
     for (int i = 0; i < 3; i++)
         ce->R[i] = F[i] - nF * n[i] - A * t[i] - A * eps * phi * n[i];
     /* dR/dF = P - dt/dlambda n^T */
@@ -211,4 +234,56 @@ void kb__fe_contact_law(const kb_fe *fe, const kb_fe_indenter *ind, int cand, co
     for (int i = 0; i < 3; i++)
         for (int c = 0; c < 6; c++)
             ce->Dq[6 * i + c] = a[6 * i + c] + dRdg[i] * dg[c] + b[6 * i + c];
+}
+
+/* ------------------------------------------------------------ area */
+
+double kb__fe_sampled_contact_area(const kb_fe *fe, const kb_fe_indenter *ind, const double *x,
+                                 const double *p, double *share)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    const int ns = KB__FE_AREA_SAMPLES;
+    static const double nat[4][2] = {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}};
+    memset(share, 0, sizeof(double) * (size_t)fe->m);
+    double total = 0.0;
+    for (size_t f = 0; f < m->n_faces; f++) {
+        if (m->face_contact && !m->face_contact[f])
+            continue;
+        int c[4], loaded = 0;
+        for (int a = 0; a < 4; a++) {
+            c[a] = fe->node_cand[m->faces[4 * f + a]];
+            loaded += p[c[a]] > 0.0;
+        }
+        if (!loaded)
+            continue;
+        for (int q = 0; q < ns * ns; q++) {
+            double xi = -1.0 + (2.0 * (q % ns) + 1.0) / ns, eta = -1.0 + (2.0 * (q / ns) + 1.0) / ns;
+            double dxi[3] = {0, 0, 0}, deta[3] = {0, 0, 0}, N[4], xq[3] = {0, 0, 0};
+            for (int a = 0; a < 4; a++) {
+                const double *X = fe->cand_X + 3 * (size_t)c[a], *xa = x + 3 * (size_t)c[a];
+                N[a] = 0.25 * (1 + xi * nat[a][0]) * (1 + eta * nat[a][1]);
+                double dNx = 0.25 * nat[a][0] * (1 + eta * nat[a][1]);
+                double dNe = 0.25 * nat[a][1] * (1 + xi * nat[a][0]);
+                for (int r = 0; r < 3; r++) {
+                    dxi[r] += dNx * X[r];
+                    deta[r] += dNe * X[r];
+                    xq[r] += N[a] * xa[r];
+                }
+            }
+            double phi, g[3];
+            kb__fe_indenter_eval(ind, xq, &phi, g, NULL);
+            if (!(phi <= KB__FE_AREA_GAP_MM))
+                continue;
+            double cr[3];
+            kb__v_cross(cr, dxi, deta);
+            double dA = kb__v_norm(cr) * 4.0 / (ns * ns), wsum = 0.0;
+            for (int a = 0; a < 4; a++)
+                wsum += p[c[a]] > 0.0 ? N[a] : 0.0;
+            for (int a = 0; a < 4; a++)
+                if (p[c[a]] > 0.0)
+                    share[c[a]] += dA * N[a] / wsum;
+            total += dA;
+        }
+    }
+    return total;
 }

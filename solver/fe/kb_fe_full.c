@@ -228,6 +228,29 @@ done:
 }
 
 double kb__fe_uncovered_penetration(const kb_fe *fe, const kb_fe_indenter *ind);
+/* Contact area at the faces' sample points for the displacement field
+ * of the last residual (fe->u_full) and the blocks' pressures. */
+static double full_contact_area(kb_fe *fe, const kb_fe_indenter *ind, int *rc, kb_error *err)
+{
+    size_t M = (size_t)fe->m;
+    double *p = kb_calloc(M, sizeof(double)), *x = kb_malloc(sizeof(double) * 3 * M);
+    double area = 0.0;
+    if (!p || !x) {
+        *rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "FE full: out of memory");
+    } else {
+        for (size_t c = 0; c < M; c++)
+            for (int r = 0; r < 3; r++)
+                x[3 * c + r] = fe->cand_X[3 * c + r] + fe->u_full[3 * (size_t)fe->cand_node[c] + r];
+        for (int b = 0; b < fe->nb; b++)
+            if (fe->ce[b].active && fe->ce[b].pressure > 0)
+                p[fe->blocks[b].cand] = fe->ce[b].pressure;
+        area = kb__fe_sampled_contact_area(fe, ind, x, p, fe->cand_contact_area);
+    }
+    kb_free(p);
+    kb_free(x);
+    return area;
+}
+
 int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err);
 int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err)
 {
@@ -320,7 +343,6 @@ int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, k
             kb__v_add(res->force_region_N[reg], res->force_region_N[reg], f);
             if (ce->active && ce->pressure > 0) {
                 res->contact_nodes++;
-                res->contact_area_mm2 += fe->cand_area[fe->blocks[b].cand];
                 res->peak_pressure_MPa = fmax(res->peak_pressure_MPa, ce->pressure);
             }
             res->max_penetration_mm = fmax(res->max_penetration_mm, -ce->gap);
@@ -328,6 +350,7 @@ int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, k
         memcpy(res->force_N, F, sizeof F);
         memcpy(res->moment_Nmm, M, sizeof M);
         fe->u_full_valid = 1;
+        res->contact_area_mm2 = full_contact_area(fe, ind, &rc, err);
         res->uncovered_penetration_mm = kb__fe_uncovered_penetration(fe, ind);
         if (fe->opt.compute_derivative && reason == KB_FE_CONVERGED && fe->nb > 0) {
             memset(R, 0, sizeof(double) * (size_t)N * 6);

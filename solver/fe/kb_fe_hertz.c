@@ -23,12 +23,22 @@ static int sphere_distance(void *ctx, const double x[3], double *phi, double g[3
     return 1;
 }
 
-int kb_fe_hertz_run(double refinement, kb_fe_hertz *out, kb_error *err)
+int kb_fe_hertz_run(double load_N, double refinement, kb_fe_hertz *out, kb_error *err)
 {
     memset(out, 0, sizeof *out);
-    KB_CHECK(err, refinement > 0, KB_EINPUT, "Hertz check: refinement %g, expected > 0", refinement);
-    const double k = refinement, L = 120, h = 0.65 / k, g = pow(2.56, 1.0 / k), hc = 80.0 / k;
-    kb_fe_axis ax[3] = {{0, L, 0, 1.3, h, hc, g}, {0, L, 0, 1.3, h, hc, g}, {-L, 0, -1.3, 0, h, hc, g}};
+    KB_CHECK(err, refinement > 0 && load_N > 0, KB_EINPUT,
+             "Hertz check: refinement %g, load %g N, expected both > 0", refinement, load_N);
+    const double R = 20.0, E = 600.0, nu = 0.45;
+    out->load_N = load_N;
+    out->radius_mm = R;
+    out->youngs_modulus_MPa = E;
+    out->poisson_ratio = nu;
+    /* the mesh follows the contact radius of the load (a guess for the mesh
+     * only: the solve finds the approach) */
+    const double a_mesh = cbrt(3.0 * load_N * R * (1 - nu * nu) / (4.0 * E));
+    const double k = refinement, L = 120, h = 0.65 * a_mesh / k, g = pow(2.56, 1.0 / k), hc = 80.0 / k;
+    const double z1 = 1.3 * a_mesh;
+    kb_fe_axis ax[3] = {{0, L, 0, z1, h, hc, g}, {0, L, 0, z1, h, hc, g}, {-L, 0, -z1, 0, h, hc, g}};
     kb_fe_mesh mesh;
     KB_CALL(kb_fe_mesh_block(ax, &mesh, err));
     for (size_t v = 0; v < mesh.n_nodes; v++) { /* the two symmetry planes */
@@ -37,7 +47,7 @@ int kb_fe_hertz_run(double refinement, kb_fe_hertz *out, kb_error *err)
         if (mesh.nodes[3 * v + 1] == 0)
             mesh.fixed[3 * v + 1] = 1;
     }
-    kb_fe_material mat = {600.0, 0.45, 0.0, 0.0};
+    kb_fe_material mat = {E, nu, 0.0, 0.0};
     kb_fe_options o;
     kb_fe_options_default(&o);
     o.friction = 0.0;
@@ -51,28 +61,27 @@ int kb_fe_hertz_run(double refinement, kb_fe_hertz *out, kb_error *err)
     kb_fe_get_stats(fe, &st);
     out->unknowns = st.unknowns;
     out->element_mm = h;
-    double R = 20.0, delta = 0.05;
     kb_fe_indenter ind;
     memset(&ind, 0, sizeof ind);
     ind.distance = sphere_distance;
-    ind.ctx = &R;
+    ind.ctx = (void *)&R;
     ind.has_hessian = 1;
     ind.rotation[0] = ind.rotation[4] = ind.rotation[8] = 1.0;
-    ind.translation[2] = R - delta;
+    ind.translation[2] = R; /* touching at the origin */
+    const double down[3] = {0, 0, -1};
     kb_fe_result res;
+    double s = 0.0;
     t0 = kb_now();
-    rc = kb_fe_solve(fe, &ind, &res, err);
+    rc = kb_fe_solve_load(fe, &ind, down, 0.25 * load_N, &s, &res, err);
     out->solve_s = kb_now() - t0;
     kb_fe_destroy(&fe);
     KB_CALL(rc);
-    KB_CHECK(err, res.reason == KB_FE_CONVERGED, KB_EFAIL, "Hertz check: the FE solve did not converge");
-    double Es = 600.0 / (1 - 0.45 * 0.45);
-    out->hertz_force_N = 4.0 / 3.0 * Es * sqrt(R) * pow(delta, 1.5);
+    KB_CHECK(err, res.reason == KB_FE_CONVERGED, KB_EFAIL, "Hertz check: the FE solve did not reach "
+             "the load (%s)", kb_fe_reason_name(res.reason));
     out->force_N = -4.0 * res.force_N[2]; /* the quarter model carries a quarter of it */
+    out->approach_mm = s;
     out->peak_pressure_MPa = res.peak_pressure_MPa;
-    out->hertz_p0_MPa = pow(6.0 * out->force_N * Es * Es / (M_PI * M_PI * M_PI * R * R), 1.0 / 3.0);
-    out->force_error = out->force_N / out->hertz_force_N - 1.0;
-    out->pressure_error = out->peak_pressure_MPa / out->hertz_p0_MPa - 1.0;
-    out->stiffness_error = 4.0 * res.dwrench[2 * 6 + 2] / (2.0 * Es * sqrt(R * delta)) - 1.0;
+    out->contact_area_mm2 = 4.0 * res.contact_area_mm2;
+    out->stiffness_N_per_mm = 4.0 * res.dwrench[2 * 6 + 2];
     return KB_OK;
 }

@@ -119,6 +119,7 @@ struct kb_fe {
     double *cand_X;             /* m x 3 reference positions */
     double *cand_area;          /* m, nodal area (mm^2) */
     double *cand_eps;           /* m, augmented-Lagrangian parameter (MPa/mm) */
+    double *cand_contact_area;  /* m, the node's share of the contact area at the last solve */
     int *cand_region;           /* m, region of the node (from its faces) */
     long *cand_dof;             /* m x 3: free index or -1 */
     double **ccol;              /* m: NULL or 3 x 3m compliance columns */
@@ -235,6 +236,11 @@ void dgemv_(const char *t, const int *m, const int *n, const double *alpha, cons
             const int *lda, const double *x, const int *incx, const double *beta, double *y,
             const int *incy);
 
+/* The friction law saturates (full sliding friction) at this multiple of
+ * options.slip_regularization_mm; its stick stiffness, 3 mu lambda over the
+ * saturation slip, is then mu lambda / slip_regularization_mm. */
+#define KB__FE_SLIP_SATURATION 3.0
+
 /* Contact law of one block (kb_fe_contact.c). F: the block's force; y: the
  * slip reference point (where the node's reference position is now, T).
  * want_q: also the pose derivative. */
@@ -243,6 +249,23 @@ void kb__fe_contact_law(const kb_fe *fe, const kb_fe_indenter *ind, int cand, co
 /* Indenter distance in T: phi, grad and Hessian (T frame) at x. */
 void kb__fe_indenter_eval(const kb_fe_indenter *ind, const double x[3], double *phi, double g[3],
                           double H[9]);
+/* Contact area at sample points of the contact faces (what converges to
+ * the true patch; summing whole nodal areas of loaded nodes reads a patch
+ * too large by about half an element around its rim). Each face is cut into
+ * KB__FE_AREA_SAMPLES^2 equal sub-cells (midpoint rule); a sub-cell carries
+ * pressure when the face has a loaded node (p > 0) and its midpoint, at the
+ * bilinear interpolation x of its nodes' deformed positions, touches the
+ * indenter (phi <= KB__FE_AREA_GAP_MM; active nodes sit at phi = 0, so the
+ * rim is where the interpolated surface leaves the indenter). 4 x 4 samples:
+ * Hertz within 3 % from 0.93 mm elements (a / 2.3) on, 2 x 2 Gauss points
+ * -10 % there. x: m x 3 deformed positions (read only at the nodes of faces
+ * with a loaded node), p: m nodal pressures. Returns the area (mm^2,
+ * reference configuration); share (m) receives each sub-cell's area split
+ * over its face's loaded nodes by their shape functions (sums to the area). */
+#define KB__FE_AREA_GAP_MM 1e-8
+#define KB__FE_AREA_SAMPLES 4
+double kb__fe_sampled_contact_area(const kb_fe *fe, const kb_fe_indenter *ind, const double *x,
+                                 const double *p, double *share);
 /* Slip reference point of candidate c at the indenter pose. */
 void kb__fe_slip_reference(const kb_fe *fe, const kb_fe_indenter *ind, int c, double y[3]);
 

@@ -599,6 +599,67 @@ static int surface_check(kb_fe *fe, const kb_fe_indenter *ind, const double *y, 
     return added;
 }
 
+/* Contact area of the last evaluation at the faces' sample points
+ * (kb__fe_sampled_contact_area): the working set's nodes at their evaluated
+ * positions, the other nodes of the loaded faces at their exact
+ * displacements for the block loads y. Fills fe->cand_contact_area. */
+static int contact_area(kb_fe *fe, const kb_fe_indenter *ind, const double *y, double *area,
+                        kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    size_t M = (size_t)fe->m;
+    double *p = kb_calloc(M, sizeof(double)), *x = kb_malloc(sizeof(double) * 3 * M), *u = NULL;
+    unsigned char *known = kb_calloc(M, 1);
+    int *list = kb_malloc(sizeof(int) * M), n = 0;
+    if (!p || !x || !known || !list) {
+        kb_free(p);
+        kb_free(x);
+        kb_free(known);
+        kb_free(list);
+        KB_FAIL(err, KB_EFAIL, "FE contact area: out of memory");
+    }
+    for (int b = 0; b < fe->nb; b++) {
+        const kb__fe_block *B = &fe->blocks[b];
+        if (B->type != KB__FE_CONTACT)
+            continue;
+        known[B->cand] = 1;
+        memcpy(x + 3 * (size_t)B->cand, fe->ce[b].x, 3 * sizeof(double));
+        if (fe->ce[b].active && fe->ce[b].pressure > 0)
+            p[B->cand] = fe->ce[b].pressure;
+    }
+    for (size_t f = 0; f < m->n_faces; f++) {
+        int c[4], loaded = 0;
+        for (int a = 0; a < 4; a++) {
+            c[a] = fe->node_cand[m->faces[4 * f + a]];
+            loaded += c[a] >= 0 && p[c[a]] > 0;
+        }
+        for (int a = 0; loaded && a < 4; a++)
+            if (c[a] >= 0 && !known[c[a]]) {
+                known[c[a]] = 1;
+                list[n++] = c[a];
+            }
+    }
+    int rc = KB_OK;
+    if (n) {
+        u = kb_malloc(sizeof(double) * 3 * (size_t)n);
+        if (!u)
+            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "FE contact area: out of memory");
+        else
+            candidate_displacements(fe, y, list, n, u);
+        for (int s = 0; u && s < n; s++)
+            for (int r = 0; r < 3; r++)
+                x[3 * (size_t)list[s] + r] = fe->cand_X[3 * (size_t)list[s] + r] + u[3 * s + r];
+    }
+    if (rc == KB_OK)
+        *area = kb__fe_sampled_contact_area(fe, ind, x, p, fe->cand_contact_area);
+    kb_free(u);
+    kb_free(p);
+    kb_free(x);
+    kb_free(known);
+    kb_free(list);
+    return rc;
+}
+
 /* Full displacement field for the current blocks: u = u0 + K^-1 E y. With
  * loads on surface nodes only (no plastic block inside the volume) the
  * surface part is C y and the volume part one back substitution; otherwise
@@ -1128,10 +1189,15 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
         kb__v_add(res->force_region_N[reg], res->force_region_N[reg], f);
         if (ce->active && ce->pressure > 0) {
             res->contact_nodes++;
-            res->contact_area_mm2 += fe->cand_area[B->cand];
             res->peak_pressure_MPa = fmax(res->peak_pressure_MPa, ce->pressure);
         }
         max_pen = fmax(max_pen, -ce->gap);
+    }
+    rc = contact_area(fe, ind, w.y, &res->contact_area_mm2, err);
+    if (rc != KB_OK) {
+        plastic_map_free(&pm);
+        ws_free(&w);
+        return rc;
     }
     memcpy(res->force_N, F, sizeof F);
     memcpy(res->moment_Nmm, M, sizeof M);
@@ -1246,6 +1312,55 @@ int kb_fe_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_erro
     if (fe->stats.bytes > fe->stats.peak_bytes)
         fe->stats.peak_bytes = fe->stats.bytes;
     return rc;
+}
+
+int kb_fe_solve_load(kb_fe *fe, kb_fe_indenter *ind, const double d[3], double load_N,
+                     double *approach_mm, kb_fe_result *res, kb_error *err)
+{
+    KB_CHECK(err, fe && ind && d && res, KB_EINPUT, "kb_fe_solve_load: solver, indenter, direction "
+             "and result expected");
+    KB_CHECK(err, fabs(kb__v_norm(d) - 1.0) <= 1e-9 && load_N > 0 && isfinite(load_N), KB_EINPUT,
+             "kb_fe_solve_load: direction of length %g (expected 1), load %g N (expected > 0)",
+             kb__v_norm(d), load_N);
+    KB_CHECK(err, fe->opt.compute_derivative, KB_EINPUT,
+             "kb_fe_solve_load: the wrench derivative is off (it is the Newton slope)");
+    const double tol = fmax(1e-9 * load_N, 1e-6);
+    double t0[3], s = 0.0, lo = -INFINITY, hi = INFINITY, step = 0.01;
+    memcpy(t0, ind->translation, sizeof t0);
+    for (int it = 0; it < 60; it++) {
+        for (int r = 0; r < 3; r++)
+            ind->translation[r] = t0[r] + s * d[r];
+        KB_CALL(kb_fe_solve(fe, ind, res, err));
+        if (approach_mm)
+            *approach_mm = s;
+        if (res->reason != KB_FE_CONVERGED)
+            return KB_OK;
+        double f = kb__v_dot(res->force_N, d) - load_N;
+        if (fabs(f) <= tol)
+            return KB_OK;
+        if (f < 0)
+            lo = fmax(lo, s);
+        else
+            hi = fmin(hi, s);
+        double k = 0.0; /* d . (dF/dt) d */
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++)
+                k += d[r] * res->dwrench[6 * r + c] * d[c];
+        double next;
+        if (res->contact_nodes == 0 || !(k > 0)) {
+            next = s + step; /* not touching yet: advance */
+            step *= 2.0;
+        } else {
+            next = s - f / k;
+        }
+        if (isfinite(lo) && isfinite(hi) && !(next > lo && next < hi))
+            next = 0.5 * (lo + hi);
+        else if (isfinite(hi) && next >= hi)
+            next = 0.5 * (s + hi);
+        s = next;
+    }
+    res->reason = KB_FE_MAX_ITERATIONS;
+    return KB_OK;
 }
 
 /* y at the last solution (plastic corrections refreshed). */
@@ -1392,6 +1507,40 @@ int kb_fe_validate(kb_fe *fe, int *changed, kb_error *err)
     return KB_OK;
 }
 
+/* The next step's friction reference: each surface node's slip reference
+ * point, in the indenter frame of the committed pose. A node in contact
+ * keeps its tangential slip s_t, capped at the friction law's saturation
+ * slip (the traction is the same there: exactly mu p beyond it), so that
+ * the committed state reproduces itself and the stick force carries over;
+ * any other node starts from zero slip at its committed position u_all. */
+static void commit_friction_reference(kb_fe *fe, const double *u_all)
+{
+    const kb_fe_indenter *ind = &fe->ind;
+    const double es = KB__FE_SLIP_SATURATION * fe->opt.slip_regularization_mm;
+    for (int c = 0; c < fe->m; c++) {
+        double x[3], y[3], d[3];
+        for (int r = 0; r < 3; r++)
+            x[r] = fe->cand_X[3 * c + r] + u_all[3 * c + r];
+        int b = fe->cand_block[c];
+        if (b >= 0 && fe->blocks[b].type == KB__FE_CONTACT && fe->ce[b].active && fe->opt.friction > 0) {
+            const double *n = fe->ce[b].normal;
+            double s[3], st[3];
+            kb__fe_slip_reference(fe, ind, c, y);
+            kb__v_sub(s, x, y);
+            double ns = kb__v_dot(n, s);
+            for (int r = 0; r < 3; r++)
+                st[r] = s[r] - ns * n[r];
+            double sn = kb__v_norm(st), cap = sn > es ? es / sn : 1.0;
+            for (int r = 0; r < 3; r++)
+                x[r] -= cap * st[r];
+        }
+        kb__v_sub(d, x, ind->translation);
+        kb__mt_mul_v(fe->ref_xi + 3 * (size_t)c, ind->rotation, d);
+    }
+    memcpy(fe->ref_R, ind->rotation, sizeof fe->ref_R);
+    memcpy(fe->ref_t, ind->translation, sizeof fe->ref_t);
+}
+
 int kb_fe_commit(kb_fe *fe, kb_error *err)
 {
     KB_CHECK(err, fe != NULL, KB_EINPUT, "kb_fe_commit: no solver");
@@ -1510,15 +1659,7 @@ int kb_fe_commit(kb_fe *fe, kb_error *err)
         kb_free(f);
     }
     if (rc == KB_OK) {
-        /* friction reference and the surface snapshot */
-        memcpy(fe->ref_R, fe->ind.rotation, sizeof fe->ref_R);
-        memcpy(fe->ref_t, fe->ind.translation, sizeof fe->ref_t);
-        for (int c = 0; c < fe->m; c++) {
-            double x[3];
-            for (int r = 0; r < 3; r++)
-                x[r] = fe->cand_X[3 * c + r] + u_all[3 * c + r] - fe->ref_t[r];
-            kb__mt_mul_v(fe->ref_xi + 3 * (size_t)c, fe->ref_R, x);
-        }
+        commit_friction_reference(fe, u_all);
         memcpy(fe->u_cand, u_all, sizeof(double) * M3);
         /* prune: separated contact nodes, elements that stopped yielding */
         if (fe->n_en) {
@@ -1644,6 +1785,7 @@ int kb_fe_contact_nodes(const kb_fe *fe, kb_fe_contact_node *out, size_t capacit
         memcpy(o->force_N, fe->z + 3 * b, sizeof o->force_N);
         o->pressure_MPa = ce->active ? fmax(ce->pressure, 0.0) : 0.0;
         o->area_mm2 = fe->cand_area[B->cand];
+        o->contact_area_mm2 = fe->cand_contact_area[B->cand];
     }
     *count = k;
     return KB_OK;

@@ -268,7 +268,8 @@ static int solve_at(kb_model *m, const kb_pose *p, double Rf[9], int want_deriva
 /* The insert part of m->sum and m->p_insert from the contact nodes of the
  * last solve (the same quantities the EF loop of add_contacts collects:
  * per-compartment force, area, peak pressure, sum p A, centre of pressure;
- * areas are nodal areas of the nodes in contact). */
+ * the area is the FE's contact area at the face integration points, by the
+ * loaded nodes' shares; sum p A uses the nodal areas, i.e. the force). */
 static int collect_insert(kb_model *m)
 {
     kb__model_fe *f = m->fe;
@@ -301,7 +302,7 @@ static int collect_insert(kb_model *m)
         f->node_pressure[nd->node] = p;
         if (p <= 0.0)
             continue;
-        s->area[reg] += nd->area_mm2;
+        s->area[reg] += nd->contact_area_mm2;
         if (p > s->p_max[reg])
             s->p_max[reg] = p;
         double pa = p * nd->area_mm2;

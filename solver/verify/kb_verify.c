@@ -449,24 +449,42 @@ void kb_verify_print(const kb_verify_report *r, FILE *out)
 
 /* ---- deformable insert: Hertz contact of a rigid sphere on an elastic block ---- */
 
+/* Hertz's solution for a rigid sphere of radius R on an elastic half-space
+ * under load F: contact radius a = (3 F R / 4 E*)^(1/3), approach a^2 / R,
+ * peak pressure 3 F / (2 pi a^2), E* = E / (1 - nu^2). */
+static void hertz_reference(const kb_fe_hertz *h, double *a, double *approach, double *p0)
+{
+    double Es = h->youngs_modulus_MPa / (1 - h->poisson_ratio * h->poisson_ratio);
+    *a = cbrt(3.0 * h->force_N * h->radius_mm / (4.0 * Es));
+    *approach = *a * *a / h->radius_mm;
+    *p0 = 3.0 * h->force_N / (2.0 * M_PI * *a * *a);
+}
+
 static int check_fe_hertz(kb_verify_report *rep, kb_error *err)
 {
-    double Fe[2], Pe[2];
+    double de[2], pe[2], ae[2], hmm[2];
     long n[2];
-    const double level[2] = {1.5, 3.0};
+    const double level[2] = {1.5, 3.0}, load = 500.0;
     for (int k = 0; k < 2; k++) {
         kb_fe_hertz h;
-        KB_CALL(kb_fe_hertz_run(level[k], &h, err));
-        Fe[k] = h.force_error;
-        Pe[k] = h.pressure_error;
+        KB_CALL(kb_fe_hertz_run(load, level[k], &h, err));
+        double a, d, p0;
+        hertz_reference(&h, &a, &d, &p0);
+        de[k] = h.approach_mm / d - 1.0;
+        pe[k] = h.peak_pressure_MPa / p0 - 1.0;
+        ae[k] = h.contact_area_mm2 / (M_PI * a * a) - 1.0;
         n[k] = h.unknowns;
+        hmm[k] = h.element_mm;
     }
-    int conv_F = fabs(Fe[1]) < fabs(Fe[0]), conv_p = fabs(Pe[1]) < fabs(Pe[0]);
-    add_check(rep, "FE insert, Hertz sphere: force", 1, fabs(Fe[1]) <= 0.05 && conv_F,
-              "<= 5 %, falls", "%+.2f %% (%ld unknowns) -> %+.2f %% (%ld unknowns), R 20 mm on E 600 MPa, nu 0.45",
-              100 * Fe[0], n[0], 100 * Fe[1], n[1]);
-    add_check(rep, "FE insert, Hertz sphere: peak pressure", 1, fabs(Pe[1]) <= 0.05 && conv_p,
-              "<= 5 %, falls", "%+.2f %% -> %+.2f %% with refinement", 100 * Pe[0], 100 * Pe[1]);
+    int conv_d = fabs(de[1]) < fabs(de[0]), conv_p = fabs(pe[1]) < fabs(pe[0]);
+    add_check(rep, "FE insert, Hertz sphere: approach", 1, fabs(de[1]) <= 0.05 && conv_d,
+              "<= 5 %, falls", "%+.2f %% (%ld unknowns) -> %+.2f %% (%ld unknowns), R 20 mm on E 600 MPa, "
+              "nu 0.45, %.0f N", 100 * de[0], n[0], 100 * de[1], n[1], load);
+    add_check(rep, "FE insert, Hertz sphere: peak pressure", 1, fabs(pe[1]) <= 0.05 && conv_p,
+              "<= 5 %, falls", "%+.2f %% -> %+.2f %% with refinement", 100 * pe[0], 100 * pe[1]);
+    add_check(rep, "FE insert, Hertz sphere: contact area", 1, fabs(ae[0]) <= 0.08 && fabs(ae[1]) <= 0.05,
+              "<= 8 %, 5 %", "%+.2f %% (%.2f mm elements) -> %+.2f %% (%.2f mm) against pi a^2",
+              100 * ae[0], hmm[0], 100 * ae[1], hmm[1]);
     return KB_OK;
 }
 

@@ -356,38 +356,54 @@ static void test_patch(void **state)
  * at 0.65/k mm, growth 2.56^(1/k) per element, largest elements 80/k mm (a
  * uniform refinement of the graded mesh; refining only the fine zone would
  * keep the far field's long thin elements, which stiffen the block). */
-static void hertz(double k, double *F_err, double *p_err, long *unknowns)
+/* Hertz (rigid sphere on a half-space), computed here from the formulas,
+ * not by the library: E* = E / (1 - nu^2), a = (3 F R / 4 E*)^(1/3),
+ * approach a^2 / R, p0 = 3 F / (2 pi a^2), contact stiffness 2 E* a. */
+typedef struct hertz_errors {
+    double approach, pressure, area, stiffness;
+    long unknowns;
+} hertz_errors;
+
+static void hertz(double load, double k, hertz_errors *e)
 {
     kb_error err = {0};
     kb_fe_hertz h;
-    KB_ASSERT_OK(kb_fe_hertz_run(k, &h, &err), &err);
-    *unknowns = h.unknowns;
-    *F_err = h.force_error;
-    *p_err = h.pressure_error;
-    print_message("Hertz: level %.1f (h = %.3f mm = %.2f a), %ld unknowns: F %.3f N (Hertz %.3f, "
-                  "%+.2f %%), peak pressure %.3f MPa (Hertz p0 for this F %.3f, %+.2f %%)\n",
-                  k, h.element_mm, h.element_mm / 1.0, h.unknowns, h.force_N, h.hertz_force_N,
-                  100 * *F_err, h.peak_pressure_MPa, h.hertz_p0_MPa, 100 * *p_err);
+    KB_ASSERT_OK(kb_fe_hertz_run(load, k, &h, &err), &err);
+    KB_ASSERT_NEAR(h.force_N, load, 1e-6 * load); /* load control reached the load */
+    const double R = 20.0, E = 600.0, nu = 0.45, Es = E / (1 - nu * nu);
+    double a = cbrt(3.0 * h.force_N * R / (4.0 * Es));
+    e->approach = h.approach_mm / (a * a / R) - 1.0;
+    e->pressure = h.peak_pressure_MPa / (3.0 * h.force_N / (2.0 * M_PI * a * a)) - 1.0;
+    e->area = h.contact_area_mm2 / (M_PI * a * a) - 1.0;
+    e->stiffness = h.stiffness_N_per_mm / (2.0 * Es * a) - 1.0;
+    e->unknowns = h.unknowns;
+    print_message("Hertz %.0f N: level %.1f (h = %.3f mm = %.2f a), %ld unknowns: approach %.5f mm "
+                  "(%+.2f %%), peak pressure %.3f MPa (%+.2f %%), area %.3f mm2 (pi a^2 %.3f, "
+                  "%+.2f %%), stiffness %+.2f %%\n", load, k, h.element_mm, h.element_mm / a,
+                  h.unknowns, h.approach_mm, 100 * e->approach, h.peak_pressure_MPa, 100 * e->pressure,
+                  h.contact_area_mm2, M_PI * a * a, 100 * e->area, 100 * e->stiffness);
 }
 
 static void test_hertz(void **state)
 {
     (void)state;
-    double level[3] = {1.5, 2.0, 3.0}, Fe[3], Pe[3];
-    long n[3];
+    double level[3] = {1.5, 2.0, 3.0};
+    hertz_errors e[3];
     for (int k = 0; k < 3; k++) {
-        hertz(level[k], &Fe[k], &Pe[k], &n[k]);
-        assert_true(n[k] <= 30000);
-        KB_ASSERT_RANGE(Fe[k], -0.05, 0.05);
-        KB_ASSERT_RANGE(Pe[k], -0.05, 0.05);
+        hertz(50.0, level[k], &e[k]);
+        assert_true(e[k].unknowns <= 30000);
+        KB_ASSERT_RANGE(e[k].approach, -0.05, 0.05);
+        KB_ASSERT_RANGE(e[k].pressure, -0.05, 0.05);
+        KB_ASSERT_RANGE(e[k].area, -0.06, 0.06);
     }
-    /* both errors fall with refinement; the finest mesh is within 1 % */
+    /* approach and pressure errors fall with refinement; the finest mesh is within 1 % */
     for (int k = 1; k < 3; k++) {
-        assert_true(fabs(Fe[k]) < fabs(Fe[k - 1]));
-        assert_true(fabs(Pe[k]) < fabs(Pe[k - 1]));
+        assert_true(fabs(e[k].approach) < fabs(e[k - 1].approach));
+        assert_true(fabs(e[k].pressure) < fabs(e[k - 1].pressure));
     }
-    KB_ASSERT_RANGE(Fe[2], -0.01, 0.01);
-    KB_ASSERT_RANGE(Pe[2], -0.01, 0.01);
+    KB_ASSERT_RANGE(e[2].approach, -0.01, 0.01);
+    KB_ASSERT_RANGE(e[2].pressure, -0.01, 0.01);
+    KB_ASSERT_RANGE(e[2].area, -0.03, 0.03);
 }
 
 /* ------------------------------------------------------------ derivatives */
@@ -415,7 +431,7 @@ static void fd_wrench(kb_fe *fe, const kb_fe_indenter *ind, double tol_rel)
         for (int c = 0; c < 6; c++)
             scale[c / 3] = fmax(scale[c / 3], fabs(D[6 * r + c]));
     for (int c = 0; c < 6; c++) {
-        double q[6] = {0, 0, 0, 0, 0, 0}, h = c < 3 ? 1e-5 : 1e-6;
+        double q[6] = {0, 0, 0, 0, 0, 0}, h = c < 3 ? 3e-6 : 3e-7;
         kb_fe_indenter ip, im;
         q[c] = h;
         perturb(ind, q, &ip);
@@ -505,11 +521,13 @@ static void test_condensed_vs_full(void **state)
         kb_fe_set_reference_pose(fe, &ref);
         pose(&ind, sphere_distance, &sp, 0.2, 0.1, 19.65);
         KB_ASSERT_OK(kb_fe_solve(fe, &ind, &r[k], &err), &err);
+        print_message("%s: %s, %d iterations\n", k ? "full" : "condensed", kb_fe_reason_name(r[k].reason), r[k].iterations);
         assert_int_equal(r[k].reason, KB_FE_CONVERGED);
         /* one committed step, then a second pose from the committed history */
         KB_ASSERT_OK(kb_fe_commit(fe, &err), &err);
         pose(&ind, sphere_distance, &sp, 0.3, 0.15, 19.7);
         KB_ASSERT_OK(kb_fe_solve(fe, &ind, &r[k], &err), &err);
+        print_message("%s: %s, %d iterations\n", k ? "full" : "condensed", kb_fe_reason_name(r[k].reason), r[k].iterations);
         assert_int_equal(r[k].reason, KB_FE_CONVERGED);
         kb_fe_destroy(&fe);
     }
@@ -556,6 +574,81 @@ static void test_friction_direction(void **state)
     KB_ASSERT_REL(r.force_N[0], 0.1 * -r.force_N[2], 0.05);
     kb_fe_destroy(&fe);
     kb_fe_mesh_free(&m);
+}
+
+/* A sphere pressed into the block by load control with friction mu 0.3:
+ * the solver starts from the given pose (touching at the origin). */
+static kb_fe *friction_block(sphere *sp, kb_fe_indenter *ind, double normal_N)
+{
+    kb_error err = {0};
+    kb_fe_mesh m;
+    block_mesh(&m, 0.5);
+    kb_fe_material mat = {600.0, 0.45, 0.0, 0.0};
+    kb_fe_options o;
+    kb_fe_options_default(&o);
+    o.friction = 0.3;
+    kb_fe *fe = NULL;
+    KB_ASSERT_OK(kb_fe_create(&m, &mat, &o, &fe, &err), &err);
+    kb_fe_mesh_free(&m);
+    pose(ind, sphere_distance, sp, 0, 0, sp->R);
+    kb_fe_set_reference_pose(fe, ind);
+    const double down[3] = {0, 0, -1};
+    kb_fe_result r;
+    KB_ASSERT_OK(kb_fe_solve_load(fe, ind, down, normal_N, NULL, &r, &err), &err);
+    assert_int_equal(r.reason, KB_FE_CONVERGED);
+    KB_ASSERT_NEAR(-r.force_N[2], normal_N, 1e-6 * normal_N);
+    return fe;
+}
+
+/* Friction history is kept by the commit: (1) re-solving the committed pose
+ * gives the committed force and peak pressure (the indentation's radial
+ * slip carries a friction force); (2) a tangential load reached in two
+ * committed steps gives the tangential displacement of one step (Mindlin's
+ * partial slip is path-independent under monotonic loading). */
+static void test_friction_history(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    sphere sp = {20.0};
+    kb_fe_indenter ind;
+    kb_fe_result r0, r1;
+    kb_fe *fe = friction_block(&sp, &ind, 200.0);
+    KB_ASSERT_OK(kb_fe_solve(fe, &ind, &r0, &err), &err);
+    KB_ASSERT_OK(kb_fe_commit(fe, &err), &err);
+    KB_ASSERT_OK(kb_fe_solve(fe, &ind, &r1, &err), &err);
+    assert_int_equal(r1.reason, KB_FE_CONVERGED);
+    print_message("friction history: committed Fz %.6f N, p %.6f MPa; re-solved %.6f N, %.6f MPa\n",
+                  -r0.force_N[2], r0.peak_pressure_MPa, -r1.force_N[2], r1.peak_pressure_MPa);
+    for (int i = 0; i < 3; i++)
+        KB_ASSERT_NEAR(r1.force_N[i], r0.force_N[i], 1e-7 * 200.0);
+    KB_ASSERT_REL(r1.peak_pressure_MPa, r0.peak_pressure_MPa, 1e-7);
+
+    /* the shear: 20 N along +x (mu N = 60 N), one step against two */
+    const double ex[3] = {1, 0, 0};
+    double tx[2];
+    for (int path = 0; path < 2; path++) {
+        kb_fe_indenter ip;
+        kb_fe *f = path == 0 ? fe : friction_block(&sp, &ip, 200.0);
+        if (path == 0)
+            ip = ind;
+        else
+            KB_ASSERT_OK(kb_fe_commit(f, &err), &err);
+        double tz = ip.translation[2], tx0 = ip.translation[0];
+        if (path == 1) {
+            KB_ASSERT_OK(kb_fe_solve_load(f, &ip, ex, 10.0, NULL, &r1, &err), &err);
+            assert_int_equal(r1.reason, KB_FE_CONVERGED);
+            KB_ASSERT_OK(kb_fe_commit(f, &err), &err);
+        }
+        KB_ASSERT_OK(kb_fe_solve_load(f, &ip, ex, 20.0, NULL, &r1, &err), &err);
+        assert_int_equal(r1.reason, KB_FE_CONVERGED);
+        KB_ASSERT_NEAR(ip.translation[2], tz, 1e-15);
+        tx[path] = ip.translation[0] - tx0;
+        kb_fe_destroy(&f);
+    }
+    print_message("friction history: 20 N shear in one step: %.6f mm, in two steps: %.6f mm\n", tx[0],
+                  tx[1]);
+    assert_true(tx[0] > 0);
+    KB_ASSERT_REL(tx[1], tx[0], 0.01);
 }
 
 /* ------------------------------------------------------------ the insert */
@@ -765,6 +858,7 @@ int main(void)
         cmocka_unit_test(test_wrench_derivative),
         cmocka_unit_test(test_condensed_vs_full),
         cmocka_unit_test(test_friction_direction),
+        cmocka_unit_test(test_friction_history),
         cmocka_unit_test_setup_teardown(test_insert_mesh, setup_implant, teardown_implant),
         cmocka_unit_test_setup_teardown(test_insert_contact, setup_implant, teardown_implant),
         cmocka_unit_test(test_errors),
