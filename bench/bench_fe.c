@@ -7,7 +7,7 @@
  * spring anchored at the geometric prediction (standing in for the soft
  * tissues of the knee model), then the step is committed. Prints the
  * problem size, solves and factorizations per step, the time split and the
- * memory (issue 7: 600 steps <= 2 min, <= 4 GB).
+ * memory (targets: 600 steps <= 2 min, <= 4 GB).
  *
  * Usage: bench_fe [--steps N] [--load N] [--peak-load N] [--max-flexion DEG]
  *                 [--element MM] [--layers N] [--elastic] [--frictionless]
@@ -28,7 +28,7 @@
  *              insert (--element, --layers, --elastic, --frictionless apply;
  *              --no-fields skips the per-step stress fields a state writer
  *              needs), then the same cycle in rigid mode, and the comparison
- *              (issue 7: <= 2 min wall, <= 4 GB). */
+ *              (targets: <= 2 min wall, <= 4 GB). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>

@@ -1,4 +1,4 @@
-/* kb_fe.h - the deformable polyethylene insert (issue 7): a finite-element
+/* kb_fe.h - the deformable polyethylene insert: a finite-element
  * continuum of the insert, bilinear J2 plasticity, frictional contact with a
  * rigid indenter (the femoral component) given by its signed distance, and
  * the contact wrench with its derivative for the rigid-body Newton of the
@@ -23,11 +23,12 @@
  *    kb_fe_fields_get / kb_fe_commit (accept the step: plastic history,
  *    friction reference) / kb_fe_destroy(&fe).
  *
- * The solve is displacement driven: given the rigid indenter's pose, it finds
+ * The solve is pose driven: given the rigid indenter's pose, it finds
  * the insert displacements in equilibrium with the contact forces and returns
  * the total contact force and moment on the insert and their 6 x 6
  * derivative with respect to a small rigid motion of the indenter. The knee
- * model wraps that in its own Newton on the rigid-body unknowns.
+ * model wraps that in its own Newton on the rigid-body unknowns;
+ * kb_fe_solve_load drives an indentation by its load instead.
  *
  * Memory: everything a kb_fe holds is released by kb_fe_destroy; arrays in a
  * kb_fe_mesh by kb_fe_mesh_free. Pointers returned in kb_fe_fields are owned
@@ -232,7 +233,8 @@ typedef enum kb_fe_yield_check {
 typedef struct kb_fe_options {
     int method;                    /* kb_fe_method */
     double friction;               /* Coulomb coefficient, default 0.05 */
-    double slip_regularization_mm; /* regularised Coulomb: full friction beyond ~this slip, default 0.01 */
+    double slip_regularization_mm; /* regularised Coulomb: stick stiffness mu p / this, full sliding
+                                      friction exactly from 3 x this slip on, default 0.01 */
     double penalty_scale;          /* augmented-Lagrangian parameter eps = penalty_scale E / h (h: local
                                       element size); it selects the active set and scales the gap
                                       equations, it does not change the solution. Default 1 */
@@ -244,8 +246,8 @@ typedef struct kb_fe_options {
     double yield_screen_fraction;  /* skip the yield check of a solve while the peak contact
                                       pressure is below this fraction of the initial yield stress
                                       and nothing near the contact has yielded before, default 0.6
-                                      (a Hertz-like contact reaches von Mises ~0.62 p: yield needs
-                                      p ~ 1.6 sy; 0: check every solve). */
+                                      (a Hertz-like contact reaches von Mises 0.554 p0 at
+                                      nu 0.45: yield needs p0 ~ 1.8 sy; 0: check every solve). */
 } kb_fe_options;
 
 /* Fills every option with its default (documented at the field). */
@@ -429,8 +431,10 @@ int kb_fe_contact_nodes(const kb_fe *fe, kb_fe_contact_node *out, size_t capacit
 
 /* Accepts the last solve as a converged load step: the plastic history of
  * every point (and the eigenstrain load that it implies), and the friction
- * reference (each surface node's position relative to the indenter) that the
- * next step's slip is measured from. It first runs kb_fe_validate's exact
+ * reference that the next step's slip is measured from: each surface node's
+ * position relative to the indenter, less its current tangential slip for a
+ * node in contact (capped where friction saturates), so the friction of the
+ * committed state is kept: re-solving the committed pose reproduces it. It first runs kb_fe_validate's exact
  * yield check; if that finds new yielding it solves the same pose once more
  * with it (stats.commit_corrections counts these; the committed wrench then
  * differs from the caller's last result by that correction, so a caller that
@@ -476,6 +480,8 @@ typedef struct kb_fe_hertz {
     double peak_pressure_MPa;      /* largest nodal pressure */
     double contact_area_mm2;       /* kb_fe_result.contact_area_mm2 times 4 */
     double stiffness_N_per_mm;     /* dF/d(approach) from the wrench derivative, times 4 */
+    double peak_von_mises_MPa;     /* largest von Mises stress over the elements' Gauss points
+                                      (subsurface, below the centre of the contact) */
     double setup_s, solve_s;
 } kb_fe_hertz;
 int kb_fe_hertz_run(double load_N, double refinement, kb_fe_hertz *out, kb_error *err);

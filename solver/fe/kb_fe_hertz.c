@@ -74,6 +74,12 @@ int kb_fe_hertz_run(double load_N, double refinement, kb_fe_hertz *out, kb_error
     t0 = kb_now();
     rc = kb_fe_solve_load(fe, &ind, down, 0.25 * load_N, &s, &res, err);
     out->solve_s = kb_now() - t0;
+    kb_fe_fields fl;
+    if (rc == KB_OK && res.reason == KB_FE_CONVERGED && (rc = kb_fe_fields_get(fe, &fl, err)) == KB_OK) {
+        const kb_fe_mesh *m = kb_fe_get_mesh(fe);
+        for (size_t e = 0; e < m->n_elements; e++)
+            out->peak_von_mises_MPa = fmax(out->peak_von_mises_MPa, fl.von_mises[e]);
+    }
     kb_fe_destroy(&fe);
     KB_CALL(rc);
     KB_CHECK(err, res.reason == KB_FE_CONVERGED, KB_EFAIL, "Hertz check: the FE solve did not reach "

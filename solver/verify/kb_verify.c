@@ -482,8 +482,8 @@ static int check_fe_hertz(kb_verify_report *rep, kb_error *err)
               "nu 0.45, %.0f N", 100 * de[0], n[0], 100 * de[1], n[1], load);
     add_check(rep, "FE insert, Hertz sphere: peak pressure", 1, fabs(pe[1]) <= 0.05 && conv_p,
               "<= 5 %, falls", "%+.2f %% -> %+.2f %% with refinement", 100 * pe[0], 100 * pe[1]);
-    add_check(rep, "FE insert, Hertz sphere: contact area", 1, fabs(ae[0]) <= 0.08 && fabs(ae[1]) <= 0.05,
-              "<= 8 %, 5 %", "%+.2f %% (%.2f mm elements) -> %+.2f %% (%.2f mm) against pi a^2",
+    add_check(rep, "FE insert, Hertz sphere: contact area", 1, fabs(ae[0]) <= 0.05 && fabs(ae[1]) <= 0.05,
+              "<= 5 % both", "%+.2f %% (%.2f mm elements) -> %+.2f %% (%.2f mm) against pi a^2",
               100 * ae[0], hmm[0], 100 * ae[1], hmm[1]);
     return KB_OK;
 }

@@ -360,9 +360,24 @@ static void test_patch(void **state)
  * not by the library: E* = E / (1 - nu^2), a = (3 F R / 4 E*)^(1/3),
  * approach a^2 / R, p0 = 3 F / (2 pi a^2), contact stiffness 2 E* a. */
 typedef struct hertz_errors {
-    double approach, pressure, area, stiffness;
+    double approach, pressure, area, stiffness, von_mises;
     long unknowns;
 } hertz_errors;
+
+/* Largest von Mises stress on the axis below a Hertz contact, in units of
+ * p0 (Johnson, Contact Mechanics 3.4: sigma_z = -p0 / (1 + z^2/a^2),
+ * sigma_r = -p0 [(1 + nu)(1 - (z/a) atan(a/z)) - 1 / (2 (1 + z^2/a^2))]),
+ * found by sampling z/a in (0, 3]: 0.62 at nu = 0.3, 0.554 at nu = 0.45. */
+static double hertz_axis_von_mises(double nu)
+{
+    double best = 0.0;
+    for (int k = 1; k <= 30000; k++) {
+        double z = 1e-4 * k, sz = -1.0 / (1 + z * z);
+        double sr = -((1 + nu) * (1 - z * atan(1.0 / z)) - 0.5 / (1 + z * z));
+        best = fmax(best, fabs(sr - sz));
+    }
+    return best;
+}
 
 static void hertz(double load, double k, hertz_errors *e)
 {
@@ -376,17 +391,22 @@ static void hertz(double load, double k, hertz_errors *e)
     e->pressure = h.peak_pressure_MPa / (3.0 * h.force_N / (2.0 * M_PI * a * a)) - 1.0;
     e->area = h.contact_area_mm2 / (M_PI * a * a) - 1.0;
     e->stiffness = h.stiffness_N_per_mm / (2.0 * Es * a) - 1.0;
+    e->von_mises = h.peak_von_mises_MPa / (hertz_axis_von_mises(nu) * 3.0 * h.force_N / (2.0 * M_PI * a * a)) - 1.0;
     e->unknowns = h.unknowns;
     print_message("Hertz %.0f N: level %.1f (h = %.3f mm = %.2f a), %ld unknowns: approach %.5f mm "
                   "(%+.2f %%), peak pressure %.3f MPa (%+.2f %%), area %.3f mm2 (pi a^2 %.3f, "
-                  "%+.2f %%), stiffness %+.2f %%\n", load, k, h.element_mm, h.element_mm / a,
-                  h.unknowns, h.approach_mm, 100 * e->approach, h.peak_pressure_MPa, 100 * e->pressure,
-                  h.contact_area_mm2, M_PI * a * a, 100 * e->area, 100 * e->stiffness);
+                  "%+.2f %%), stiffness %+.2f %%, peak von Mises %.3f MPa (%+.2f %%)\n", load, k,
+                  h.element_mm, h.element_mm / a, h.unknowns, h.approach_mm, 100 * e->approach,
+                  h.peak_pressure_MPa, 100 * e->pressure, h.contact_area_mm2, M_PI * a * a, 100 * e->area,
+                  100 * e->stiffness, h.peak_von_mises_MPa, 100 * e->von_mises);
 }
 
 static void test_hertz(void **state)
 {
     (void)state;
+    /* the analytic maximum itself (the figure docs/deformable.md quotes) */
+    KB_ASSERT_NEAR(hertz_axis_von_mises(0.3), 0.62, 0.005);
+    KB_ASSERT_NEAR(hertz_axis_von_mises(0.45), 0.554, 0.0015);
     double level[3] = {1.5, 2.0, 3.0};
     hertz_errors e[3];
     for (int k = 0; k < 3; k++) {
@@ -404,6 +424,8 @@ static void test_hertz(void **state)
     KB_ASSERT_RANGE(e[2].approach, -0.01, 0.01);
     KB_ASSERT_RANGE(e[2].pressure, -0.01, 0.01);
     KB_ASSERT_RANGE(e[2].area, -0.03, 0.03);
+    /* the subsurface von Mises peak (largest Gauss point) within 5 % of Hertz's */
+    KB_ASSERT_RANGE(e[2].von_mises, -0.05, 0.05);
 }
 
 /* ------------------------------------------------------------ derivatives */

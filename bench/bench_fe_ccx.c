@@ -1,0 +1,242 @@
+/* bench_fe_ccx.c - one case of the side-by-side benchmark with CalculiX
+ * (bench/bench_fe_vs_calculix.sh): builds the case's block mesh, solves it
+ * with the FE insert's solver under load control (one core is the caller's
+ * business: OPENBLAS_NUM_THREADS=1), prints one line of figures and writes
+ * the same mesh as a CalculiX input deck that prescribes the approach the
+ * solver found (CalculiX then reports the force it needs for it).
+ *
+ * Usage: bench_fe_ccx CASE DIR   (CASE: hertz | dish | plastic)
+ * Output line: "kneebench F_N approach_mm p_max_MPa area_mm2 wall_s unknowns"
+ * (whole-body values: the quarter model's force and area times 4).
+ *
+ * Cases (quarter models, symmetry planes x = 0 and y = 0 held, base held,
+ * frictionless, E 600 MPa, nu 0.45, rigid sphere R 20 mm):
+ *   hertz    flat block 60 mm, 500 N, 0.5 mm elements over [0, 3] mm
+ *   dish     the block's top is a spherical dish of radius 22 mm (bottom at
+ *            z = 0), 500 N, 0.5 mm elements over [0, 6] mm
+ *   plastic  flat block, bilinear plasticity (yield 25 MPa, tangent 30 MPa),
+ *            2000 N, 0.5 mm elements over [0, 5] mm
+ * CalculiX side: C3D8I elements (incompatible modes: no volumetric locking
+ * at nu 0.45, as the B-bar hexahedron here), the sphere as a rigid body
+ * (one layer of elements on its surface over the contact zone, 0.05 mm
+ * facets: their sag h^2 / 8R times the penalty is the pressure noise, here
+ * ~1 MPa), surface-to-surface penalty contact (linear pressure-overclosure,
+ * slope 50 E / h: a penetration of ~1e-3 mm at 50 MPa, ~0.5 % of the
+ * approach). */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kb_fe.h"
+#include "kb_log.h"
+#include "kb_util.h"
+
+typedef struct bench_case {
+    const char *name;
+    double load_N;          /* whole sphere */
+    double fine_mm, fine_hi_mm;
+    double dish_radius_mm;  /* 0: flat */
+    double yield_MPa, tangent_MPa;
+} bench_case;
+
+static const bench_case g_cases[] = {
+    {"hertz", 500.0, 0.5, 3.0, 0.0, 0.0, 0.0},
+    {"dish", 500.0, 0.5, 6.0, 22.0, 0.0, 0.0},
+    {"plastic", 2000.0, 0.5, 5.0, 0.0, 25.0, 30.0},
+};
+
+static const double g_R = 20.0, g_E = 600.0, g_nu = 0.45, g_L = 60.0;
+
+static double dish_height(const bench_case *c, double x, double y)
+{
+    if (c->dish_radius_mm <= 0)
+        return 0.0;
+    double Rd = c->dish_radius_mm, r2 = x * x + y * y;
+    return Rd - sqrt(Rd * Rd - fmin(r2, 0.99 * Rd * Rd));
+}
+
+static int sphere_distance(void *ctx, const double x[3], double *phi, double g[3], double H[9])
+{
+    (void)ctx;
+    double r = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+    *phi = r - g_R;
+    for (int i = 0; i < 3; i++)
+        g[i] = x[i] / r;
+    if (H)
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                H[3 * i + j] = ((i == j) - g[i] * g[j]) / r;
+    return 1;
+}
+
+/* The quarter block, its top moved onto the dish (the shift fades to zero
+ * at the base), contact faces over the fine zone plus a margin. */
+static int build_mesh(const bench_case *c, kb_fe_mesh *m, kb_error *err)
+{
+    kb_fe_axis ax[3] = {{0, g_L, 0, c->fine_hi_mm, c->fine_mm, 8.0, 1.3},
+                        {0, g_L, 0, c->fine_hi_mm, c->fine_mm, 8.0, 1.3},
+                        {-g_L / 2, 0, -c->fine_hi_mm, 0, c->fine_mm, 8.0, 1.3}};
+    KB_CALL(kb_fe_mesh_block(ax, m, err));
+    for (size_t v = 0; v < m->n_nodes; v++) {
+        double *X = m->nodes + 3 * v;
+        if (X[0] == 0)
+            m->fixed[3 * v] = 1;
+        if (X[1] == 0)
+            m->fixed[3 * v + 1] = 1;
+        X[2] += dish_height(c, X[0], X[1]) * (X[2] + g_L / 2) / (g_L / 2);
+    }
+    for (size_t f = 0; f < m->n_faces; f++) {
+        const double *X = m->nodes + 3 * (size_t)m->faces[4 * f];
+        m->face_contact[f] = X[0] < 1.5 * c->fine_hi_mm && X[1] < 1.5 * c->fine_hi_mm;
+    }
+    return KB_OK;
+}
+
+/* The CalculiX deck: the same nodes and elements (C3D8I), the sphere cap
+ * as a rigid body driven to the approach, penalty contact. */
+static int write_deck(const bench_case *c, const kb_fe_mesh *m, double approach, const char *path)
+{
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return -1;
+    fprintf(f, "** kneebench bench_fe_ccx case %s: the FE insert's mesh, rigid sphere R %.0f mm at the "
+               "approach %.6f mm\n*HEADING\nkneebench %s\n*NODE, NSET=NALL\n",
+            c->name, g_R, approach, c->name);
+    for (size_t v = 0; v < m->n_nodes; v++)
+        fprintf(f, "%zu, %.10g, %.10g, %.10g\n", v + 1, m->nodes[3 * v], m->nodes[3 * v + 1],
+                m->nodes[3 * v + 2]);
+    /* the sphere cap, touching (centre at z = R): a grid over [0, cap]^2
+     * projected on the sphere, one layer 1 mm thick inside it */
+    double cap = 1.5 * c->fine_hi_mm, hs = 0.05, zc = g_R;
+    int ns = (int)ceil(cap / hs) + 1;
+    size_t s0 = m->n_nodes + 1;
+    for (int layer = 0; layer < 2; layer++)
+        for (int j = 0; j < ns; j++)
+            for (int i = 0; i < ns; i++) {
+                double x = i * hs, y = j * hs, Rl = g_R - layer;
+                double z = zc - sqrt(fmax(Rl * Rl - x * x - y * y, 0.0));
+                fprintf(f, "%zu, %.10g, %.10g, %.10g\n", s0 + (size_t)(layer * ns + j) * ns + i, x, y, z);
+            }
+    size_t ref = s0 + 2 * (size_t)ns * ns, rot = ref + 1;
+    fprintf(f, "%zu, 0, 0, %.10g\n%zu, 0, 0, %.10g\n", ref, zc, rot, zc);
+    fprintf(f, "*ELEMENT, TYPE=C3D8I, ELSET=EBLOCK\n");
+    for (size_t e = 0; e < m->n_elements; e++) {
+        const int32_t *en = m->elements + 8 * e;
+        fprintf(f, "%zu", e + 1);
+        for (int a = 0; a < 8; a++)
+            fprintf(f, ", %d", en[a] + 1);
+        fprintf(f, "\n");
+    }
+    size_t e0 = m->n_elements + 1;
+    fprintf(f, "*ELEMENT, TYPE=C3D8, ELSET=ESPHERE\n");
+    for (int j = 0; j + 1 < ns; j++)
+        for (int i = 0; i + 1 < ns; i++) {
+            size_t b[4] = {s0 + (size_t)j * ns + i, s0 + (size_t)j * ns + i + 1,
+                           s0 + (size_t)(j + 1) * ns + i + 1, s0 + (size_t)(j + 1) * ns + i};
+            size_t up = (size_t)ns * ns;
+            fprintf(f, "%zu, %zu, %zu, %zu, %zu, %zu, %zu, %zu, %zu\n", e0 + (size_t)j * (ns - 1) + i,
+                    b[0], b[1], b[2], b[3], b[0] + up, b[1] + up, b[2] + up, b[3] + up);
+        }
+    fprintf(f, "*NSET, NSET=NSPHERE, GENERATE\n%zu, %zu, 1\n", s0, s0 + 2 * (size_t)ns * ns - 1);
+    fprintf(f, "*NSET, NSET=NREF\n%zu\n*NSET, NSET=NROT\n%zu\n", ref, rot);
+    /* held components: base (all), symmetry planes */
+    fprintf(f, "*BOUNDARY\n");
+    for (size_t v = 0; v < m->n_nodes; v++)
+        for (int r = 0; r < 3; r++)
+            if (m->fixed[3 * v + r])
+                fprintf(f, "%zu, %d, %d\n", v + 1, r + 1, r + 1);
+    /* the top faces of the contact zone (slave, face S2 = nodes 5-8) and the
+     * sphere's outer face (master, face S1 = nodes 1-4) */
+    size_t top0 = (size_t)(m->nz - 2) * (m->nx - 1) * (m->ny - 1);
+    fprintf(f, "*SURFACE, NAME=SBLOCK\n");
+    for (size_t fc = 0; fc < m->n_faces; fc++)
+        if (m->face_contact[fc])
+            fprintf(f, "%zu, S2\n", top0 + fc + 1);
+    fprintf(f, "*SURFACE, NAME=SSPHERE\nESPHERE, S1\n");
+    fprintf(f, "*MATERIAL, NAME=PE\n*ELASTIC\n%g, %g\n", g_E, g_nu);
+    if (c->yield_MPa > 0) {
+        double H = g_E * c->tangent_MPa / (g_E - c->tangent_MPa);
+        fprintf(f, "*PLASTIC\n%g, 0.0\n%g, 1.0\n", c->yield_MPa, c->yield_MPa + H);
+    }
+    fprintf(f, "*MATERIAL, NAME=RIGID\n*ELASTIC\n%g, 0.3\n", 1000 * g_E);
+    fprintf(f, "*SOLID SECTION, ELSET=EBLOCK, MATERIAL=PE\n*SOLID SECTION, ELSET=ESPHERE, MATERIAL=RIGID\n");
+    fprintf(f, "*RIGID BODY, NSET=NSPHERE, REF NODE=%zu, ROT NODE=%zu\n", ref, rot);
+    fprintf(f, "*SURFACE INTERACTION, NAME=SI\n*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR\n%g\n",
+            50.0 * g_E / c->fine_mm);
+    fprintf(f, "*CONTACT PAIR, INTERACTION=SI, TYPE=SURFACE TO SURFACE\nSBLOCK, SSPHERE\n");
+    /* the sphere starts touching; the step moves it down by the approach */
+    fprintf(f, "*STEP, INC=200\n*STATIC\n0.1, 1.0, 1e-5, 0.25\n*BOUNDARY\n%zu, 1, 2, 0\n%zu, 3, 3, %.10g\n"
+               "%zu, 1, 3, 0\n",
+            ref, ref, -approach, rot);
+    fprintf(f, "*NODE PRINT, NSET=NREF\nRF\n*CONTACT PRINT\nCSTR\n*CONTACT PRINT, SLAVE=SBLOCK, "
+               "MASTER=SSPHERE\nCF\n*END STEP\n");
+    fclose(f);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc != 3) {
+        fprintf(stderr, "usage: bench_fe_ccx hertz|dish|plastic DIR\n");
+        return 2;
+    }
+    const bench_case *c = NULL;
+    for (size_t k = 0; k < sizeof g_cases / sizeof g_cases[0]; k++)
+        if (!strcmp(argv[1], g_cases[k].name))
+            c = &g_cases[k];
+    if (!c) {
+        fprintf(stderr, "bench_fe_ccx: case '%s', expected hertz, dish or plastic\n", argv[1]);
+        return 2;
+    }
+    kb_error err = {0};
+    kb_fe_mesh mesh;
+    if (build_mesh(c, &mesh, &err) != KB_OK) {
+        fprintf(stderr, "bench_fe_ccx: %s\n", err.message);
+        return 1;
+    }
+    kb_fe_material mat = {g_E, g_nu, c->yield_MPa, c->tangent_MPa};
+    kb_fe_options o;
+    kb_fe_options_default(&o);
+    o.friction = 0.0;
+    kb_fe *fe = NULL;
+    double t0 = kb_now();
+    if (kb_fe_create(&mesh, &mat, &o, &fe, &err) != KB_OK) {
+        fprintf(stderr, "bench_fe_ccx: %s\n", err.message);
+        kb_fe_mesh_free(&mesh);
+        return 1;
+    }
+    kb_fe_indenter ind;
+    memset(&ind, 0, sizeof ind);
+    ind.distance = sphere_distance;
+    ind.has_hessian = 1;
+    ind.rotation[0] = ind.rotation[4] = ind.rotation[8] = 1.0;
+    ind.translation[2] = g_R; /* touching the dish bottom / the flat top at the origin */
+    const double down[3] = {0, 0, -1};
+    kb_fe_result res;
+    double s = 0.0;
+    int rc = kb_fe_solve_load(fe, &ind, down, 0.25 * c->load_N, &s, &res, &err);
+    if (rc == KB_OK && res.reason == KB_FE_CONVERGED && c->yield_MPa > 0)
+        rc = kb_fe_commit(fe, &err); /* the exact yield check of the accepted state */
+    double wall = kb_now() - t0;
+    kb_fe_stats st;
+    kb_fe_get_stats(fe, &st);
+    kb_fe_destroy(&fe);
+    if (rc != KB_OK || res.reason != KB_FE_CONVERGED) {
+        fprintf(stderr, "bench_fe_ccx: %s: %s\n", c->name, rc != KB_OK ? err.message : kb_fe_reason_name(res.reason));
+        kb_fe_mesh_free(&mesh);
+        return 3;
+    }
+    printf("kneebench %.4f %.6f %.4f %.4f %.3f %ld\n", -4.0 * res.force_N[2], s, res.peak_pressure_MPa,
+           4.0 * res.contact_area_mm2, wall, st.unknowns);
+    char path[4096];
+    snprintf(path, sizeof path, "%s/%s.inp", argv[2], c->name);
+    rc = write_deck(c, &mesh, s, path);
+    kb_fe_mesh_free(&mesh);
+    if (rc != 0) {
+        fprintf(stderr, "bench_fe_ccx: cannot write %s\n", path);
+        return 1;
+    }
+    return 0;
+}
