@@ -1051,6 +1051,196 @@ static int newton(kb_fe *fe, const kb_fe_indenter *ind, solve_ws *w, int *iters,
     }
 }
 
+/* Do not start from a diverged iterate: contact forces off, plastic blocks
+ * at the last exact displacements, no predictor, no chord LU. */
+static void restart_after_failure(kb_fe *fe)
+{
+    for (int b = 0; b < fe->nb; b++) {
+        if (fe->blocks[b].type == KB__FE_CONTACT)
+            memset(fe->z + 3 * b, 0, 3 * sizeof(double));
+        else if (fe->blocks[b].cand >= 0)
+            memcpy(fe->z + 3 * b, fe->u_cand + 3 * (size_t)fe->blocks[b].cand, 3 * sizeof(double));
+        else
+            u0_of_node(fe, fe->blocks[b].node, fe->z + 3 * b);
+    }
+    fe->dz_version = -1;
+    fe->lu_nb = fe->lu_N = 0;
+    fe->last_failed = 0;
+}
+
+/* Tangent predictor from the last solve: z += dz/dq dq, dq the twist from
+ * that pose to this one (x' = dR x + dt, dR = R1 R0^T). */
+static void tangent_predictor(kb_fe *fe, const kb_fe_indenter *ind)
+{
+    if (!(fe->dzdq && fe->dz_version == fe->block_version && fe->dz_nb == fe->nb && fe->nb > 0))
+        return;
+    const double *R0 = fe->dz_pose.rotation, *R1 = ind->rotation;
+    double dR[9], q[6], Rt0[3];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            dR[3 * i + j] = R1[3 * i] * R0[3 * j] + R1[3 * i + 1] * R0[3 * j + 1] + R1[3 * i + 2] * R0[3 * j + 2];
+    kb__m_mul_v(Rt0, dR, fe->dz_pose.translation);
+    for (int i = 0; i < 3; i++)
+        q[i] = ind->translation[i] - Rt0[i];
+    q[3] = 0.5 * (dR[7] - dR[5]);
+    q[4] = 0.5 * (dR[2] - dR[6]);
+    q[5] = 0.5 * (dR[3] - dR[1]);
+    int N = 3 * fe->nb;
+    for (int c = 0; c < 6; c++)
+        if (q[c] != 0.0)
+            for (int k = 0; k < N; k++)
+                fe->z[k] += fe->dzdq[(size_t)c * N + k] * q[c];
+}
+
+/* Initial contact blocks: candidates penetrating at the predicted state
+ * (the last exact surface displacements). */
+static int initial_contact_blocks(kb_fe *fe, const kb_fe_indenter *ind, kb_error *err)
+{
+    for (int c = 0; c < fe->m; c++) {
+        if (fe->cand_block[c] >= 0)
+            continue;
+        double x[3], phi, g[3];
+        for (int r = 0; r < 3; r++)
+            x[r] = fe->cand_X[3 * c + r] + fe->u_cand[3 * c + r];
+        kb__fe_indenter_eval(ind, x, &phi, g, NULL);
+        if (phi < 0)
+            KB_CALL(add_contact_block(fe, c, err));
+    }
+    return KB_OK;
+}
+
+/* One plastic round's decision after Newton converged on the blocks: the
+ * full-field yield check, unless the pressure screen or the last check's
+ * margin rule it out. Returns the number of elements that started to
+ * yield (0: done), or -1. */
+static int plastic_round(kb_fe *fe, const double *y, kb_error *err)
+{
+    double pmax = 0.0;
+    for (int b = 0; b < fe->nb; b++)
+        if (fe->blocks[b].type == KB__FE_CONTACT && fe->ce[b].active)
+            pmax = fmax(pmax, fe->ce[b].pressure);
+    fe->last_peak_pressure = pmax;
+    unsigned char *near = kb_calloc((size_t)(fe->mesh.nx - 1) * (fe->mesh.ny - 1), 1);
+    if (!near) {
+        kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "FE: out of memory");
+        return -1;
+    }
+    int plastic_near = near_columns(fe, near);
+    kb_free(near);
+    if (yield_check_skippable(fe, y, plastic_near)) {
+        fe->stats.yield_checks_skipped++;
+        return 0;
+    }
+    return yield_check(fe, y, err);
+}
+
+/* The wrench of the last evaluation (forces at the deformed nodes), per
+ * region, the loaded nodes, the peak pressure and the largest penetration
+ * (all penetrating nodes are blocks by now). */
+static void collect_wrench(const kb_fe *fe, kb_fe_result *res)
+{
+    double F[3] = {0, 0, 0}, M[3] = {0, 0, 0}, max_pen = 0.0;
+    for (int b = 0; b < fe->nb; b++) {
+        const kb__fe_block *B = &fe->blocks[b];
+        if (B->type != KB__FE_CONTACT)
+            continue;
+        const kb__fe_contact_eval *ce = &fe->ce[b];
+        const double *f = fe->z + 3 * b;
+        double mx[3];
+        kb__v_cross(mx, ce->x, f);
+        kb__v_add(F, F, f);
+        kb__v_add(M, M, mx);
+        int reg = fe->cand_region[B->cand];
+        if (reg < 0 || reg > 2)
+            reg = 2;
+        kb__v_add(res->force_region_N[reg], res->force_region_N[reg], f);
+        if (ce->active && ce->pressure > 0) {
+            res->contact_nodes++;
+            res->peak_pressure_MPa = fmax(res->peak_pressure_MPa, ce->pressure);
+        }
+        max_pen = fmax(max_pen, -ce->gap);
+    }
+    memcpy(res->force_N, F, sizeof F);
+    memcpy(res->moment_Nmm, M, sizeof M);
+    res->max_penetration_mm = fmax(max_pen, 0.0);
+}
+
+/* The wrench derivative at the converged blocks: J dz/dq = -dR/dq for the
+ * 6 pose columns (an LU made during this solve is of a nearby iterate:
+ * refined with the exact Jacobian; otherwise a fresh LU of the converged
+ * Jacobian, which is also the chord matrix of the next solve), kept as the
+ * next solve's predictor; dW = sum dF, sum [x] dF - [F] dx with
+ * dx_a = G[a, :] dz/dq. w->R and w->dz (N x 6) are work space. */
+static void wrench_derivative(kb_fe *fe, const kb_fe_indenter *ind, const plastic_map *pm,
+                              const solve_ws *w, kb_fe_result *res)
+{
+    int N = 3 * fe->nb;
+    double t0 = kb_now();
+    assemble_jacobian(fe, pm);
+    fe->stats.t_dense_s += kb_now() - t0;
+    /* rhs = -dR/dq */
+    memset(w->R, 0, sizeof(double) * (size_t)N * 6);
+    for (int b = 0; b < fe->nb; b++) {
+        if (fe->blocks[b].type != KB__FE_CONTACT || !fe->ce[b].active)
+            continue;
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 6; c++)
+                w->R[(size_t)c * N + 3 * b + r] = -fe->ce[b].Dq[6 * r + c];
+    }
+    /* an LU made during this solve is of a nearby iterate: refine with the
+     * exact Jacobian; otherwise a fresh LU of the converged Jacobian (it is
+     * also the chord matrix of the next solve) */
+    if (derivative_solve(fe, w->R, w->dz) != 0) {
+        res->reason = KB_FE_LINEAR_SOLVE_FAILED;
+    } else {
+        if (fe->dz_cap < 6 * N) {
+            kb_free(fe->dzdq);
+            fe->dz_cap = 6 * N + 1152;
+            fe->dzdq = kb_malloc(sizeof(double) * (size_t)fe->dz_cap);
+            if (!fe->dzdq)
+                fe->dz_cap = 0;
+        }
+        if (fe->dzdq) {
+            memcpy(fe->dzdq, w->dz, sizeof(double) * 6 * (size_t)N);
+            fe->dz_nb = fe->nb;
+            fe->dz_pose = *ind;
+            fe->dz_version = fe->block_version;
+        }
+        /* dx_a/dq = G[a, :] dz/dq; dW = sum dF, sum [x] dF - [F] dx */
+        size_t ld = (size_t)fe->cap_N;
+        double dW[36] = {0};
+        for (int b = 0; b < fe->nb; b++) {
+            if (fe->blocks[b].type != KB__FE_CONTACT || !fe->ce[b].active)
+                continue;
+            const double *x = fe->ce[b].x, *f = fe->z + 3 * b;
+            double Xs[9], Fs[9];
+            kb__skew(Xs, x);
+            kb__skew(Fs, f);
+            for (int c = 0; c < 6; c++) {
+                const double *dzc = w->dz + (size_t)c * N;
+                double df[3] = {dzc[3 * b], dzc[3 * b + 1], dzc[3 * b + 2]}, dx[3] = {0, 0, 0};
+                for (int j = 0; j < N; j++) {
+                    double v = dzc[j];
+                    if (v == 0)
+                        continue;
+                    const double *Gc = fe->G + j * ld + 3 * b;
+                    dx[0] += Gc[0] * v;
+                    dx[1] += Gc[1] * v;
+                    dx[2] += Gc[2] * v;
+                }
+                double a[3], bb[3];
+                kb__m_mul_v(a, Xs, df);
+                kb__m_mul_v(bb, Fs, dx);
+                for (int r = 0; r < 3; r++) {
+                    dW[6 * r + c] += df[r];
+                    dW[6 * (3 + r) + c] += a[r] - bb[r];
+                }
+            }
+        }
+        memcpy(res->dwrench, dW, sizeof dW);
+    }
+}
+
 int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err);
 int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err)
 {
@@ -1059,54 +1249,10 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
     double rfinal = 0.0, max_pen = 0.0;
 
     fe->lu_this_solve = 0;
-    if (fe->last_failed) {
-        /* do not start from a diverged iterate: contact forces off, plastic
-         * blocks at the last exact displacements, no predictor, no chord LU */
-        for (int b = 0; b < fe->nb; b++) {
-            if (fe->blocks[b].type == KB__FE_CONTACT)
-                memset(fe->z + 3 * b, 0, 3 * sizeof(double));
-            else if (fe->blocks[b].cand >= 0)
-                memcpy(fe->z + 3 * b, fe->u_cand + 3 * (size_t)fe->blocks[b].cand, 3 * sizeof(double));
-            else
-                u0_of_node(fe, fe->blocks[b].node, fe->z + 3 * b);
-        }
-        fe->dz_version = -1;
-        fe->lu_nb = fe->lu_N = 0;
-        fe->last_failed = 0;
-    }
-    /* tangent predictor from the last solve: z += dz/dq dq, dq the twist
-     * from that pose to this one (x' = dR x + dt, dR = R1 R0^T) */
-    if (fe->dzdq && fe->dz_version == fe->block_version && fe->dz_nb == fe->nb && fe->nb > 0) {
-        const double *R0 = fe->dz_pose.rotation, *R1 = ind->rotation;
-        double dR[9], q[6], Rt0[3];
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++)
-                dR[3 * i + j] = R1[3 * i] * R0[3 * j] + R1[3 * i + 1] * R0[3 * j + 1] +
-                                R1[3 * i + 2] * R0[3 * j + 2];
-        kb__m_mul_v(Rt0, dR, fe->dz_pose.translation);
-        for (int i = 0; i < 3; i++)
-            q[i] = ind->translation[i] - Rt0[i];
-        q[3] = 0.5 * (dR[7] - dR[5]);
-        q[4] = 0.5 * (dR[2] - dR[6]);
-        q[5] = 0.5 * (dR[3] - dR[1]);
-        int N = 3 * fe->nb;
-        for (int c = 0; c < 6; c++)
-            if (q[c] != 0.0)
-                for (int k = 0; k < N; k++)
-                    fe->z[k] += fe->dzdq[(size_t)c * N + k] * q[c];
-    }
-
-    /* initial contact blocks: candidates penetrating at the predicted state */
-    for (int c = 0; c < fe->m && rc == KB_OK; c++) {
-        if (fe->cand_block[c] >= 0)
-            continue;
-        double x[3], phi, g[3];
-        for (int r = 0; r < 3; r++)
-            x[r] = fe->cand_X[3 * c + r] + fe->u_cand[3 * c + r];
-        kb__fe_indenter_eval(ind, x, &phi, g, NULL);
-        if (phi < 0)
-            rc = add_contact_block(fe, c, err);
-    }
+    if (fe->last_failed)
+        restart_after_failure(fe);
+    tangent_predictor(fe, ind);
+    rc = initial_contact_blocks(fe, ind, err);
     for (;;) {
         if (rc != KB_OK)
             break;
@@ -1118,27 +1264,7 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
         if (reason != KB_FE_CONVERGED || !fe->plastic_material || rounds >= fe->opt.max_plastic_rounds ||
             fe->opt.yield_check == KB_FE_YIELD_AT_VALIDATE)
             break;
-        /* skip the (full-field) yield check when it cannot find anything */
-        double pmax = 0.0;
-        for (int b = 0; b < fe->nb; b++)
-            if (fe->blocks[b].type == KB__FE_CONTACT && fe->ce[b].active)
-                pmax = fmax(pmax, fe->ce[b].pressure);
-        fe->last_peak_pressure = pmax;
-        int plastic_near = 0;
-        {
-            unsigned char *near = kb_calloc((size_t)(fe->mesh.nx - 1) * (fe->mesh.ny - 1), 1);
-            if (!near) {
-                rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "FE: out of memory");
-                break;
-            }
-            plastic_near = near_columns(fe, near);
-            kb_free(near);
-        }
-        if (yield_check_skippable(fe, w.y, plastic_near)) {
-            fe->stats.yield_checks_skipped++;
-            break;
-        }
-        int added = yield_check(fe, w.y, err);
+        int added = plastic_round(fe, w.y, err);
         if (added < 0) {
             rc = err && err->status ? err->status : KB_EFAIL;
             break;
@@ -1171,104 +1297,17 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
     int nplel = 0;
     evaluate(fe, ind, fe->z, &pm, w.R, w.y, w.ub, 1, 1, &nplel);
     res->plastic_elements = nplel;
-    max_pen = 0.0; /* of the final state (all penetrating nodes are blocks by now) */
-    double F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
-    for (int b = 0; b < fe->nb; b++) {
-        const kb__fe_block *B = &fe->blocks[b];
-        if (B->type != KB__FE_CONTACT)
-            continue;
-        const kb__fe_contact_eval *ce = &fe->ce[b];
-        const double *f = fe->z + 3 * b;
-        double mx[3];
-        kb__v_cross(mx, ce->x, f);
-        kb__v_add(F, F, f);
-        kb__v_add(M, M, mx);
-        int reg = fe->cand_region[B->cand];
-        if (reg < 0 || reg > 2)
-            reg = 2;
-        kb__v_add(res->force_region_N[reg], res->force_region_N[reg], f);
-        if (ce->active && ce->pressure > 0) {
-            res->contact_nodes++;
-            res->peak_pressure_MPa = fmax(res->peak_pressure_MPa, ce->pressure);
-        }
-        max_pen = fmax(max_pen, -ce->gap);
-    }
+    collect_wrench(fe, res);
     rc = contact_area(fe, ind, w.y, &res->contact_area_mm2, err);
     if (rc != KB_OK) {
         plastic_map_free(&pm);
         ws_free(&w);
         return rc;
     }
-    memcpy(res->force_N, F, sizeof F);
-    memcpy(res->moment_Nmm, M, sizeof M);
-    res->max_penetration_mm = fmax(max_pen, 0.0);
     res->uncovered_penetration_mm = kb__fe_uncovered_penetration(fe, ind);
 
     if (fe->opt.compute_derivative && reason == KB_FE_CONVERGED && N > 0) {
-        double t0 = kb_now();
-        assemble_jacobian(fe, &pm);
-        fe->stats.t_dense_s += kb_now() - t0;
-        /* rhs = -dR/dq */
-        memset(w.R, 0, sizeof(double) * (size_t)N * 6);
-        for (int b = 0; b < fe->nb; b++) {
-            if (fe->blocks[b].type != KB__FE_CONTACT || !fe->ce[b].active)
-                continue;
-            for (int r = 0; r < 3; r++)
-                for (int c = 0; c < 6; c++)
-                    w.R[(size_t)c * N + 3 * b + r] = -fe->ce[b].Dq[6 * r + c];
-        }
-        /* an LU made during this solve is of a nearby iterate: refine with the
-         * exact Jacobian; otherwise a fresh LU of the converged Jacobian (it is
-         * also the chord matrix of the next solve) */
-        if (derivative_solve(fe, w.R, w.dz) != 0) {
-            res->reason = KB_FE_LINEAR_SOLVE_FAILED;
-        } else {
-            if (fe->dz_cap < 6 * N) {
-                kb_free(fe->dzdq);
-                fe->dz_cap = 6 * N + 1152;
-                fe->dzdq = kb_malloc(sizeof(double) * (size_t)fe->dz_cap);
-                if (!fe->dzdq)
-                    fe->dz_cap = 0;
-            }
-            if (fe->dzdq) {
-                memcpy(fe->dzdq, w.dz, sizeof(double) * 6 * (size_t)N);
-                fe->dz_nb = fe->nb;
-                fe->dz_pose = *ind;
-                fe->dz_version = fe->block_version;
-            }
-            /* dx_a/dq = G[a, :] dz/dq; dW = sum dF, sum [x] dF - [F] dx */
-            size_t ld = (size_t)fe->cap_N;
-            double dW[36] = {0};
-            for (int b = 0; b < fe->nb; b++) {
-                if (fe->blocks[b].type != KB__FE_CONTACT || !fe->ce[b].active)
-                    continue;
-                const double *x = fe->ce[b].x, *f = fe->z + 3 * b;
-                double Xs[9], Fs[9];
-                kb__skew(Xs, x);
-                kb__skew(Fs, f);
-                for (int c = 0; c < 6; c++) {
-                    const double *dzc = w.dz + (size_t)c * N;
-                    double df[3] = {dzc[3 * b], dzc[3 * b + 1], dzc[3 * b + 2]}, dx[3] = {0, 0, 0};
-                    for (int j = 0; j < N; j++) {
-                        double v = dzc[j];
-                        if (v == 0)
-                            continue;
-                        const double *Gc = fe->G + j * ld + 3 * b;
-                        dx[0] += Gc[0] * v;
-                        dx[1] += Gc[1] * v;
-                        dx[2] += Gc[2] * v;
-                    }
-                    double a[3], bb[3];
-                    kb__m_mul_v(a, Xs, df);
-                    kb__m_mul_v(bb, Fs, dx);
-                    for (int r = 0; r < 3; r++) {
-                        dW[6 * r + c] += df[r];
-                        dW[6 * (3 + r) + c] += a[r] - bb[r];
-                    }
-                }
-            }
-            memcpy(res->dwrench, dW, sizeof dW);
-        }
+        wrench_derivative(fe, ind, &pm, &w, res);
     } else if (!fe->opt.compute_derivative && reason == KB_FE_CONVERGED && fe->dzdq &&
                fe->dz_version == fe->block_version && fe->dz_nb == fe->nb) {
         /* no derivative this time: the next predictor starts from this
@@ -1541,13 +1580,134 @@ static void commit_friction_reference(kb_fe *fe, const double *u_all)
     memcpy(fe->ref_t, ind->translation, sizeof fe->ref_t);
 }
 
+/* The reference method at commit: every element may yield; all join the
+ * yielding list (those that do not yield drop out again at the prune). */
+static int list_every_element(kb_fe *fe, kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    for (size_t e = 0; e < m->n_elements; e++) {
+        if (fe->elem_in_en[e])
+            continue;
+        if (fe->n_en == fe->cap_en) {
+            int c2 = fe->cap_en ? 2 * fe->cap_en : 256;
+            int32_t *t = kb_realloc(fe->en, sizeof(int32_t) * (size_t)c2);
+            KB_CHECK(err, t != NULL, KB_EFAIL, "kb_fe_commit: out of memory");
+            fe->en = t;
+            fe->cap_en = c2;
+        }
+        fe->en[fe->n_en++] = (int32_t)e;
+        fe->elem_in_en[e] = 1;
+    }
+    return KB_OK;
+}
+
+/* The return mapping of every yielding element at the accepted
+ * displacements (the blocks', or the full field for the reference method)
+ * becomes the committed history. *still (n_en flags, caller frees): the
+ * element is still plastic; *changed: some history changed. */
+static int commit_plastic_history(kb_fe *fe, int full, unsigned char **still, int *changed,
+                                  kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    *still = kb_calloc((size_t)fe->n_en, 1);
+    KB_CHECK(err, *still != NULL, KB_EFAIL, "kb_fe_commit: out of memory");
+    for (int k = 0; k < fe->n_en; k++) {
+        int32_t e = fe->en[k];
+        const int32_t *en = m->elements + 8 * (size_t)e;
+        double X[24], u[24], g[24];
+        for (int a = 0; a < 8; a++) {
+            int b = fe->node_pblock[en[a]];
+            for (int r = 0; r < 3; r++)
+                u[3 * a + r] = full ? fe->u_full[3 * (size_t)en[a] + r] : (b >= 0 ? fe->z[3 * b + r] : 0.0);
+        }
+        kb__fe_element_coords(m, (size_t)e, X);
+        kb__fe_hex_geom geom;
+        if (kb__fe_hex_setup(X, &geom) != 0)
+            continue;
+        kb_fe_point_state upd[8];
+        int np = kb__fe_hex_plastic(&geom, u, &fe->mat, fe->D, fe->hist + 8 * (size_t)e, g, NULL, upd, NULL);
+        if (np > 0) {
+            memcpy(fe->hist + 8 * (size_t)e, upd, sizeof upd);
+            fe->elem_has_plastic[e] = 1;
+            (*still)[k] = 1;
+            *changed = 1;
+        }
+    }
+    return KB_OK;
+}
+
+/* u0: the displacement of the eigenstrain load of all committed plastic
+ * strain (one sparse solve), and its surface part. */
+static int update_eigenstrain_displacement(kb_fe *fe, kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    double *f = kb_calloc((size_t)fe->n, sizeof(double));
+    KB_CHECK(err, f != NULL, KB_EFAIL, "kb_fe_commit: out of memory");
+    for (size_t e = 0; e < m->n_elements; e++) {
+        if (!fe->elem_has_plastic[e])
+            continue;
+        double X[24], fe_e[24];
+        kb__fe_element_coords(m, e, X);
+        kb__fe_hex_geom geom;
+        if (kb__fe_hex_setup(X, &geom) != 0)
+            continue;
+        kb__fe_hex_eigen_load(&geom, fe->D, fe->hist + 8 * e, fe_e);
+        for (int a = 0; a < 8; a++)
+            for (int r = 0; r < 3; r++) {
+                long d = fe->dof[3 * (size_t)m->elements[8 * e + a] + r];
+                if (d >= 0)
+                    f[d] += fe_e[3 * a + r];
+            }
+    }
+    int rc = kb__fe_sparse_solve(fe, f, 1, err);
+    if (rc == KB_OK) {
+        memcpy(fe->u0, f, sizeof(double) * (size_t)fe->n);
+        for (size_t k = 0; k < 3 * (size_t)fe->m; k++) {
+            long d = fe->cand_dof[k];
+            fe->u0_cand[k] = d >= 0 ? fe->u0[d] : 0.0;
+        }
+    }
+    kb_free(f);
+    return rc;
+}
+
+/* Prunes the working set after a commit: separated contact nodes and the
+ * elements that stopped yielding (still: n_en flags or NULL) with the
+ * plastic blocks no yielding element uses. keep: nb bytes of work space. */
+static int prune_working_set(kb_fe *fe, const unsigned char *still, unsigned char *keep,
+                             kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    if (fe->n_en) {
+        int k2 = 0;
+        for (int k = 0; k < fe->n_en; k++) {
+            if (still[k])
+                fe->en[k2++] = fe->en[k];
+            else
+                fe->elem_in_en[fe->en[k]] = 0;
+        }
+        fe->n_en = k2;
+    }
+    unsigned char *used = kb_calloc(m->n_nodes, 1);
+    KB_CHECK(err, used != NULL, KB_EFAIL, "kb_fe_commit: out of memory");
+    for (int k = 0; k < fe->n_en; k++)
+        for (int a = 0; a < 8; a++)
+            used[m->elements[8 * (size_t)fe->en[k] + a]] = 1;
+    for (int b = 0; b < fe->nb; b++) {
+        const kb__fe_block *B = &fe->blocks[b];
+        keep[b] = B->type == KB__FE_CONTACT ? fe->ce[b].active : used[B->node];
+    }
+    compact_blocks(fe, keep);
+    kb_free(used);
+    return KB_OK;
+}
+
 int kb_fe_commit(kb_fe *fe, kb_error *err)
 {
     KB_CHECK(err, fe != NULL, KB_EINPUT, "kb_fe_commit: no solver");
     KB_CHECK(err, fe->solved && fe->solved_reason == KB_FE_CONVERGED, KB_EINPUT,
              "kb_fe_commit: the last solve %s", fe->solved ? "did not converge" : "is missing");
     double t0 = kb_now();
-    const kb_fe_mesh *m = &fe->mesh;
     int rc = KB_OK;
     size_t M3 = 3 * (size_t)fe->m;
     if (fe->plastic_material && fe->opt.method == KB_FE_CONDENSED) {
@@ -1572,122 +1732,19 @@ int kb_fe_commit(kb_fe *fe, kb_error *err)
             all[c] = c;
         candidate_displacements(fe, y, all, fe->m, u_all);
     }
-    if (rc == KB_OK && full && fe->plastic_material) {
-        /* the reference method: every element may yield; list those that do */
-        int cnt = 0;
-        for (size_t e = 0; e < m->n_elements; e++) {
-            if (fe->elem_in_en[e])
-                continue;
-            if (fe->n_en == fe->cap_en) {
-                int c2 = fe->cap_en ? 2 * fe->cap_en : 256;
-                int32_t *t = kb_realloc(fe->en, sizeof(int32_t) * (size_t)c2);
-                if (!t) {
-                    rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "kb_fe_commit: out of memory");
-                    break;
-                }
-                fe->en = t;
-                fe->cap_en = c2;
-            }
-            fe->en[fe->n_en++] = (int32_t)e;
-            fe->elem_in_en[e] = 1;
-            cnt++;
-        }
-        (void)cnt;
-    }
+    if (rc == KB_OK && full && fe->plastic_material)
+        rc = list_every_element(fe, err);
     /* plastic history of the yielding elements */
     int changed = 0;
     unsigned char *still = NULL;
-    if (rc == KB_OK && fe->n_en) {
-        still = kb_calloc((size_t)fe->n_en, 1);
-        if (!still)
-            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "kb_fe_commit: out of memory");
-        for (int k = 0; rc == KB_OK && k < fe->n_en; k++) {
-            int32_t e = fe->en[k];
-            const int32_t *en = m->elements + 8 * (size_t)e;
-            double X[24], u[24], g[24];
-            for (int a = 0; a < 8; a++) {
-                int b = fe->node_pblock[en[a]];
-                for (int r = 0; r < 3; r++)
-                    u[3 * a + r] = full ? fe->u_full[3 * (size_t)en[a] + r]
-                                        : (b >= 0 ? fe->z[3 * b + r] : 0.0);
-            }
-            kb__fe_element_coords(m, (size_t)e, X);
-            kb__fe_hex_geom geom;
-            if (kb__fe_hex_setup(X, &geom) != 0)
-                continue;
-            kb_fe_point_state upd[8];
-            int np = kb__fe_hex_plastic(&geom, u, &fe->mat, fe->D, fe->hist + 8 * (size_t)e, g, NULL,
-                                        upd, NULL);
-            if (np > 0) {
-                memcpy(fe->hist + 8 * (size_t)e, upd, sizeof upd);
-                fe->elem_has_plastic[e] = 1;
-                still[k] = 1;
-                changed = 1;
-            }
-        }
-    }
-    if (rc == KB_OK && changed) {
-        /* eigenstrain load of all committed plastic strain -> u0 */
-        double *f = kb_calloc((size_t)fe->n, sizeof(double));
-        if (!f)
-            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "kb_fe_commit: out of memory");
-        for (size_t e = 0; rc == KB_OK && e < m->n_elements; e++) {
-            if (!fe->elem_has_plastic[e])
-                continue;
-            double X[24], fe_e[24];
-            kb__fe_element_coords(m, e, X);
-            kb__fe_hex_geom geom;
-            if (kb__fe_hex_setup(X, &geom) != 0)
-                continue;
-            kb__fe_hex_eigen_load(&geom, fe->D, fe->hist + 8 * e, fe_e);
-            for (int a = 0; a < 8; a++)
-                for (int r = 0; r < 3; r++) {
-                    long d = fe->dof[3 * (size_t)m->elements[8 * e + a] + r];
-                    if (d >= 0)
-                        f[d] += fe_e[3 * a + r];
-                }
-        }
-        if (rc == KB_OK)
-            rc = kb__fe_sparse_solve(fe, f, 1, err);
-        if (rc == KB_OK) {
-            memcpy(fe->u0, f, sizeof(double) * (size_t)fe->n);
-            for (size_t k = 0; k < M3; k++) {
-                long d = fe->cand_dof[k];
-                fe->u0_cand[k] = d >= 0 ? fe->u0[d] : 0.0;
-            }
-        }
-        kb_free(f);
-    }
+    if (rc == KB_OK && fe->n_en)
+        rc = commit_plastic_history(fe, full, &still, &changed, err);
+    if (rc == KB_OK && changed)
+        rc = update_eigenstrain_displacement(fe, err);
     if (rc == KB_OK) {
         commit_friction_reference(fe, u_all);
         memcpy(fe->u_cand, u_all, sizeof(double) * M3);
-        /* prune: separated contact nodes, elements that stopped yielding */
-        if (fe->n_en) {
-            int k2 = 0;
-            for (int k = 0; k < fe->n_en; k++) {
-                if (still[k])
-                    fe->en[k2++] = fe->en[k];
-                else
-                    fe->elem_in_en[fe->en[k]] = 0;
-            }
-            fe->n_en = k2;
-        }
-        unsigned char *used = kb_calloc(m->n_nodes, 1);
-        if (!used)
-            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "kb_fe_commit: out of memory");
-        for (int k = 0; rc == KB_OK && k < fe->n_en; k++)
-            for (int a = 0; a < 8; a++)
-                used[m->elements[8 * (size_t)fe->en[k] + a]] = 1;
-        for (int b = 0; rc == KB_OK && b < fe->nb; b++) {
-            const kb__fe_block *B = &fe->blocks[b];
-            if (B->type == KB__FE_CONTACT)
-                keep[b] = fe->ce[b].active;
-            else
-                keep[b] = used[B->node];
-        }
-        if (rc == KB_OK)
-            compact_blocks(fe, keep);
-        kb_free(used);
+        rc = prune_working_set(fe, still, keep, err);
     }
     kb_free(still);
     kb_free(y);
