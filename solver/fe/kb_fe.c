@@ -89,6 +89,53 @@ static void nodal_areas(kb_fe *fe, double *face_count)
     }
 }
 
+static int check_options(const kb_fe_options *o, kb_error *err)
+{
+    KB_CHECK(err, (o->method == KB_FE_CONDENSED || o->method == KB_FE_FULL) && o->friction >= 0 &&
+             o->slip_regularization_mm > 0 && o->penalty_scale > 0 && o->max_iterations > 0 &&
+             o->force_tolerance_N > 0 && o->max_plastic_rounds >= 0 && o->yield_screen_fraction >= 0 &&
+             (o->yield_check == KB_FE_YIELD_EVERY_SOLVE || o->yield_check == KB_FE_YIELD_AT_VALIDATE),
+             KB_EINPUT,
+             "FE options: method %d (0 or 1), friction %g (>= 0), slip_regularization_mm %g (> 0), "
+             "penalty_scale %g (> 0), max_iterations %d (> 0), force_tolerance_N %g (> 0), "
+             "max_plastic_rounds %d (>= 0), yield_screen_fraction %g (>= 0)", o->method, o->friction, o->slip_regularization_mm,
+             o->penalty_scale, o->max_iterations, o->force_tolerance_N, o->max_plastic_rounds,
+             o->yield_screen_fraction);
+    return KB_OK;
+}
+
+/* Per candidate: the augmented-Lagrangian parameter eps = scale_E / h (h
+ * from its nodal area over its face count) and its region, the most
+ * frequent among its adjacent contact faces. */
+static void candidate_penalty_and_regions(kb_fe *fe, const double *face_count, double scale_E)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    int nx = m->nx, ny = m->ny;
+    for (int c = 0; c < fe->m; c++) {
+        double h = sqrt(4.0 * fe->cand_area[c] / fmax(face_count[c], 1.0));
+        fe->cand_eps[c] = scale_E / fmax(h, 1e-6);
+        /* region: the most frequent among the adjacent contact faces */
+        int i = fe->cand_node[c] % nx, j = (fe->cand_node[c] / nx) % ny, cnt[4] = {0, 0, 0, 0};
+        for (int dj = -1; dj <= 0; dj++)
+            for (int di = -1; di <= 0; di++) {
+                int fi = i + di, fj = j + dj;
+                if (fi < 0 || fj < 0 || fi >= nx - 1 || fj >= ny - 1)
+                    continue;
+                size_t f = (size_t)fj * (nx - 1) + fi;
+                if (m->face_contact && !m->face_contact[f])
+                    continue;
+                int rg = m->face_region[f];
+                if (rg >= 0 && rg < 4)
+                    cnt[rg]++;
+            }
+        int best = KB_REGION_OTHER;
+        for (int rg = 0; rg < 3; rg++)
+            if (cnt[rg] > cnt[best] || (cnt[rg] == cnt[best] && rg < best))
+                best = rg;
+        fe->cand_region[c] = best;
+    }
+}
+
 int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const kb_fe_options *options,
                  kb_fe **out, kb_error *err)
 {
@@ -101,16 +148,7 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
         o = *options;
     else
         kb_fe_options_default(&o);
-    KB_CHECK(err, (o.method == KB_FE_CONDENSED || o.method == KB_FE_FULL) && o.friction >= 0 &&
-             o.slip_regularization_mm > 0 && o.penalty_scale > 0 && o.max_iterations > 0 &&
-             o.force_tolerance_N > 0 && o.max_plastic_rounds >= 0 && o.yield_screen_fraction >= 0 &&
-             (o.yield_check == KB_FE_YIELD_EVERY_SOLVE || o.yield_check == KB_FE_YIELD_AT_VALIDATE),
-             KB_EINPUT,
-             "FE options: method %d (0 or 1), friction %g (>= 0), slip_regularization_mm %g (> 0), "
-             "penalty_scale %g (> 0), max_iterations %d (> 0), force_tolerance_N %g (> 0), "
-             "max_plastic_rounds %d (>= 0), yield_screen_fraction %g (>= 0)", o.method, o.friction, o.slip_regularization_mm,
-             o.penalty_scale, o.max_iterations, o.force_tolerance_N, o.max_plastic_rounds,
-             o.yield_screen_fraction);
+    KB_CALL(check_options(&o, err));
     double t0 = kb_now();
     kb_fe *fe = kb_calloc(1, sizeof *fe);
     KB_CHECK(err, fe != NULL, KB_EFAIL, "kb_fe_create: out of memory");
@@ -173,7 +211,6 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
     }
 
     /* surface (candidate) nodes */
-    int nx = m->nx, ny = m->ny;
     fe->m = n_cand;
     size_t M = (size_t)fe->m;
     fe->cand_node = kb__fe_alloc(fe, sizeof(int32_t) * M);
@@ -233,30 +270,7 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
     memcpy(fe->ref_xi, fe->cand_X, sizeof(double) * 3 * M);
     kb__m_identity(fe->ref_R);
     nodal_areas(fe, face_count);
-    double E = material->youngs_modulus_MPa;
-    for (int c = 0; c < fe->m; c++) {
-        double h = sqrt(4.0 * fe->cand_area[c] / fmax(face_count[c], 1.0));
-        fe->cand_eps[c] = o.penalty_scale * E / fmax(h, 1e-6);
-        /* region: the most frequent among the adjacent contact faces */
-        int i = fe->cand_node[c] % nx, j = (fe->cand_node[c] / nx) % ny, cnt[4] = {0, 0, 0, 0};
-        for (int dj = -1; dj <= 0; dj++)
-            for (int di = -1; di <= 0; di++) {
-                int fi = i + di, fj = j + dj;
-                if (fi < 0 || fj < 0 || fi >= nx - 1 || fj >= ny - 1)
-                    continue;
-                size_t f = (size_t)fj * (nx - 1) + fi;
-                if (m->face_contact && !m->face_contact[f])
-                    continue;
-                int rg = m->face_region[f];
-                if (rg >= 0 && rg < 4)
-                    cnt[rg]++;
-            }
-        int best = KB_REGION_OTHER;
-        for (int rg = 0; rg < 3; rg++)
-            if (cnt[rg] > cnt[best] || (cnt[rg] == cnt[best] && rg < best))
-                best = rg;
-        fe->cand_region[c] = best;
-    }
+    candidate_penalty_and_regions(fe, face_count, o.penalty_scale * material->youngs_modulus_MPa);
     kb_free(face_count);
 
     rc = kb__fe_assemble_factor(fe, err);
