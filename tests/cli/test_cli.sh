@@ -63,7 +63,7 @@ printf 'name: x\nsoft_tissue:\n  patellar_tendon_stiffness_N_per_mm: -5\n' > "$w
 "$kb" run "$work/badrun.yaml" --out "$work/bad" > /dev/null 2> "$work/e"; rc=$?
 check "run with a bad study exits 2 naming the key, and writes nothing" "[ $rc -eq 2 ] && grep -q 'patellar_tendon_stiffness' $work/e && [ ! -e $work/bad ]"
 "$kb" verify --out "$work/verify_out" > "$work/v" 2> "$work/ve"; rc=$?; [ $rc -eq 0 ] || { tail -5 "$work/ve"; tail -5 "$work/v"; }
-check "the full verify passes, with the FE insert's Hertz checks, and writes verify.csv" "[ $rc -eq 0 ] && grep -q 'all checks passed' $work/v && grep -Eq 'FE insert, Hertz sphere: force +PASS' $work/v && grep -q 'Hertz' $work/verify_out/verify.csv"
+check "the full verify passes, with the FE insert's Hertz checks, and writes verify.csv" "[ $rc -eq 0 ] && grep -q 'all checks passed' $work/v && grep -Eq 'FE insert, Hertz sphere: approach +PASS' $work/v && grep -Eq 'FE insert, Hertz sphere: contact area +PASS' $work/v && grep -q 'Hertz' $work/verify_out/verify.csv"
 "$kb" verify --out > /dev/null 2> "$work/e"; rc=$?
 check "verify --out without a directory is a usage error" "[ $rc -eq 2 ]"
 echo "$pass passed, $fail failed"
