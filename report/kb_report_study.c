@@ -18,6 +18,7 @@
 #include "kb_report_study.h"
 #include "kb_state.h"
 #include "kb_log.h"
+#include "kb_metrics.h"
 #include "kb_util.h"
 
 #define MAX_FIELDS 128
@@ -26,11 +27,16 @@
 #define TREND_R 0.7          /* |Pearson r| of the main effect for a trend */
 #define TREND_RANGE 0.05     /* smallest range of the main effect for a trend (deg, mm) */
 
+/* The paper's patellar peaks are responses to flexing: the study works on
+ * the change from the loaded extension pose (the cycle metrics
+ * peak_patella_*_change_*, kb_metrics.h), not on the seated pose that the
+ * absolute peaks next to them in summary.csv mostly measure. */
 static const char *const metric_cols[KB_STUDY_N_METRICS] = {
-    "peak_patella_flexion_deg", "peak_patella_spin_deg", "peak_patella_tilt_deg",
-    "peak_patella_shift_mm"};
+    "peak_patella_flexion_change_deg", "peak_patella_spin_change_deg",
+    "peak_patella_tilt_change_deg", "peak_patella_shift_change_mm"};
 static const char *const metric_titles[KB_STUDY_N_METRICS] = {
-    "peak patellar flexion", "peak patellar spin", "peak patellar tilt", "peak patellar shift"};
+    "peak patellar flexion change", "peak patellar spin change", "peak patellar tilt change",
+    "peak patellar shift change"};
 static const char *const metric_units[KB_STUDY_N_METRICS] = {"deg", "deg", "deg", "mm"};
 
 /* ------------------------------------------------------------ summary.csv */
@@ -175,11 +181,11 @@ int kb_study_table_read(const char *path, kb_study_table *t, kb_error *err)
             goto done;
         }
     }
-    /* swept keys: the columns between status and the first metric column */
+    /* swept keys: the columns between status and the first cycle metric
+     * (kb_metrics.h; "<cycle>.<metric>" with several cycles) */
     for (int c = 2; c < nh - 1; c++) {
-        size_t l = strlen(hdr[c]), lm = strlen(metric_cols[0]);
-        if (!strcmp(hdr[c], metric_cols[0]) ||
-            (l > lm && hdr[c][l - lm - 1] == '.' && !strcmp(hdr[c] + l - lm, metric_cols[0])))
+        const char *leaf = strrchr(hdr[c], '.');
+        if (kb_metric_find(leaf ? leaf + 1 : hdr[c]) >= 0)
             break;
         if (t->n_keys == KB_STUDY_MAX_KEYS) {
             rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
@@ -467,6 +473,7 @@ typedef struct study {
     int x_key, bar_key;                 /* key indices (-1 = none) */
     int n_fig;
     char fig_rel[KB_STUDY_N_METRICS][64], fig_caption[KB_STUDY_N_METRICS][512];
+    kb__plot_file fig[KB_STUDY_N_METRICS];   /* the recorded charts (the PDF draws them) */
     char fig_note[256];                 /* why there is no chart, or "" */
     /* sensitivity rows: n_keys x 4 */
     char (*sens)[6][96];
@@ -604,13 +611,20 @@ static int draw_figures(study *s, kb_error *err)
             panel.series[b].label = blab[b];
         }
         kb__figure fig = {&panel, 1, 1, 900, 430, s->synthetic ? "SYNTHETIC LOADS" : NULL};
-        snprintf(s->fig_rel[q], sizeof s->fig_rel[q], "study_assets/%s.png", metric_cols[q]);
+        snprintf(s->fig_rel[q], sizeof s->fig_rel[q], "study_assets/%s.svg", metric_cols[q]);
         char path[KB_REPORT_PATH_MAX + 200];
         snprintf(path, sizeof path, "%s/%s", s->tmp, s->fig_rel[q]);
-        rc = kb__plot_write(&pl, &fig, path, err);
+        kb__plot_file *pf = &s->fig[q];
+        snprintf(pf->rel, sizeof pf->rel, "%s", s->fig_rel[q]);
+        pf->width = fig.width;
+        pf->height = fig.height;
+        rc = kb__plot_record(&pl, &fig, &pf->vector, err);
+        if (rc == KB_OK)
+            rc = kb__plot_write(&pl, &fig, path, err);
         snprintf(s->fig_caption[q], sizeof s->fig_caption[q],
-                 "%s (signed peak over the downward half of the knee bend; tilt + medial, spin + "
-                 "proximal tip lateral) against %s, one colour per %s, as in the paper's Fig. %d%s.",
+                 "%s (signed peak over the downward half of the knee bend of the change from "
+                 "the loaded extension pose; patella relative to the femoral frame, cardan "
+                 "flexion-spin-tilt; tilt + medial, spin + proximal tip lateral) against %s, one colour per %s, as in the paper's Fig. %d%s.",
                  metric_titles[q], t->key[s->x_key],
                  s->bar_key >= 0 ? t->key[s->bar_key] : "study (a single group)", 8 + q,
                  s->synthetic ? "; SYNTHETIC loads" : "");
@@ -659,8 +673,9 @@ static const char sens_intro[] =
     "Pearson r of the means is within +-0.7 or the range is below 0.05).";
 
 static const char trends_intro[] =
-    "The seed paper's patella study (MODEL.md section 9; their implant, not ours) reports the trends "
-    "below. Each sentence is computed from summary.csv: the mean of the peak magnitude at each value "
+    "The seed paper's patella study (their implant, not ours) reports the trends below. Each "
+    "sentence is computed from summary.csv on the peak change from the loaded extension pose "
+    "(the response to flexing, not the seated pose): the mean of the peak magnitude at each value "
     "of a key over the other keys, a trend when |r| >= 0.7 and the range is at least 0.05 deg (mm). "
     "This compares trends with the paper; it is not a validation.";
 
@@ -870,10 +885,9 @@ static void pdf_body(kb__pdfw *p, void *ctx)
     if (s->fig_note[0])
         kb__pdfw_para(p, s->fig_note, 9, 1);
     for (int q = 0; q < s->n_fig; q++) {
-        char path[KB_REPORT_PATH_MAX + 200], cap[640];
-        snprintf(path, sizeof path, "%s/%s", s->tmp, s->fig_rel[q]);
+        char cap[640];
         snprintf(cap, sizeof cap, "Figure %d. %s", q + 1, s->fig_caption[q]);
-        kb__pdfw_figure(p, path, 430.0 / 900.0, cap);
+        kb__pdfw_plot(p, &s->fig[q], cap);
     }
 
     kb__pdfw_heading(p, 1, "3 Sensitivity");
@@ -1054,6 +1068,8 @@ done:
         kb_remove_tree(s->tmp, NULL);
     kb_study_table_free(&s->t);
     kb_free(s->sens);
+    for (int q = 0; q < KB_STUDY_N_METRICS; q++)
+        kb__plot_file_clear(&s->fig[q]);
     kb_free(s);
     return rc;
 }

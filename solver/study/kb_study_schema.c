@@ -71,7 +71,7 @@ const kb__field kb__study_fields[] = {
     NUM(PD "condyle_spacing_mm", KB__DOUBLE, P_(condyle_spacing_mm), 44.0, KB__EXCL, 0, KB__NONE, 0, "distance between the condyle crests, mm"),
     NUM(PD "condyle_width_mm", KB__DOUBLE, P_(condyle_width_mm), 20.0, KB__EXCL, 0, KB__NONE, 0, "medio-lateral width of one condyle, mm"),
     NUM(PD "sulcus_angle_deg", KB__DOUBLE, P_(sulcus_angle_deg), 145.0, KB__EXCL, 90, KB__INCL, 180, "trochlear sulcus angle, deg (180 = flat)"),
-    NUM(PD "groove_depth_mm", KB__DOUBLE, P_(groove_depth_mm), 5.0, KB__INCL, 0, KB__NONE, 0, "trochlear groove depth below the crests, mm"),
+    NUM(PD "groove_depth_mm", KB__DOUBLE, P_(groove_depth_mm), 4.56, KB__INCL, 0, KB__NONE, 0, "trochlear groove depth below the crests, mm (4.56: groove-bottom radius = dome radius / 0.92)"),
     NUM(PD "femur_thickness_mm", KB__DOUBLE, P_(femur_thickness_mm), 8.0, KB__EXCL, 0, KB__NONE, 0, "metal shell thickness, mm"),
     NUM(PD "sagittal_conformity", KB__DOUBLE, P_(sagittal_conformity), 0.92, KB__EXCL, 0, KB__INCL, 1, "femoral / insert sagittal radius"),
     NUM(PD "coronal_conformity", KB__DOUBLE, P_(coronal_conformity), 0.95, KB__EXCL, 0, KB__INCL, 1, "femoral / insert coronal radius"),
