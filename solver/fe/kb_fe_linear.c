@@ -199,9 +199,11 @@ static int surface_compliance(kb_fe *fe, kb_error *err)
     return KB_OK;
 }
 
-int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
+/* The stiffness pattern's node graph: for every node the sorted, unique
+ * nodes it shares an element with (itself included), as CSR arrays
+ * (*start_out: n_nodes + 1, *nbr_out; the caller frees both). */
+static int node_neighbours(const kb_fe_mesh *m, int32_t **start_out, int32_t **nbr_out, kb_error *err)
 {
-    const kb_fe_mesh *m = &fe->mesh;
     size_t nn = m->n_nodes, ne = m->n_elements;
     /* node -> elements (CSR) */
     int32_t *ns = kb_calloc(nn + 1, sizeof(int32_t)), *ne_list = kb_malloc(sizeof(int32_t) * 8 * ne);
@@ -266,6 +268,17 @@ int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
     }
     kb_free(ns);
     kb_free(ne_list);
+    *start_out = nbr_start;
+    *nbr_out = nbr;
+    return KB_OK;
+}
+
+int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    size_t nn = m->n_nodes;
+    int32_t *nbr_start = NULL, *nbr = NULL;
+    KB_CALL(node_neighbours(m, &nbr_start, &nbr, err));
 
     /* column counts of the upper triangle */
     long n = fe->n;
@@ -332,7 +345,7 @@ int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
     kb_free(nbr);
 
     /* element stiffness */
-    for (size_t e = 0; e < ne; e++) {
+    for (size_t e = 0; e < m->n_elements; e++) {
         double X[24], Ke[576];
         kb__fe_hex_geom g;
         kb__fe_element_coords(m, e, X);
