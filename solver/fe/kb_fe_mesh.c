@@ -408,6 +408,32 @@ static int find_interval(const double *g, int n, double v)
     return lo;
 }
 
+/* The implant's contact-surface triangles onto the top faces: the face under
+ * each triangle's centroid and the centroid's bilinear weights there. */
+static int map_triangles(const kb_implant *imp, const double *xs, int nx, const double *ys, int ny,
+                         kb_fe_mesh *out, kb_error *err)
+{
+    size_t nt = imp->insert_surface.n;
+    out->n_triangles = nt;
+    out->triangle_face = kb_malloc(sizeof(int32_t) * nt);
+    out->triangle_weight = kb_malloc(sizeof(double) * 4 * nt);
+    KB_CHECK(err, out->triangle_face && out->triangle_weight, KB_EFAIL, "FE insert mesh: out of memory");
+    for (size_t t = 0; t < nt; t++) {
+        const double *c = imp->insert_surface.centroid + 3 * t;
+        int i = find_interval(xs, nx, c[0]), j = find_interval(ys, ny, c[1]);
+        double xi = (c[0] - xs[i]) / (xs[i + 1] - xs[i]), eta = (c[1] - ys[j]) / (ys[j + 1] - ys[j]);
+        xi = fmin(fmax(xi, 0.0), 1.0);
+        eta = fmin(fmax(eta, 0.0), 1.0);
+        out->triangle_face[t] = (int32_t)((size_t)j * (nx - 1) + i);
+        double *wt = out->triangle_weight + 4 * t;
+        wt[0] = (1 - xi) * (1 - eta);
+        wt[1] = xi * (1 - eta);
+        wt[2] = xi * eta;
+        wt[3] = (1 - xi) * eta;
+    }
+    return KB_OK;
+}
+
 int kb_fe_mesh_insert(const kb_implant *imp, const kb_fe_mesh_options *options, kb_fe_mesh *out,
                       kb_error *err)
 {
@@ -553,26 +579,7 @@ int kb_fe_mesh_insert(const kb_implant *imp, const kb_fe_mesh_options *options, 
                     in |= xc >= fx[k].lo && xc <= fx[k].hi;
                 out->face_contact[f] = (unsigned char)(in && yc >= fy.lo && yc <= fy.hi);
             }
-        /* contact-surface triangles onto faces */
-        size_t nt = imp->insert_surface.n;
-        out->n_triangles = nt;
-        out->triangle_face = kb_malloc(sizeof(int32_t) * nt);
-        out->triangle_weight = kb_malloc(sizeof(double) * 4 * nt);
-        if (!out->triangle_face || !out->triangle_weight)
-            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "FE insert mesh: out of memory");
-        for (size_t t = 0; rc == KB_OK && t < nt; t++) {
-            const double *c = imp->insert_surface.centroid + 3 * t;
-            int i = find_interval(xs, nx, c[0]), j = find_interval(ys, ny, c[1]);
-            double xi = (c[0] - xs[i]) / (xs[i + 1] - xs[i]), eta = (c[1] - ys[j]) / (ys[j + 1] - ys[j]);
-            xi = fmin(fmax(xi, 0.0), 1.0);
-            eta = fmin(fmax(eta, 0.0), 1.0);
-            out->triangle_face[t] = (int32_t)((size_t)j * (nx - 1) + i);
-            double *wt = out->triangle_weight + 4 * t;
-            wt[0] = (1 - xi) * (1 - eta);
-            wt[1] = xi * (1 - eta);
-            wt[2] = xi * eta;
-            wt[3] = (1 - xi) * eta;
-        }
+        rc = map_triangles(imp, xs, nx, ys, ny, out, err);
     }
     kb_free(ztop);
     kb_free(frac);
