@@ -3,6 +3,7 @@
 // into a status and a message: nothing C++ crosses the C boundary.
 extern "C" {
 #include "kb_error.h"
+#include "kb_log.h"
 }
 #include "kb_cv.h"
 #include "kb_cv_internal.hpp"
@@ -119,12 +120,27 @@ extern "C" kb_rgb kb_cv_image_pixel(const kb_cv_image *img, int x, int y)
     return c;
 }
 
+void kb__cv_image_fail(kb_cv_image *img, const char *op, const char *what) noexcept
+{
+    if (!img || img->error[0])
+        return;
+    snprintf(img->error, sizeof img->error, "%s: OpenCV: %s", op, what);
+}
+
+extern "C" int kb_cv_image_check(const kb_cv_image *img, kb_error *err)
+{
+    if (!img || !img->error[0])
+        return KB_OK;
+    return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "image %dx%d: %s", img->mat.cols,
+                        img->mat.rows, img->error);
+}
+
 extern "C" void kb_cv_image_clear(kb_cv_image *img, kb_rgb colour)
 {
     try {
         img->mat.setTo(bgr(colour));
-    } catch (...) {
     }
+    KB__CV_CATCH_ON_IMAGE(img, "image clear")
 }
 
 extern "C" int kb_cv_image_resize(const kb_cv_image *src, kb_cv_image *dst, kb_error *err)
@@ -145,8 +161,8 @@ extern "C" void kb_cv_image_blit(const kb_cv_image *src, kb_cv_image *dst, int x
             return;
         cv::Rect s(clip.x - x, clip.y - y, clip.width, clip.height);
         src->mat(s).copyTo(dst->mat(clip));
-    } catch (...) {
     }
+    KB__CV_CATCH_ON_IMAGE(dst, "image blit")
 }
 
 /* A hidden temporary sibling of path that keeps path's extension (OpenCV
@@ -164,6 +180,9 @@ static std::string tmp_sibling(const std::string &path)
 
 extern "C" int kb_cv_image_write_png(const kb_cv_image *img, const char *path, kb_error *err)
 {
+    if (img->error[0])
+        return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
+                            "%s: not written: drawing the image failed (%s)", path, img->error);
     std::string tmp;
     try {
         tmp = tmp_sibling(path);
@@ -365,13 +384,19 @@ extern "C" int kb_cv_text(kb_cv_image *img, kb_cv_font *font, const char *utf8, 
 /* OpenCV 4.6 passes no encoder options to libx264 (its
  * OPENCV_FFMPEG_WRITER_OPTIONS only selects hardware acceleration), so the
  * encoder runs with libx264's defaults (preset medium, CRF 23). */
+/* why collects OpenCV's message when it throws (the reason is otherwise
+ * only "could not be opened"). */
 static bool open_writer(cv::VideoWriter &w, const std::string &path, int fourcc, double fps,
-                        cv::Size size)
+                        cv::Size size, std::string &why)
 {
     bool ok = false;
     try {
         ok = w.open(path, cv::CAP_FFMPEG, fourcc, fps, size, true) && w.isOpened();
-    } catch (...) {
+    } catch (const cv::Exception &e) {
+        why += std::string(why.empty() ? "" : "; ") + "OpenCV: " + e.what();
+        ok = false;
+    } catch (const std::exception &e) {
+        why += std::string(why.empty() ? "" : "; ") + e.what();
         ok = false;
     }
     if (!ok)
@@ -405,22 +430,24 @@ extern "C" int kb_cv_video_open(const char *path_stem, const kb_cv_video_desc *d
         v->final_path = stem + ".mp4";
         v->tmp_path = tmp_sibling(v->final_path);
         v->codec = "h264";
+        std::string why;
         bool ok = open_writer(v->writer, v->tmp_path, cv::VideoWriter::fourcc('a', 'v', 'c', '1'), fps,
-                              cv::Size(width, height));
+                              cv::Size(width, height), why);
         if (!ok && d.allow_vp8) {
             v->final_path = stem + ".webm";
             v->tmp_path = tmp_sibling(v->final_path);
             v->codec = "vp8";
             ok = open_writer(v->writer, v->tmp_path, cv::VideoWriter::fourcc('V', 'P', '8', '0'), fps,
-                             cv::Size(width, height));
+                             cv::Size(width, height), why);
         }
         if (!ok) {
             delete v;
             return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
                                 "video %s: cannot open an H.264 (avc1, .mp4)%s writer through the "
                                 "OpenCV FFmpeg backend (is the directory writable, is FFmpeg built "
-                                "with libx264?)",
-                                path_stem, d.allow_vp8 ? " or VP8 (.webm)" : "");
+                                "with libx264?)%s%s",
+                                path_stem, d.allow_vp8 ? " or VP8 (.webm)" : "",
+                                why.empty() ? "" : ": ", why.c_str());
         }
         *out = v;
         return KB_OK;
@@ -442,6 +469,10 @@ extern "C" int kb_cv_video_write(kb_cv_video *v, const kb_cv_image *frame, kb_er
         return kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
                             "video %s: frame %dx%d, expected %dx%d", v->final_path.c_str(),
                             frame->mat.cols, frame->mat.rows, v->width, v->height);
+    if (frame->error[0])
+        return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
+                            "video %s: frame not written: drawing it failed (%s)",
+                            v->final_path.c_str(), frame->error);
     try {
         v->writer.write(frame->mat);
         v->frames++;
@@ -489,9 +520,14 @@ extern "C" void kb_cv_video_abort(kb_cv_video **vp)
         return;
     kb_cv_video *v = *vp;
     *vp = NULL;
+    /* abandoning is the cleanup of a failure already reported: a failure
+     * to release the encoder is logged, not returned */
     try {
         v->writer.release();
-    } catch (...) {
+    } catch (const cv::Exception &e) {
+        kb_log_warn("video %s: abandoning the encoder: OpenCV: %s", v->final_path.c_str(), e.what());
+    } catch (const std::exception &e) {
+        kb_log_warn("video %s: abandoning the encoder: %s", v->final_path.c_str(), e.what());
     }
     unlink(v->tmp_path.c_str());
     delete v;

@@ -5,7 +5,8 @@
  * Contract for every function below: it never throws and never exits; every
  * cv::Exception (and std::exception) is caught at this boundary and returned
  * as a status (KB_EFAIL, or KB_EINPUT for a bad path/font/size) with a
- * message in err. Handles are opaque with one lifecycle:
+ * message in err; the void drawing calls keep it on the image instead
+ * (kb_cv_image_check). Handles are opaque with one lifecycle:
  * kb_cv_*_create/_open ... kb_cv_*_destroy/_close(&h) (NULL-safe, sets NULL).
  *
  * Images are 8-bit, 3 channels, stored BGR internally; every colour in this
@@ -51,6 +52,15 @@ int kb_cv_image_height(const kb_cv_image *img);
 
 /* Reads the RGB colour of pixel (x, y) (clamped to the image). */
 kb_rgb kb_cv_image_pixel(const kb_cv_image *img, int x, int y);
+
+/* The first failure of a drawing call on img (the void functions below:
+ * clear, blit, line, polyline, polygon, rectangle, circle keep OpenCV's
+ * exception on the image instead of returning it): KB_EFAIL naming the
+ * operation and OpenCV's message, KB_OK when none failed. Writing an image
+ * with such a failure (kb_cv_image_write_png, kb_cv_video_write) is refused
+ * with the same message, so a frame with a missing overlay is never saved
+ * as if complete. */
+int kb_cv_image_check(const kb_cv_image *img, kb_error *err);
 
 /* Fills the whole image with colour. */
 void kb_cv_image_clear(kb_cv_image *img, kb_rgb colour);
@@ -105,7 +115,8 @@ int kb_cv_text_size(kb_cv_font *font, const char *utf8, int height_px, int *widt
 
 /* ------------------------------------------------------------ drawing (kb_cv_draw.cpp) */
 /* All anti-aliased (LINE_AA), thickness in pixels (may be fractional: it is
- * rounded, minimum 1). Points are xy pairs. */
+ * rounded, minimum 1; more than 32767 fails). Points are xy pairs. A failure
+ * is kept on the image (kb_cv_image_check). */
 void kb_cv_line(kb_cv_image *img, double x0, double y0, double x1, double y1, kb_rgb colour,
                 double thickness);
 /* Open polyline through n points (n >= 2); dashed with dash_px > 0

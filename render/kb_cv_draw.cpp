@@ -1,7 +1,8 @@
 // kb_cv_draw.cpp - anti-aliased drawing primitives of the OpenCV shim; see
-// kb_cv.h. Sub-pixel coordinates go through OpenCV's shift bits. Drawing
-// cannot fail for valid handles; exceptions are swallowed at the boundary
-// (the functions return void by contract).
+// kb_cv.h. Sub-pixel coordinates go through OpenCV's shift bits. The
+// functions return void; an OpenCV failure (a bad thickness, an exception
+// thrown inside) is kept on the image (kb__cv_image_fail) and reported by
+// kb_cv_image_check and by writing the image.
 extern "C" {
 #include "kb_error.h"
 }
@@ -32,8 +33,8 @@ extern "C" void kb_cv_line(kb_cv_image *img, double x0, double y0, double x1, do
 {
     try {
         cv::line(img->mat, fix(x0, y0), fix(x1, y1), bgr(colour), thick(thickness), cv::LINE_AA, SHIFT);
-    } catch (...) {
     }
+    KB__CV_CATCH_ON_IMAGE(img, "line")
 }
 
 extern "C" void kb_cv_polyline(kb_cv_image *img, const double *xy, size_t n, kb_rgb colour,
@@ -74,8 +75,8 @@ extern "C" void kb_cv_polyline(kb_cv_image *img, const double *xy, size_t n, kb_
                 }
             }
         }
-    } catch (...) {
     }
+    KB__CV_CATCH_ON_IMAGE(img, "polyline")
 }
 
 extern "C" void kb_cv_polygon_fill(kb_cv_image *img, const double *xy, size_t n, kb_rgb colour,
@@ -114,8 +115,8 @@ extern "C" void kb_cv_polygon_fill(kb_cv_image *img, const double *xy, size_t n,
         int np = (int)n;
         cv::fillPoly(overlay, &p, &np, 1, bgr(colour), cv::LINE_AA, SHIFT);
         cv::addWeighted(overlay, alpha, roi, 1.0 - alpha, 0.0, roi);
-    } catch (...) {
     }
+    KB__CV_CATCH_ON_IMAGE(img, "polygon fill")
 }
 
 extern "C" void kb_cv_rect(kb_cv_image *img, double x0, double y0, double x1, double y1,
@@ -134,8 +135,8 @@ extern "C" void kb_cv_rect(kb_cv_image *img, double x0, double y0, double x1, do
         }
         cv::rectangle(img->mat, fix(x0, y0), fix(x1, y1), bgr(colour), thick(thickness), cv::LINE_AA,
                       SHIFT);
-    } catch (...) {
     }
+    KB__CV_CATCH_ON_IMAGE(img, "rectangle")
 }
 
 extern "C" void kb_cv_circle(kb_cv_image *img, double cx, double cy, double radius, kb_rgb colour,
@@ -146,6 +147,6 @@ extern "C" void kb_cv_circle(kb_cv_image *img, double cx, double cy, double radi
     try {
         cv::circle(img->mat, fix(cx, cy), (int)lround(radius * SCALE), bgr(colour),
                    thickness <= 0 ? cv::FILLED : thick(thickness), cv::LINE_AA, SHIFT);
-    } catch (...) {
     }
+    KB__CV_CATCH_ON_IMAGE(img, "circle")
 }

@@ -209,8 +209,11 @@ int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_rende
     if (rc)
         goto fail;
     for (int v = 0; v < KB_VIEW_COUNT && rc == KB_OK; v++)
-        if (r->views & KB_VIEW_BIT(v))
+        if (r->views & KB_VIEW_BIT(v)) {
             rc = kb__overlay_static(r, v, r->font, r->stat[v].base, err);
+            if (rc == KB_OK)
+                rc = kb_cv_image_check(r->stat[v].base, err);
+        }
     if (rc)
         goto fail;
     *out = r;

@@ -123,5 +123,6 @@ int kb__compose(const kb_renderer *r, int view, int step, const kb__frame_data *
             off += (size_t)fd->rect[i][2] * fd->rect[i][3] * 4;
         }
     }
-    return kb__overlay_step(r, view, step, font, img, err);
+    KB_CALL(kb__overlay_step(r, view, step, font, img, err));
+    return kb_cv_image_check(img, err); /* a failed drawing call of the overlays */
 }

@@ -31,6 +31,7 @@
 #ifndef KB_RENDER_INTERNAL_H
 #define KB_RENDER_INTERNAL_H
 
+#include <pthread.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -218,6 +219,12 @@ extern const kb_rgb kb__cop_colour[3]; /* medial, lateral, patellofemoral */
  * recolouring (viridis: pressure; plasma: forces and von Mises). */
 const unsigned char (*kb__render_viridis(void))[3];
 const unsigned char (*kb__render_plasma(void))[3];
+
+/* How kb_render_run starts its encoder threads: pthread_create, replaced
+ * by tests to make the start fail (it returns an error number, errno is
+ * not set). */
+typedef int (*kb__thread_create_fn)(pthread_t *, const pthread_attr_t *, void *(*)(void *), void *);
+extern kb__thread_create_fn kb__render_thread_create;
 
 /* Force of tissue line i at a step: 0 patellar tendon, 1 quadriceps, 2 MCL, 3 LCL. */
 double kb__tissue_force(const kb_step_state *s, int i);

@@ -19,6 +19,8 @@
 #include "kb_render_internal.h"
 #include "kb_util.h"
 
+kb__thread_create_fn kb__render_thread_create = pthread_create;
+
 enum { N_SLOTS = 3 };
 enum { TAG_PEAK_PF = 1, TAG_PEAK_TF = 2, TAG_MAX_FLEXION = 4, TAG_EVERY = 8 };
 
@@ -207,8 +209,10 @@ static int worker_init(worker *w, kb_renderer *r, int view, const char *tmp_dir,
         const char *p = kb_cv_video_path(w->video), *slash = strrchr(p, '/');
         snprintf(w->video_name, sizeof w->video_name, "%s", slash ? slash + 1 : p);
     }
-    KB_CHECK(err, pthread_create(&w->thread, NULL, worker_main, w) == 0, KB_EFAIL,
-             "render: cannot start an encoder thread: %s", strerror(errno));
+    /* pthread_create returns its error number; it does not set errno */
+    int e = kb__render_thread_create(&w->thread, NULL, worker_main, w);
+    KB_CHECK(err, e == 0, KB_EFAIL, "render: cannot start the encoder thread of view %s: %s (%d)",
+             kb_render_view_name(view), strerror(e), e);
     w->started = 1;
     return KB_OK;
 }

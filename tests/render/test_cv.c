@@ -168,6 +168,62 @@ static void test_drawing(void **state)
     kb_cv_image_destroy(&img);
 }
 
+/* A drawing call OpenCV refuses (a line 100000 px thick: OpenCV's limit is
+ * 32767) is kept on the image: kb_cv_image_check names the call and
+ * OpenCV's message, and the image is not written as a PNG or a video frame
+ * (it would lack what the call should have drawn). Each void call reports
+ * its own failure; the first one is kept. */
+static void test_drawing_failures(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(64, 64, black, &img, &err), &err);
+    kb_cv_line(img, 0, 0, 63, 63, white, 2);
+    KB_ASSERT_OK(kb_cv_image_check(img, &err), &err);
+    kb_cv_line(img, 0, 0, 63, 63, white, 100000);
+    KB_ASSERT_STATUS(kb_cv_image_check(img, &err), KB_EFAIL, &err);
+    KB_ASSERT_CONTAINS(err.message, "line: OpenCV");
+    KB_ASSERT_CONTAINS(err.message, "thickness");
+    kb_cv_circle(img, 10, 10, 5, white, 100000); /* a second failure: the first is kept */
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_cv_image_check(img, &err), KB_EFAIL, &err);
+    KB_ASSERT_CONTAINS(err.message, "line: OpenCV");
+    char path[320];
+    snprintf(path, sizeof path, "%s/failed.png", tmp_dir);
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_cv_image_write_png(img, path, &err), KB_EFAIL, &err);
+    KB_ASSERT_CONTAINS(err.message, "failed.png");
+    KB_ASSERT_CONTAINS(err.message, "line: OpenCV");
+    assert_int_equal(kb_path_exists(path), 0);
+    assert_int_equal(count_entries(tmp_dir, ".failed"), 0);
+    char stem[300];
+    snprintf(stem, sizeof stem, "%s/failed", tmp_dir);
+    kb_cv_video *v = NULL;
+    kb_cv_video_desc d = {64, 64, 25, 0};
+    KB_ASSERT_OK(kb_cv_video_open(stem, &d, &v, &err), &err);
+    KB_ASSERT_STATUS(kb_cv_video_write(v, img, &err), KB_EFAIL, &err);
+    KB_ASSERT_CONTAINS(err.message, "line: OpenCV");
+    kb_cv_video_abort(&v);
+    kb_cv_image_destroy(&img);
+    /* circle, rectangle and polyline report theirs the same way */
+    const double xy[] = {1, 1, 30, 1, 30, 30};
+    const char *want[3] = {"circle: OpenCV", "rectangle: OpenCV", "polyline: OpenCV"};
+    for (int k = 0; k < 3; k++) {
+        KB_ASSERT_OK(kb_cv_image_create(64, 64, black, &img, &err), &err);
+        if (k == 0)
+            kb_cv_circle(img, 10, 10, 5, white, 100000);
+        else if (k == 1)
+            kb_cv_rect(img, 1, 1, 30, 30, white, 100000);
+        else
+            kb_cv_polyline(img, xy, 3, white, 100000, 0);
+        KB_ASSERT_STATUS(kb_cv_image_check(img, &err), KB_EFAIL, &err);
+        KB_ASSERT_CONTAINS(err.message, want[k]);
+        kb_error_clear(&err);
+        kb_cv_image_destroy(&img);
+    }
+}
+
 /* The ink's bounding box (pixels brighter than 128 on black). */
 static void ink_box(kb_cv_image *img, int *x0, int *y0, int *x1, int *y1)
 {
@@ -374,6 +430,7 @@ int main(void)
         cmocka_unit_test(test_image_basics),
         cmocka_unit_test(test_image_bad_sizes),
         cmocka_unit_test(test_drawing),
+        cmocka_unit_test(test_drawing_failures),
         cmocka_unit_test(test_text),
         cmocka_unit_test(test_missing_font),
         cmocka_unit_test(test_png_round_trip),

@@ -15,7 +15,9 @@
 #include "kb_test.h"
 
 #include <dirent.h>
+#include <errno.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <sys/wait.h>
@@ -701,6 +703,81 @@ static void test_failures(void **state)
     KB_ASSERT_CONTAINS(err.message, "'knee'");
 }
 
+/* An encoder thread that cannot start: the message carries pthread_create's
+ * returned error number (EAGAIN here), not errno (which pthread_create does
+ * not set: it is 0 below); nothing is left behind and the old render/ stays. */
+static int failing_thread_create(pthread_t *t, const pthread_attr_t *a, void *(*fn)(void *), void *arg)
+{
+    (void)t, (void)a, (void)fn, (void)arg;
+    errno = 0;
+    return EAGAIN;
+}
+
+static void test_thread_start_failure(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600], path[800];
+    fixture_path(dir, sizeof dir, "medial");
+    snprintf(path, sizeof path, "%s/render", dir);
+    KB_ASSERT_OK(kb_mkdir_p(path, &err), &err);
+    snprintf(path, sizeof path, "%s/render/marker", dir);
+    KB_ASSERT_OK(kb_write_file(path, "old", 3, &err), &err);
+    kb_render_desc d = {.width = 320, .height = 240, .quiet_progress = 1, .no_video = 1,
+                        .views = KB_VIEW_BIT(KB_VIEW_INSERT)};
+    kb__thread_create_fn saved = kb__render_thread_create;
+    kb__render_thread_create = failing_thread_create;
+    int rc = kb_render_run(dir, &d, NULL, &err);
+    kb__render_thread_create = saved;
+    KB_ASSERT_STATUS(rc, KB_EFAIL, &err);
+    KB_ASSERT_CONTAINS(err.message, "encoder thread of view insert");
+    KB_ASSERT_CONTAINS(err.message, strerror(EAGAIN));
+    assert_null(strstr(err.message, strerror(0)));
+    assert_nothing_left(dir, 1);
+}
+
+/* The button has its own colour scale, the run's peak on the button: the
+ * uniform fixture has 10 MPa on the insert and 5 MPa on the button, so the
+ * button's pressure face is the colormap's top (not its middle, as with the
+ * insert's 10 MPa as the scale) and the insert's centre is the top too. */
+static void test_button_scale_is_its_own(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "uniform");
+    kb_render_desc d = {.width = 640, .height = 360};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    KB_ASSERT_NEAR(kb_renderer_pressure_scale(r), 10, 1e-6);
+    KB_ASSERT_NEAR(r->patella_scale_MPa, 5, 1e-6);
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_PATELLA, 1, img, &err), &err);
+    double px, py;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_PATELLA, 0, KB_BODY_PATELLA, 1, (double[3]){0, -8, 0},
+                                     &px, &py, &err), &err);
+    for (int dy = -6; dy <= 6; dy += 6)
+        for (int dx = -6; dx <= 6; dx += 6)
+            ASSERT_RGB(kb_cv_image_pixel(img, (int)px + dx, (int)py + dy), kb_render_colormap(1), 2);
+    /* the bar's top label is the button's 5 MPa: the bar is viridis(1) at the top */
+    ASSERT_RGB(kb_cv_image_pixel(img, r->bar_x + r->bar_w / 2, r->bar_y + 2), kb_render_colormap(1), 6);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_INSERT, 1, img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 1, (double[3]){0, 0, 0},
+                                     &px, &py, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, (int)py), kb_render_colormap(1), 1);
+    /* with one given scale (20 MPa) for both surfaces the button is at a quarter */
+    kb_renderer_destroy(&r);
+    d.pressure_scale_MPa = 20;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_PATELLA, 1, img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_PATELLA, 0, KB_BODY_PATELLA, 1, (double[3]){0, -8, 0},
+                                     &px, &py, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, (int)py), kb_render_colormap(0.25), 2);
+    kb_renderer_destroy(&r);
+    kb_cv_image_destroy(&img);
+}
+
 /* ------------------------------------------------------------ von Mises (deformable runs) */
 
 /* A uniform 12 MPa von Mises field of a run whose peak is 16 MPa: the insert
@@ -955,6 +1032,8 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_von_mises_rigid),
         cmocka_unit_test(test_von_mises_video),
         cmocka_unit_test(test_failures),
+        cmocka_unit_test(test_thread_start_failure),
+        cmocka_unit_test(test_button_scale_is_its_own),
         cmocka_unit_test(test_command_line),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
