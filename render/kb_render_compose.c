@@ -1,73 +1,70 @@
 /* kb_render_compose.c - one frame of a view from its static layer, what GL
  * drew for the step and the step's overlays (see kb_render_internal.h). */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "kb_render_internal.h"
 
-/* Recoloured views: the pixels covered by pressure faces take the colour of
- * a per-face field (one value per face in field order). Each pixel
- * averages its 2x2 samples: a sample on a face with value v > 0 takes the
- * colormap colour of v / scale times the face's shading, any other sample
- * the base image's colour. */
-static void recolour_faces(const kb__static_view *sv, const float *field,
-                           const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img)
-{
-    if (!field)
-        return;
-    const double k = 255.0 / scale;
-    for (size_t i = 0; i < sv->n_active; i++) {
-        const int32_t *face = sv->active_face + 4 * i;
-        const uint8_t *shade = sv->active_shade + 4 * i;
-        int32_t pix = sv->active_pixel[i];
-        uint8_t *dst = kb_cv_image_row(img, pix / W) + 3 * (pix % W); /* BGR */
-        int any = 0;
-        for (int s = 0; s < 4; s++)
-            any |= face[s] >= 0 && field[face[s]] > 0;
-        if (!any)
-            continue;
-        unsigned sum[3] = {0, 0, 0};
-        for (int s = 0; s < 4; s++) {
-            float v = face[s] >= 0 ? field[face[s]] : 0;
-            if (v > 0) {
-                double t = v * k;
-                int idx = t >= 255 ? 255 : (int)lround(t);
-                const unsigned char *c = cmap[idx];
-                /* the same rounding as 8-bit output of c * shade */
-                sum[0] += (unsigned)((c[2] * shade[s] + 127) / 255);
-                sum[1] += (unsigned)((c[1] * shade[s] + 127) / 255);
-                sum[2] += (unsigned)((c[0] * shade[s] + 127) / 255);
-            } else {
-                sum[0] += dst[0];
-                sum[1] += dst[1];
-                sum[2] += dst[2];
-            }
-        }
-        dst[0] = (uint8_t)((sum[0] + 2) / 4);
-        dst[1] = (uint8_t)((sum[1] + 2) / 4);
-        dst[2] = (uint8_t)((sum[2] + 2) / 4);
-    }
-}
-
-/* The field, colormap and scale of a recoloured view at step. */
-static void recolour(const kb_renderer *r, int view, int step, kb_cv_image *img)
+/* The field, colormap and scale of a recoloured view at step; the
+ * iso-line labels (value in MPa, light with a dark halo) on each line's
+ * outermost point in each half of the panel, left out where a lower
+ * level's label already is. */
+static int recolour(const kb_renderer *r, int view, int step, kb_cv_font *font, kb_cv_image *img,
+                    kb_error *err)
 {
     const kb_step_state *s = &r->steps[step];
     const kb__static_view *sv = &r->stat[view];
+    const kb__camera *cam = &r->cam[view][0];
+    kb__iso_labels lab;
+    lab.x_mid = cam->x + cam->w / 2;
+    const float *field;
+    size_t nf = r->info->n_insert_faces;
+    double scale;
+    const unsigned char(*cmap)[3] = kb__render_viridis();
     switch (view) {
     case KB_VIEW_INSERT:
-        recolour_faces(sv, s->insert_pressure_MPa, kb__render_viridis(), r->pressure_scale_MPa,
-                       r->width, img);
+        field = s->insert_pressure_MPa;
+        scale = r->pressure_scale_MPa;
         break;
     case KB_VIEW_PATELLA:
-        recolour_faces(sv, s->patella_pressure_MPa, kb__render_viridis(), r->patella_scale_MPa,
-                       r->width, img);
+        field = s->patella_pressure_MPa;
+        nf = r->info->n_patella_faces;
+        scale = r->patella_scale_MPa;
         break;
     default: /* KB_VIEW_VONMISES */
-        recolour_faces(sv, s->insert_von_mises_MPa, kb__render_plasma(), r->von_mises_scale_MPa,
-                       r->width, img);
+        field = s->insert_von_mises_MPa;
+        scale = r->von_mises_scale_MPa;
+        cmap = kb__render_plasma();
         break;
     }
+    kb__field_draw(sv, field, nf, cmap, scale, r->width, img, &lab);
+    int px = (int)lround(0.62 * r->text_px);
+    double boxes[2 * KB__ISO_MAX][4];
+    int nb = 0;
+    for (int l = 0; l < lab.n; l++)
+        for (int h = 0; h < 2; h++) {
+            if (lab.y[l][h] < 0)
+                continue;
+            char buf[32];
+            snprintf(buf, sizeof buf, lab.step >= 1 ? "%.0f" : "%.2g", (l + 1) * lab.step);
+            int tw = 0, ta = 0, td = 0;
+            KB_CALL(kb_cv_text_size(font, buf, px, &tw, &ta, &td, err));
+            double x = lab.x[l][h], y = lab.y[l][h];
+            double b[4] = {x - 0.5 * tw - 1, y - 0.5 * (ta + td) - 1, x + 0.5 * tw + 1, y + 0.5 * (ta + td) + 1};
+            int clash = 0;
+            for (int k = 0; k < nb && !clash; k++)
+                clash = b[0] < boxes[k][2] && boxes[k][0] < b[2] && b[1] < boxes[k][3] && boxes[k][1] < b[3];
+            if (clash)
+                continue; /* a lower level's label is there */
+            memcpy(boxes[nb++], b, sizeof b);
+            kb_rgb dark = {16, 18, 24}, light = {250, 250, 250};
+            for (int d = 0; d < 4; d++)
+                KB_CALL(kb_cv_text(img, font, buf, x + (d & 1 ? 1 : -1), y + (d & 2 ? 1 : -1), px, dark,
+                                   KB_CV_CENTER_MIDDLE, 0, err));
+            KB_CALL(kb_cv_text(img, font, buf, x, y, px, light, KB_CV_CENTER_MIDDLE, 0, err));
+        }
+    return KB_OK;
 }
 
 static uint8_t over(unsigned premultiplied, unsigned below, unsigned inverse_alpha)
@@ -115,7 +112,7 @@ int kb__compose(const kb_renderer *r, int view, int step, const kb__frame_data *
              kb_render_view_name(view));
     kb_cv_image_blit(sv->base, img, 0, 0);
     if (kb__view_recoloured(view)) {
-        recolour(r, view, step, img);
+        KB_CALL(recolour(r, view, step, font, img, err));
     } else {
         size_t off = 0;
         for (int i = 0; i < fd->n_rects; i++) {

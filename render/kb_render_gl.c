@@ -514,6 +514,7 @@ static int pressure_static(kb_renderer *r, int view, kb_error *err)
             n++;
         }
     sv->n_active = n;
+    rc = kb__field_setup(r, view, err);
 done:
     kb_free(ids);
     glBindFramebuffer(GL_FRAMEBUFFER, g->fbo_ms);
@@ -543,7 +544,7 @@ static int copy_static(kb_renderer *r, int from, int to, kb_error *err)
     memcpy(b->active_face, a->active_face, sizeof(int32_t) * 4 * a->n_active);
     memcpy(b->active_shade, a->active_shade, 4 * a->n_active);
     b->n_active = a->n_active;
-    return KB_OK;
+    return kb__field_setup(r, to, err);
 }
 
 /* The tracking view: the femur in both panels (base image) and its depth. */
@@ -589,6 +590,12 @@ void kb__static_free(kb__static_view *s)
     kb_free(s->active_pixel);
     kb_free(s->active_face);
     kb_free(s->active_shade);
+    kb_free(s->active_bary);
+    kb_free(s->active_nb);
+    kb_free(s->face_vert);
+    kb_free(s->face_area);
+    kb_free(s->vertex_scratch);
+    kb_free(s->pixel_value);
     memset(s, 0, sizeof *s);
 }
 

@@ -130,7 +130,45 @@ typedef struct kb__static_view {
     int32_t *active_pixel;   /* y * width + x */
     int32_t *active_face;    /* 4 per active pixel (2x2 samples), -1 = not a pressure face */
     uint8_t *active_shade;   /* 4 per active pixel: 255 * (0.7 + 0.3 n_z) */
+    /* the smooth field (kb_render_field.c) */
+    uint16_t *active_bary;   /* 8 per active pixel: 2 barycentric coordinates per sample (/65535) */
+    int32_t *active_nb;      /* 4 per active pixel: left, right, up, down active pixel, -1 none */
+    int32_t *face_vert;      /* 3 per field face: local vertex numbers */
+    float *face_area;        /* per field face (mm^2) */
+    size_t n_field_vertices;
+    float *vertex_scratch;   /* 4 * n_field_vertices: per-frame work (one thread per view) */
+    float *pixel_value;      /* n_active: per-frame work */
 } kb__static_view;
+
+/* ------------------------------------------------------------ smooth fields (kb_render_field.c) */
+/* The iso-line step of a colour bar from 0 to top: its tick step (1, 2,
+ * 2.5, 5 x 10^k, at most 6 intervals). */
+double kb__iso_step(double top);
+
+/* Where each iso-line's label goes: the outermost point of level l's line
+ * (value (l + 1) * step) in the panel's left (h = 0: leftmost) and right
+ * (h = 1: rightmost) half; y < 0 when the line is not there. */
+enum { KB__ISO_MAX = 12 };
+typedef struct kb__iso_labels {
+    int x_mid;                  /* in: the panel's middle column */
+    int n;                      /* levels */
+    double step;
+    int x[KB__ISO_MAX][2], y[KB__ISO_MAX][2];
+} kb__iso_labels;
+
+/* Once per recoloured view, after its face-id table: the field's vertices,
+ * face areas, every sample's barycentric coordinates and the neighbours of
+ * the active pixels. */
+int kb__field_setup(kb_renderer *r, int view, kb_error *err);
+
+/* Recolours the view's active pixels by the smooth field of the per-face
+ * values field (n_faces, field order): the colormap colour of value / scale
+ * times the shading where the interpolated value is > 0, the base colour
+ * elsewhere, and the iso-lines. labels (may be NULL) receives where to
+ * label them. Uses the view's scratch (one caller per view at a time). */
+void kb__field_draw(const kb__static_view *sv, const float *field, size_t n_faces,
+                    const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img,
+                    kb__iso_labels *labels);
 
 /* ------------------------------------------------------------ the renderer */
 struct kb_renderer {

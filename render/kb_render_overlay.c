@@ -60,7 +60,7 @@ static void fmt_tick(char *buf, size_t n, double v, double step)
  * "<mark_name> <value>" in place of the ticks it would overlap, or a note
  * under the bar when the value is above the top. */
 static void colour_bar(ctx *c, kb_rgb (*cmap)(double), double top, const char *title,
-                       const char *unit, int saturated, double mark, const char *mark_name)
+                       const char *unit, int saturated, double mark, const char *mark_name, int iso)
 {
     const kb_renderer *r = c->r;
     int x = r->bar_x, y = r->bar_y, w = r->bar_w, h = r->bar_h;
@@ -75,6 +75,15 @@ static void colour_bar(ctx *c, kb_rgb (*cmap)(double), double top, const char *t
     }
     kb_cv_rect(c->img, x - 0.5, y - 0.5, x + w + 0.5, y + h + 0.5, grey, 1);
     double step = nice_step(top, 6);
+    if (iso) {
+        /* the field views' iso-lines are at these ticks: the same line across the bar */
+        for (int k = 1; k * step < top * (1 - 1e-9); k++) {
+            double yy = y + h - k * step / top * h;
+            kb_rgb lc = cmap(k * step / top), dark = {20, 20, 20}, light = {245, 245, 245};
+            double lum = (0.2126 * lc.r + 0.7152 * lc.g + 0.0722 * lc.b) / 255.0;
+            kb_cv_line(c->img, x, yy, x + w, yy, lum > 0.45 ? dark : light, 1);
+        }
+    }
     char buf[64];
     for (int k = 0; k * step <= top * (1 + 1e-9); k++) {
         double v = k * step, yy = y + h - v / top * h;
@@ -96,6 +105,13 @@ static void colour_bar(ctx *c, kb_rgb (*cmap)(double), double top, const char *t
     double note_y = y + h + 1.3 * ts;
     if (saturated) {
         text(c, "saturated above", x - 0.2 * w, note_y, 0.7 * ts, amber, KB_CV_LEFT_BASELINE);
+        note_y += 1.0 * ts;
+    }
+    if (iso) {
+        fmt_tick(buf, sizeof buf, step, step);
+        char line[96];
+        snprintf(line, sizeof line, "iso-lines every %s %s", buf, unit);
+        text(c, line, x - 0.2 * w, note_y, 0.7 * ts, grey, KB_CV_LEFT_BASELINE);
         note_y += 1.0 * ts;
     }
     if (on_bar) {
@@ -222,17 +238,17 @@ int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_i
     double adv = 0, lx = cam->x + 0.5 * ts, ly = cam->y + cam->h + 0.75 * ts;
     switch (view) {
     case KB_VIEW_INSERT:
-        colour_bar(&c, kb_render_colormap, r->pressure_scale_MPa, "contact pressure", "MPa", sat, 0, NULL);
+        colour_bar(&c, kb_render_colormap, r->pressure_scale_MPa, "contact pressure", "MPa", sat, 0, NULL, 1);
         insert_labels(&c, cam);
         break;
     case KB_VIEW_VONMISES:
         /* the run's peak is the top: never saturated; the PE yield stress marked */
         colour_bar(&c, kb_render_stress_colormap, r->von_mises_scale_MPa, "von Mises stress", "MPa", 0,
-                   r->yield_stress_MPa, "yield");
+                   r->yield_stress_MPa, "yield", 1);
         insert_labels(&c, cam);
         break;
     case KB_VIEW_PATELLA:
-        colour_bar(&c, kb_render_colormap, r->patella_scale_MPa, "contact pressure", "MPa", sat_pat, 0, NULL);
+        colour_bar(&c, kb_render_colormap, r->patella_scale_MPa, "contact pressure", "MPa", sat_pat, 0, NULL, 1);
         text(&c, "medial", cam->x + 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey, KB_CV_LEFT_MIDDLE);
         text(&c, "lateral", cam->x + cam->w - 0.3 * ts, cam->y + 0.5 * cam->h, 0.8 * ts, grey,
              KB_CV_RIGHT_MIDDLE);
@@ -253,7 +269,7 @@ int kb__overlay_static(const kb_renderer *r, int view, kb_cv_font *font, kb_cv_i
         legend_item(&c, lx, ly, kb__cop_colour[2], "patella path (button centre)", &adv);
         break;
     default:
-        colour_bar(&c, kb_render_force_colormap, r->force_scale_N, "tissue force", "N", 0, 0, NULL);
+        colour_bar(&c, kb_render_force_colormap, r->force_scale_N, "tissue force", "N", 0, 0, NULL, 0);
         legend_item(&c, lx, ly, kb_render_force_colormap(0.6),
                     info->with_patella ? "patellar tendon, quadriceps (60 mm), MCL, LCL" : "MCL, LCL", &adv);
         break;

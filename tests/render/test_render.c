@@ -302,7 +302,8 @@ static void test_uniform_pressure_colour(void **state)
     int bx = r->bar_x + r->bar_w / 2;
     ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + 2), kb_render_colormap(1), 6);
     ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + r->bar_h - 3), kb_render_colormap(0), 6);
-    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + r->bar_h / 2), kb_render_colormap(0.5), 6);
+    /* (3 px off the middle: an iso-line mark crosses the bar at 10 of 20 MPa) */
+    ASSERT_RGB(kb_cv_image_pixel(img, bx, r->bar_y + r->bar_h / 2 + 3), kb_render_colormap(0.5), 6);
     /* a run without a scale uses its peak (10 MPa here): the centre is viridis(1) */
     kb_renderer_destroy(&r);
     assert_null(r);
@@ -703,6 +704,168 @@ static void test_failures(void **state)
     KB_ASSERT_CONTAINS(err.message, "'knee'");
 }
 
+/* ------------------------------------------------------------ smooth pressure, iso-lines */
+
+/* A Hertz patch on a fine flat insert (80 x 80 cells of 0.5 mm over
+ * 40 x 40 mm): face pressure p0 sqrt(1 - r^2 / a^2) at the face centroid,
+ * a = 12 mm, p0 = 20 MPa, no patella, two steps. */
+enum { HGRID = 80, H_TRI = 2 * HGRID * HGRID };
+static const double hertz_a = 12, hertz_p0 = 20;
+
+static int write_hertz_fixture(const char *dir)
+{
+    kb_error err = {0};
+    static double v[(HGRID + 1) * (HGRID + 1) * 3];
+    static int32_t tri[H_TRI * 3], faces[H_TRI];
+    static float p[H_TRI];
+    for (int j = 0; j <= HGRID; j++)
+        for (int i = 0; i <= HGRID; i++) {
+            double *q = v + 3 * (j * (HGRID + 1) + i);
+            q[0] = -20 + 40.0 * i / HGRID;
+            q[1] = -20 + 40.0 * j / HGRID;
+            q[2] = 0;
+        }
+    int t = 0;
+    for (int j = 0; j < HGRID; j++)
+        for (int i = 0; i < HGRID; i++) {
+            int a = j * (HGRID + 1) + i, b = a + 1, c = a + HGRID + 1, d = c + 1;
+            int32_t *f = tri + 6 * t++;
+            f[0] = a, f[1] = b, f[2] = d;
+            f[3] = a, f[4] = d, f[5] = c;
+        }
+    for (int k = 0; k < H_TRI; k++) {
+        faces[k] = k;
+        const int32_t *f = tri + 3 * k;
+        double cx = 0, cy = 0;
+        for (int c = 0; c < 3; c++) {
+            cx += v[3 * f[c]] / 3;
+            cy += v[3 * f[c] + 1] / 3;
+        }
+        double rr = (cx * cx + cy * cy) / (hertz_a * hertz_a);
+        p[k] = rr < 1 ? (float)(hertz_p0 * sqrt(1 - rr)) : 0.0f;
+    }
+    box((double[3]){-25, -15, 2}, (double[3]){25, 15, 40}, femur_v);
+    kb_remove_tree(dir, &err);
+    if (kb_mkdir_p(dir, &err))
+        return 1;
+    kb_run_info in = {0};
+    in.program_version = "0.1.0-test";
+    in.git_revision = "test";
+    in.study_name = "hertz fixture";
+    in.study_text = "name: hertz fixture\n";
+    in.cycle_name = "hertz";
+    in.load_source = "built-in synthetic";
+    in.synthetic = 1;
+    in.body_weight_N = 700;
+    in.n_steps = 1;
+    in.mesh[KB_BODY_FEMUR] = (kb_state_mesh){8, 12, femur_v, box_tri};
+    in.mesh[KB_BODY_INSERT] = (kb_state_mesh){(HGRID + 1) * (HGRID + 1), H_TRI, v, tri};
+    in.n_insert_faces = H_TRI;
+    in.insert_faces = faces;
+    kb_state_writer *w = NULL;
+    if (kb_state_writer_create(dir, &in, &w, &err)) {
+        print_error("%s\n", err.message);
+        return 1;
+    }
+    for (int s = 0; s < 2; s++) {
+        kb_step_state st;
+        memset(&st, 0, sizeof st);
+        st.step = s;
+        st.reason = KB_STEP_CONVERGED;
+        st.cycle_pct = 100.0 * s;
+        for (int k = 0; k < 9; k += 4)
+            st.femur_R[k] = st.patella_R[k] = 1;
+        st.F_tf[2] = -1000;
+        st.insert_pressure_MPa = p;
+        if (kb_state_writer_append(w, &st, &err)) {
+            print_error("%s\n", err.message);
+            return 1;
+        }
+    }
+    int rc = kb_state_writer_finish(w, 1, 1.0, &err) ? 1 : 0;
+    kb_state_writer_destroy(&w);
+    return rc;
+}
+
+static double lum(kb_rgb c) { return (0.2126 * c.r + 0.7152 * c.g + 0.0722 * c.b) / 255.0; }
+
+/* The pressure is drawn smoothly and crossed by iso-lines at every 5 MPa
+ * (the bar's tick step for a 20 MPa scale): along rays from the patch's
+ * centre the 10 and 15 MPa lines (dark: on the light part of viridis) are
+ * the darkest pixels near their analytic radii a sqrt(1 - (L / p0)^2)
+ * (10.39 and 7.94 mm), the 5 MPa line (light, on the dark part) the
+ * brightest near 11.62 mm; the patch ends at r = a (the base colour
+ * outside); between the lines the colour follows p(r) (no flat faces: two
+ * pixels 0.25 mm apart inside one 0.5 mm face differ as the field does). */
+static void test_hertz_iso_lines(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "hertz");
+    assert_int_equal(write_hertz_fixture(dir), 0);
+    kb_render_desc d = {.width = 1280, .height = 720, .pressure_scale_MPa = 20,
+                        .views = KB_VIEW_BIT(KB_VIEW_INSERT)};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(1280, 720, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_INSERT, 1, img, &err), &err);
+    const kb__camera *cam = &r->cam[KB_VIEW_INSERT][0];
+    double mmpp = cam->mm_per_px;
+    assert_true(mmpp > 0 && mmpp < 0.12); /* at least 8 pixels per mm */
+    double cx, cy;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 1, (double[3]){0, 0, 0}, &cx, &cy, &err), &err);
+    const double levels[3] = {5, 10, 15};
+    /* rays off the horizontal (the labels sit at the patch's left and right ends) */
+    const double angles_deg[6] = {45, 90, 135, 225, 270, 315};
+    for (int a = 0; a < 6; a++) {
+        double ux = cos(angles_deg[a] * M_PI / 180), uy = sin(angles_deg[a] * M_PI / 180);
+        /* the colour at radius rho (mm) along the ray, bilinear-free: nearest pixel */
+#define AT(rho) kb_cv_image_pixel(img, (int)floor(cx + (rho) / mmpp * ux), (int)floor(cy + (rho) / mmpp * uy))
+        for (int l = 0; l < 3; l++) {
+            double R = hertz_a * sqrt(1 - pow(levels[l] / hertz_p0, 2));
+            int dark = l > 0;
+            double best_rho = 0, best = dark ? 1e9 : -1e9;
+            /* within the patch (the lit polyethylene outside is lighter than any line) */
+            for (double rho = R - 0.8; rho <= fmin(R + 0.8, hertz_a - 0.15); rho += 0.25 * mmpp) {
+                double y = lum(AT(rho));
+                if (dark ? y < best : y > best) {
+                    best = y;
+                    best_rho = rho;
+                }
+            }
+            if (fabs(best_rho - R) > 0.3)
+                print_error("ray %g deg, level %g MPa: line at %.3f mm, analytic %.3f mm\n",
+                            angles_deg[a], levels[l], best_rho, R);
+            KB_ASSERT_NEAR(best_rho, R, 0.3);
+            /* and it is a line: clearly darker (lighter) than the field 0.3 mm to either side */
+            double side = 0.5 * (lum(AT(best_rho - 0.3)) + lum(AT(fmin(best_rho + 0.3, hertz_a - 0.1))));
+            assert_true(dark ? best < side - 0.08 : best > side + 0.08);
+        }
+        /* the patch's outline at r = a: coloured inside, the lit polyethylene outside */
+        kb_rgb base_in = kb_cv_image_pixel(r->stat[KB_VIEW_INSERT].base, (int)floor(cx + 11.6 / mmpp * ux),
+                                           (int)floor(cy + 11.6 / mmpp * uy));
+        assert_false(near_rgb(AT(11.65), base_in, 20));
+        double edge = 0;
+        for (double rho = 11; rho <= 13; rho += 0.25 * mmpp) {
+            int px = (int)floor(cx + rho / mmpp * ux), py = (int)floor(cy + rho / mmpp * uy);
+            if (near_rgb(kb_cv_image_pixel(img, px, py), kb_cv_image_pixel(r->stat[KB_VIEW_INSERT].base, px, py), 2)) {
+                edge = rho;
+                break;
+            }
+        }
+        KB_ASSERT_NEAR(edge, hertz_a, 0.4);
+        /* smooth, not flat per face: inside one face (r 3.0 .. 3.25 mm) the colour follows p(r) */
+        kb_rgb c0 = AT(2.0), c1 = AT(6.0);
+        KB_ASSERT_NEAR(lum(c0) - lum(c1), lum(kb_render_colormap(sqrt(1 - 4.0 / 144))) -
+                                              lum(kb_render_colormap(sqrt(1 - 36.0 / 144))), 0.03);
+#undef AT
+    }
+    kb_renderer_destroy(&r);
+    kb_cv_image_destroy(&img);
+}
+
 /* An encoder thread that cannot start: the message carries pthread_create's
  * returned error number (EAGAIN here), not errno (which pthread_create does
  * not set: it is 0 below); nothing is left behind and the old render/ stays. */
@@ -1033,6 +1196,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_von_mises_video),
         cmocka_unit_test(test_failures),
         cmocka_unit_test(test_thread_start_failure),
+        cmocka_unit_test(test_hertz_iso_lines),
         cmocka_unit_test(test_button_scale_is_its_own),
         cmocka_unit_test(test_command_line),
     };
