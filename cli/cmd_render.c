@@ -10,7 +10,9 @@
 
 static const char help[] =
     "Usage: kneebench render RUN_DIR [--views LIST] [--size WxH] [--every N] [--fps F]\n"
-    "                        [--pressure-scale MPa] [--stride K] [--font FILE]\n\n"
+    "                        [--pressure-scale MPa] [--stride K] [--font FILE]\n"
+    "       kneebench render --compare RUN_A RUN_B --out DIR [--views LIST] [--size WxH]\n"
+    "                        [--force] [...]\n\n"
     "Renders the state of one solved cycle (RUN_DIR holds state.h5, e.g. out/default/kneebend)\n"
     "off-screen (OSMesa, no display needed) into RUN_DIR/render/: one H.264 video per view\n"
     "(<view>.mp4; VP8 <view>.webm if H.264 is unavailable), PNG key frames at the peak\n"
@@ -38,11 +40,20 @@ static const char help[] =
     "      --stride K           one video frame every K steps (default: automatic, at most 151\n"
     "                           frames per video, i.e. every 4th step of a 600-step cycle;\n"
     "                           1 = every step, about 4x the time)\n"
-    "      --font FILE          TrueType font for the labels (default DejaVu Sans)\n\n"
+    "      --font FILE          TrueType font for the labels (default DejaVu Sans)\n"
+    "      --compare A B        two runs side by side into --out DIR (compare_<view>.mp4,\n"
+    "                           compare_<view>_peak_tf.png, manifest.csv): one colour scale\n"
+    "                           for both (the larger peak), each half badged with its run,\n"
+    "                           below them the difference A - B where the surfaces are the\n"
+    "                           same mesh (else both runs' peak pressures) and both runs'\n"
+    "                           forces over the cycle; --size: multiples of 4\n"
+    "      --out DIR            the compare's output directory (replaced only with --force)\n"
+    "      --force              replace an existing --out DIR\n\n"
     "Examples:\n"
     "  kneebench render out/default/kneebend\n"
     "  kneebench render out/default/kneebend --views insert,patella --size 1920x1080\n"
-    "  kneebench render out/default/kneebend --every 50 --pressure-scale 30\n\n"
+    "  kneebench render out/default/kneebend --every 50 --pressure-scale 30\n"
+    "  kneebench render --compare out/a/kneebend out/b/kneebend --out out/a-vs-b --views insert\n\n"
     "Environment: GALLIUM_DRIVER must be unset, llvmpipe or softpipe.\n";
 
 static int parse_int(const char *s, const char *opt, int *out, kb_error *err)
@@ -77,12 +88,16 @@ int kb_cmd_render(int argc, char **argv, kb_error *err)
         {"pressure-scale", required_argument, NULL, 'P'},
         {"stride", required_argument, NULL, 'K'},
         {"font", required_argument, NULL, 'T'},
+        {"compare", no_argument, NULL, 'C'},
+        {"out", required_argument, NULL, 'O'},
+        {"force", no_argument, NULL, 'f'},
         KB_CLI_COMMON_LONGOPTS,
         {NULL, 0, NULL, 0},
     };
     kb_render_desc d;
     memset(&d, 0, sizeof d);
-    int opt;
+    int opt, compare = 0, force = 0;
+    const char *out = NULL;
     optind = 1;
     while ((opt = getopt_long(argc, argv, KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
         int common = kb_cli_common_option(opt);
@@ -120,9 +135,30 @@ int kb_cmd_render(int argc, char **argv, kb_error *err)
                 return kb_cli_usage_error(err, "render", "--stride '%s': expected a step count >= 1", optarg);
             break;
         case 'T': d.font_path = optarg; break;
+        case 'C': compare = 1; break;
+        case 'O': out = optarg; break;
+        case 'f': force = 1; break;
         default: return kb_cli_usage_error(err, "render", "unknown option");
         }
     }
+    if (compare) {
+        if (argc - optind != 2)
+            return kb_cli_usage_error(err, "render", "--compare: expected two run directories RUN_A RUN_B, got %d",
+                                      argc - optind);
+        if (!out)
+            return kb_cli_usage_error(err, "render", "--compare: expected --out DIR");
+        if (d.every)
+            return kb_cli_usage_error(err, "render", "--compare: --every is not supported (key frames at run A's peaks)");
+        kb_render_summary cs;
+        KB_CALL(kb_render_compare(argv[optind], argv[optind + 1], &d, out, force, &cs, err));
+        printf("%s: %d video%s (%s, %d frames each), %d key frames, shared scales: insert %.3g MPa, "
+               "button %.3g MPa, tissue force %.3g N, %.1f s\n",
+               cs.dir, cs.n_videos, cs.n_videos == 1 ? "" : "s", cs.codec[0] ? cs.codec : "-", cs.frames_per_view,
+               cs.n_keyframes, cs.pressure_scale_MPa, cs.patella_scale_MPa, cs.force_scale_N, cs.seconds);
+        return KB_OK;
+    }
+    if (out || force)
+        return kb_cli_usage_error(err, "render", "--out and --force belong to --compare (a run renders into RUN_DIR/render)");
     if (argc - optind != 1)
         return kb_cli_usage_error(err, "render", "expected one RUN_DIR, got %d", argc - optind);
     kb_render_summary sum;

@@ -35,6 +35,9 @@ static int resolve_desc(const kb_render_desc *in, kb_render_desc *d, kb_error *e
              "--pressure-scale %g: expected MPa > 0 (or 0 for the peak of the run)", d->pressure_scale_MPa);
     if (d->samples == 0)
         d->samples = 4;
+    KB_CHECK(err, d->patella_scale_MPa >= 0 && d->force_scale_N >= 0 && d->von_mises_scale_MPa >= 0 &&
+                      isfinite(d->patella_scale_MPa + d->force_scale_N + d->von_mises_scale_MPa),
+             KB_EINPUT, "colour scales: expected values >= 0 (0 = the run's peak)");
     KB_CHECK(err, d->samples >= 1 && d->samples <= 8, KB_EINPUT,
              "samples %d: expected 1 (no multisampling) to 8", d->samples);
     KB_CHECK(err, (d->views & ~KB_VIEW_ALL) == 0, KB_EINPUT, "views mask 0x%x: unknown view bits", d->views);
@@ -123,17 +126,20 @@ static void scales_and_key_steps(kb_renderer *r)
     r->pressure_scale_MPa = r->desc.pressure_scale_MPa > 0 ? r->desc.pressure_scale_MPa
                             : peak > 0                     ? peak
                                                            : 1.0;
-    r->patella_scale_MPa = r->desc.pressure_scale_MPa > 0 ? r->desc.pressure_scale_MPa
-                           : peak_pat > 0                 ? peak_pat
-                                                          : 1.0;
-    r->force_scale_N = fmax_ > 1 ? fmax_ : 1.0;
+    r->patella_scale_MPa = r->desc.patella_scale_MPa > 0    ? r->desc.patella_scale_MPa
+                           : r->desc.pressure_scale_MPa > 0 ? r->desc.pressure_scale_MPa
+                           : peak_pat > 0                   ? peak_pat
+                                                            : 1.0;
+    r->force_scale_N = r->desc.force_scale_N > 0 ? r->desc.force_scale_N : fmax_ > 1 ? fmax_ : 1.0;
     /* von Mises: its own scale, the run's peak (--pressure-scale is for pressure) */
     double peak_vm = 0;
     if (r->insert_von_mises)
         for (size_t k = 0; k < (size_t)r->n_steps * ni; k++)
             if (r->insert_von_mises[k] > peak_vm)
                 peak_vm = r->insert_von_mises[k];
-    r->von_mises_scale_MPa = peak_vm > 0 ? peak_vm : 1.0;
+    r->von_mises_scale_MPa = r->desc.von_mises_scale_MPa > 0 ? r->desc.von_mises_scale_MPa
+                             : peak_vm > 0                  ? peak_vm
+                                                            : 1.0;
 }
 
 int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_renderer **out,

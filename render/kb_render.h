@@ -104,6 +104,9 @@ typedef struct kb_render_desc {
     int stride;                 /* one video frame every stride steps; 0 = 1 (every step) */
     double pressure_scale_MPa;  /* top of the colour bars; 0 = the run's peak pressure on each
                                    surface (insert and button get their own scale) */
+    double patella_scale_MPa;   /* > 0: top of the button's bar alone (overrides the above) */
+    double force_scale_N;       /* > 0: top of the tube force bar (0 = the run's largest force) */
+    double von_mises_scale_MPa; /* > 0: top of the vonmises bar (0 = the run's peak) */
     const char *font_path;      /* NULL = KB_CV_DEFAULT_FONT */
     int samples;                /* MSAA samples: 0 = 4, 1 = none; at most 8 */
     int no_video;               /* 1: key frames and manifest only */
@@ -175,5 +178,25 @@ void kb_renderer_destroy(kb_renderer **r);
  * an earlier render/ stays). sum may be NULL. */
 int kb_render_run(const char *run_dir, const kb_render_desc *desc, kb_render_summary *sum,
                   kb_error *err);
+
+/* Renders two runs side by side into out_dir (an atomic directory: an
+ * existing one is replaced only with force): per view both runs have
+ * (desc->views, 0 = all of them), compare_<view>.mp4 and the key frames
+ * compare_<view>_peak_tf.png / _peak_pf.png (run A's steps), and
+ * manifest.csv (paths relative to out_dir). A frame of desc's size (both
+ * multiples of 4; default 1280 x 720) holds four quarters: run A's frame
+ * (top left) and run B's at the same fraction of its cycle (top right),
+ * each rendered on the SAME colour scales (the larger of the two runs'
+ * peaks per surface, or desc->pressure_scale_MPa) and badged "A" / "B"
+ * with its study, cycle and contact mode; bottom left the smooth
+ * difference A - B (blue - white - red, symmetric, the cycle's largest
+ * |A - B|) when the view's surface is the same mesh in both runs, else
+ * both runs' peak pressures over the cycle; bottom right both runs'
+ * tibiofemoral and patellofemoral forces over the cycle with a cursor at
+ * the frame. Missing or corrupt states are KB_EINPUT naming the file; a
+ * view not in both runs is KB_EINPUT. sum (may be NULL): views, scales,
+ * frames per video, videos, key frames, seconds, dir. */
+int kb_render_compare(const char *run_a, const char *run_b, const kb_render_desc *desc, const char *out_dir,
+                      int force, kb_render_summary *sum, kb_error *err);
 
 #endif

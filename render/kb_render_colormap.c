@@ -1,6 +1,7 @@
 /* kb_render_colormap.c - the colormaps, view names and the environment check. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -117,6 +118,28 @@ kb_rgb kb_render_stress_colormap(double t) { return lookup(plasma, t); }
 
 const unsigned char (*kb__render_viridis(void))[3] { return viridis; }
 const unsigned char (*kb__render_plasma(void))[3] { return plasma; }
+
+/* Diverging blue - white - red (the difference maps of render --compare):
+ * piecewise linear through (59, 76, 192), (242, 242, 242), (180, 4, 38),
+ * the end colours of Moreland's cool-warm map. */
+static unsigned char diverging[256][3];
+static pthread_once_t diverging_once = PTHREAD_ONCE_INIT;
+static void diverging_init(void)
+{
+    static const double lo[3] = {59, 76, 192}, mid[3] = {242, 242, 242}, hi[3] = {180, 4, 38};
+    for (int i = 0; i < 256; i++) {
+        double t = i / 255.0;
+        for (int c = 0; c < 3; c++) {
+            double v = t < 0.5 ? lo[c] + (mid[c] - lo[c]) * t / 0.5 : mid[c] + (hi[c] - mid[c]) * (t - 0.5) / 0.5;
+            diverging[i][c] = (unsigned char)lround(v);
+        }
+    }
+}
+const unsigned char (*kb__render_diverging(void))[3]
+{
+    pthread_once(&diverging_once, diverging_init);
+    return diverging;
+}
 
 static const char *const view_names[KB_VIEW_COUNT] = {"insert", "patella", "tracking", "overview",
                                                        "vonmises"};

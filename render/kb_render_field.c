@@ -340,3 +340,56 @@ void kb__field_draw(const kb__static_view *sv, const float *field, size_t n_face
         }
     }
 }
+
+void kb__field_draw_signed(const kb__static_view *sv, const float *field, size_t n_faces,
+                           const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img)
+{
+    if (!field || !sv->n_active)
+        return;
+    size_t nv = sv->n_field_vertices;
+    float *vv = sv->vertex_scratch, *sum = vv + nv, *area = vv + 2 * nv;
+    memset(sum, 0, sizeof(float) * 2 * nv);
+    for (size_t f = 0; f < n_faces; f++) {
+        const int32_t *t = sv->face_vert + 3 * f;
+        for (int k = 0; k < 3; k++) {
+            sum[t[k]] += sv->face_area[f] * field[f];
+            area[t[k]] += sv->face_area[f];
+        }
+    }
+    for (size_t v = 0; v < nv; v++)
+        vv[v] = area[v] > 0 ? sum[v] / area[v] : 0.0f;
+    const double floor_ = scale / 255;
+    for (size_t i = 0; i < sv->n_active; i++) {
+        const int32_t *face = sv->active_face + 4 * i;
+        const uint16_t *b = sv->active_bary + 8 * i;
+        const uint8_t *shade = sv->active_shade + 4 * i;
+        int32_t pix = sv->active_pixel[i];
+        uint8_t *dst = kb_cv_image_row(img, pix / W) + 3 * (pix % W);
+        unsigned acc[3] = {0, 0, 0};
+        int any = 0;
+        for (int s = 0; s < 4; s++) {
+            double val = 0;
+            if (face[s] >= 0) {
+                const int32_t *t = sv->face_vert + 3 * face[s];
+                float u = b[2 * s] * (1.0f / 65535), v = b[2 * s + 1] * (1.0f / 65535);
+                val = u * vv[t[0]] + v * vv[t[1]] + (1 - u - v) * vv[t[2]];
+            }
+            if (face[s] >= 0 && fabs(val) > floor_) {
+                double tt = 127.5 + 127.5 * val / scale;
+                int idx = tt <= 0 ? 0 : tt >= 255 ? 255 : (int)lround(tt);
+                const unsigned char *c = cmap[idx];
+                acc[0] += (unsigned)((c[2] * shade[s] + 127) / 255);
+                acc[1] += (unsigned)((c[1] * shade[s] + 127) / 255);
+                acc[2] += (unsigned)((c[0] * shade[s] + 127) / 255);
+                any = 1;
+            } else {
+                acc[0] += dst[0];
+                acc[1] += dst[1];
+                acc[2] += dst[2];
+            }
+        }
+        if (any)
+            for (int c = 0; c < 3; c++)
+                dst[c] = (uint8_t)((acc[c] + 2) / 4);
+    }
+}

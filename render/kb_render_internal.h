@@ -169,6 +169,12 @@ int kb__field_setup(kb_renderer *r, int view, kb_error *err);
 void kb__field_draw(const kb__static_view *sv, const float *field, size_t n_faces,
                     const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img,
                     kb__iso_labels *labels);
+/* A signed field (a difference A - B): vertex values are the plain
+ * area-weighted means, the colour is cmap(0.5 + 0.5 value / scale)
+ * (clamped) wherever |value| > scale / 255, the base colour elsewhere; no
+ * iso-lines. */
+void kb__field_draw_signed(const kb__static_view *sv, const float *field, size_t n_faces,
+                           const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img);
 
 /* ------------------------------------------------------------ the renderer */
 struct kb_renderer {
@@ -257,6 +263,8 @@ extern const kb_rgb kb__cop_colour[3]; /* medial, lateral, patellofemoral */
  * recolouring (viridis: pressure; plasma: forces and von Mises). */
 const unsigned char (*kb__render_viridis(void))[3];
 const unsigned char (*kb__render_plasma(void))[3];
+/* Blue - white - red, 0.5 = white (difference maps). */
+const unsigned char (*kb__render_diverging(void))[3];
 
 /* How kb_render_run starts its encoder threads: pthread_create, replaced
  * by tests to make the start fail (it returns an error number, errno is

@@ -866,6 +866,79 @@ static void test_hertz_iso_lines(void **state)
     kb_cv_image_destroy(&img);
 }
 
+/* ------------------------------------------------------------ compare */
+
+/* Run A has 10 MPa on the insert, run B 5 MPa (same meshes): on the one
+ * shared scale (10 MPa, the larger peak) A's insert centre is viridis(1) and
+ * B's viridis(0.5) (each on its own peak both would be viridis(1)); the
+ * difference quarter shows +5 MPa = the top of its symmetric scale (the
+ * diverging map's red end); videos, key frames and the manifest are there;
+ * views not in both runs are refused and leave nothing. */
+static void test_compare(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char a[600], b[600], out[700], path[800];
+    fixture_path(a, sizeof a, "uniform");
+    fixture_path(b, sizeof b, "uniform5");
+    fixture_opts o = {6, 5, 1, 1, PRESSURE_UNIFORM, 5, 0, "name: half pressure\n"};
+    assert_int_equal(write_fixture(b, &o), 0);
+    snprintf(out, sizeof out, "%s/cmp", root);
+    kb_render_desc d = {.width = 1280, .height = 720, .views = KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_TRACKING),
+                        .quiet_progress = 1};
+    kb_render_summary sum;
+    KB_ASSERT_OK(kb_render_compare(a, b, &d, out, 0, &sum, &err), &err);
+    KB_ASSERT_NEAR(sum.pressure_scale_MPa, 10, 1e-6);
+    assert_int_equal(sum.n_videos, 2);
+    assert_int_equal(sum.n_keyframes, 4); /* peak TF and peak PF of two views */
+    snprintf(path, sizeof path, "%s/compare_insert.mp4", out);
+    char codec[16];
+    int w = 0, h = 0, frames = 0;
+    assert_int_equal(probe(path, codec, &w, &h, &frames), 0);
+    assert_int_equal(w, 1280);
+    assert_int_equal(h, 720);
+    assert_int_equal(frames, 6);
+    snprintf(path, sizeof path, "%s/manifest.csv", out);
+    size_t n = 0;
+    char *man = NULL;
+    KB_ASSERT_OK(kb_read_file(path, &man, &n, &err), &err);
+    KB_ASSERT_CONTAINS(man, "video,insert,,,,compare_insert.mp4");
+    KB_ASSERT_CONTAINS(man, "keyframe,insert,peak_tf,2,");
+    kb_free(man);
+    /* the pixels: where the insert centre is in a 640 x 360 half */
+    kb_render_desc hd = {.width = 640, .height = 360};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(a, &hd, &r, &err), &err);
+    double px, py;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 2, (double[3]){0, 0, 0}, &px, &py, &err), &err);
+    kb_renderer_destroy(&r);
+    kb_cv_image *img = NULL;
+    snprintf(path, sizeof path, "%s/compare_insert_peak_tf.png", out);
+    KB_ASSERT_OK(kb_cv_image_read(path, &img, &err), &err);
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, (int)py), kb_render_colormap(1), 2);
+    ASSERT_RGB(kb_cv_image_pixel(img, 640 + (int)px, (int)py), kb_render_colormap(0.5), 2);
+    const unsigned char(*dv)[3] = kb__render_diverging();
+    ASSERT_RGB(kb_cv_image_pixel(img, (int)px, 360 + (int)py), ((kb_rgb){dv[255][0], dv[255][1], dv[255][2]}), 2);
+    /* the two halves' colour bars are the same scale: the same pixels */
+    for (int y = 0; y < 360; y += 7)
+        for (int x = 540; x < 640; x += 3)
+            if (y < 300) /* above the footer, which names each run */
+                ASSERT_RGB(kb_cv_image_pixel(img, 640 + x, y), kb_cv_image_pixel(img, x, y), 0);
+    kb_cv_image_destroy(&img);
+    /* an existing output is not replaced without force; with force it is */
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_render_compare(a, b, &d, out, 0, &sum, &err), KB_EINPUT, &err);
+    /* a view one run lacks (vonmises of rigid runs) */
+    char out2[700];
+    snprintf(out2, sizeof out2, "%s/cmp2", root);
+    d.views = KB_VIEW_BIT(KB_VIEW_VONMISES);
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_render_compare(a, b, &d, out2, 0, &sum, &err), KB_EINPUT, &err);
+    assert_int_equal(kb_path_exists(out2), 0);
+    assert_int_equal(count_entries(root, "cmp2"), 0);
+    assert_int_equal(count_entries(root, ".cmp2"), 0);
+}
+
 /* An encoder thread that cannot start: the message carries pthread_create's
  * returned error number (EAGAIN here), not errno (which pthread_create does
  * not set: it is 0 below); nothing is left behind and the old render/ stays. */
@@ -1197,6 +1270,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_failures),
         cmocka_unit_test(test_thread_start_failure),
         cmocka_unit_test(test_hertz_iso_lines),
+        cmocka_unit_test(test_compare),
         cmocka_unit_test(test_button_scale_is_its_own),
         cmocka_unit_test(test_command_line),
     };
