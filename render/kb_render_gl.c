@@ -339,6 +339,9 @@ static void draw_mesh(kb__gl *g, int which)
 static const kb_rgb femur_colour = {196, 202, 212};   /* CoCr */
 static const kb_rgb insert_colour = {226, 222, 208};  /* UHMWPE */
 static const kb_rgb patella_colour = {214, 208, 190}; /* UHMWPE button */
+static const kb_rgb tray_colour = {150, 156, 168};    /* titanium tray */
+static const kb_rgb bone_colour = {236, 222, 190};    /* schematic bone, translucent */
+#define BONE_ALPHA 0.4f
 
 /* Viewport of a panel, scaled by k (the 2x2 supersampled id pass). */
 static void viewport(const kb_renderer *r, const kb__camera *cam, int k)
@@ -641,8 +644,21 @@ int kb__gl_create(kb_renderer *r, kb_error *err)
     if (v & KB_VIEW_BIT(KB_VIEW_TRACKING))
         KB_CALL(build_and_upload(g, KB__MESH_FEMUR_FULL, &m[KB_BODY_FEMUR], NULL, 0, 0, err));
     if (v & KB_VIEW_BIT(KB_VIEW_OVERVIEW)) {
-        KB_CALL(build_and_upload(g, KB__MESH_FEMUR, &m[KB_BODY_FEMUR], NULL, 0, 4000, err));
-        KB_CALL(build_and_upload(g, KB__MESH_INSERT, &m[KB_BODY_INSERT], NULL, 0, 2500, err));
+        /* full meshes: vertex clustering made the femur blobby with a ragged
+         * edge where the bone side meets the articular surface (and the
+         * insert's rim ragged) */
+        KB_CALL(build_and_upload(g, KB__MESH_FEMUR, &m[KB_BODY_FEMUR], NULL, 0, KB__OVERVIEW_FULL_MESH, err));
+        KB_CALL(build_and_upload(g, KB__MESH_INSERT, &m[KB_BODY_INSERT], NULL, 0, KB__OVERVIEW_FULL_MESH, err));
+        kb__dmesh part, part2;
+        KB_CALL(kb__dmesh_tray(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], &part, err));
+        upload_mesh(&g->mesh[KB__MESH_TRAY], &part);
+        kb__dmesh_free(&part);
+        KB_CALL(kb__dmesh_bones(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], r->box_lo[KB_BODY_FEMUR],
+                                r->box_hi[KB_BODY_FEMUR], &part, &part2, err));
+        upload_mesh(&g->mesh[KB__MESH_TIBIA_BONE], &part);
+        upload_mesh(&g->mesh[KB__MESH_FEMUR_BONE], &part2);
+        kb__dmesh_free(&part);
+        kb__dmesh_free(&part2);
         kb__dmesh tube;
         KB_CALL(kb__dmesh_cylinder(16, &tube, err));
         upload_mesh(&g->mesh[KB__MESH_TUBE], &tube);
@@ -776,8 +792,13 @@ static void overview_rect(const kb_renderer *r, const kb__camera *cam, int step,
         const kb_state_mesh *m = &r->info->mesh[body];
         if (!m->n_vertices)
             continue;
-        const double *lo = r->box_lo[body], *hi = r->box_hi[body];
-        double mm[16];
+        double lo[3], hi[3], mm[16];
+        memcpy(lo, r->box_lo[body], sizeof lo);
+        memcpy(hi, r->box_hi[body], sizeof hi);
+        if (body == KB_BODY_INSERT) /* the tray and the tibia under it */
+            lo[2] -= KB__TRAY_PLATE_MM + fmax(KB__TRAY_STEM_MM, KB__BONE_MM);
+        if (body == KB_BODY_FEMUR) /* the femur above the component */
+            hi[2] += KB__BONE_MM;
         kb__body_to_camera(r, cam, body, step, mm);
         for (int k = 0; k < 8; k++) {
             double p[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]}, q[3], px, py;
@@ -896,6 +917,7 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
         return KB_OK;
     begin_rect(r, c, rect, kb__background, 1.0f);
     draw_body(r, c, KB_BODY_INSERT, KB__MESH_INSERT, step, insert_colour, 0.08f);
+    draw_body(r, c, KB_BODY_INSERT, KB__MESH_TRAY, step, tray_colour, 0.35f);
     draw_body(r, c, KB_BODY_FEMUR, KB__MESH_FEMUR, step, femur_colour, 0.45f);
     if (r->info->with_patella)
         draw_body(r, c, KB_BODY_PATELLA, KB__MESH_PATELLA, step, patella_colour, 0.08f);
@@ -905,6 +927,15 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
         double f = kb__tissue_force(&r->steps[step], i);
         draw_tube(r, c, a, b, i < 2 ? 2.6 : 1.8, kb_render_force_colormap(f / r->force_scale_N));
     }
+    /* the bone outline last: translucent, over what is behind it, no depth writes */
+    glEnable(GL_BLEND);
+    glBlendColor(0, 0, 0, BONE_ALPHA);
+    glBlendFunc(GL_CONSTANT_ALPHA, GL_ONE_MINUS_CONSTANT_ALPHA);
+    glDepthMask(GL_FALSE);
+    draw_body(r, c, KB_BODY_INSERT, KB__MESH_TIBIA_BONE, step, bone_colour, 0.0f);
+    draw_body(r, c, KB_BODY_FEMUR, KB__MESH_FEMUR_BONE, step, bone_colour, 0.0f);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_BLEND);
     end_rect(r, rect, fd->rgba);
     fd->n_rects = 1;
     return gl_check(err, "drawing the overview");

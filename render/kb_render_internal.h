@@ -56,8 +56,27 @@ typedef struct kb__dmesh {
 int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first,
                     size_t target_triangles, kb__dmesh *out, kb_error *err);
 
+/* The overview's femur and insert: target_triangles for kb__dmesh_build
+ * (0 = the full mesh; vertex clustering made the femur ragged). */
+#define KB__OVERVIEW_FULL_MESH 0
+
 /* A unit cylinder along z (radius 1, z in [0, 1]) with radial normals. */
 int kb__dmesh_cylinder(int segments, kb__dmesh *out, kb_error *err);
+
+/* The overview's schematic parts (mm):
+ * a parametric tibial tray under the insert (body frame of the insert, box
+ * lo..hi): a rounded-rectangle plate KB__TRAY_PLATE_MM thick covering the
+ * insert's footprint and a central stem KB__TRAY_STEM_MM long; */
+#define KB__TRAY_PLATE_MM 3.5
+#define KB__TRAY_STEM_MM 38.0
+int kb__dmesh_tray(const double lo[3], const double hi[3], kb__dmesh *out, kb_error *err);
+/* and the bone outline: the proximal tibia under the tray (insert frame),
+ * from the plateau's outline narrowing over KB__BONE_MM to the shaft, and
+ * the distal femur (femur frame), from inside the component widening up to
+ * the shaft KB__BONE_MM above it; drawn translucent. */
+#define KB__BONE_MM 55.0
+int kb__dmesh_bones(const double insert_lo[3], const double insert_hi[3], const double femur_lo[3],
+                    const double femur_hi[3], kb__dmesh *tibia, kb__dmesh *femur, kb_error *err);
 
 void kb__dmesh_free(kb__dmesh *m);
 
@@ -101,6 +120,9 @@ enum {
     KB__MESH_INSERT,
     KB__MESH_PATELLA,
     KB__MESH_TUBE,
+    KB__MESH_TRAY,            /* overview: schematic tray (insert frame) */
+    KB__MESH_TIBIA_BONE,      /* overview: bone outline (insert frame), translucent */
+    KB__MESH_FEMUR_BONE,      /* overview: bone outline (femur frame), translucent */
     KB__MESH_COUNT
 };
 

@@ -274,3 +274,133 @@ int kb__dmesh_cylinder(int segments, kb__dmesh *out, kb_error *err)
     }
     return KB_OK;
 }
+
+/* ------------------------------------------------------------ schematic parts (overview) */
+
+/* A growable unindexed mesh. */
+typedef struct builder {
+    kb__dmesh m;
+    size_t cap;
+    int failed;
+} builder;
+
+static void tri(builder *b, const double p[3][3], const double n[3][3])
+{
+    if (b->failed)
+        return;
+    if (b->m.n_triangles == b->cap) {
+        size_t cap = b->cap ? 2 * b->cap : 256;
+        float *pp = kb_realloc(b->m.positions, sizeof(float) * 9 * cap);
+        if (pp)
+            b->m.positions = pp;
+        float *nn = pp ? kb_realloc(b->m.normals, sizeof(float) * 9 * cap) : NULL;
+        if (nn)
+            b->m.normals = nn;
+        if (!pp || !nn) {
+            b->failed = 1;
+            return;
+        }
+        b->cap = cap;
+    }
+    float *pp = b->m.positions + 9 * b->m.n_triangles, *nn = b->m.normals + 9 * b->m.n_triangles;
+    for (int k = 0; k < 3; k++)
+        for (int d = 0; d < 3; d++) {
+            pp[3 * k + d] = (float)p[k][d];
+            nn[3 * k + d] = (float)n[k][d];
+        }
+    b->m.n_triangles++;
+}
+
+/* Point theta of a superellipse |x/ax|^e + |y/ay|^e = 1 around (cx, cy),
+ * and its outward unit normal in the plane. */
+static void superellipse(double cx, double cy, double ax, double ay, double e, double theta, double p[2],
+                         double nrm[2])
+{
+    double c = cos(theta), s = sin(theta), q = 2.0 / e;
+    p[0] = cx + ax * (c < 0 ? -1 : 1) * pow(fabs(c), q);
+    p[1] = cy + ay * (s < 0 ? -1 : 1) * pow(fabs(s), q);
+    /* gradient of the implicit function */
+    double gx = fabs(c) > 1e-12 ? (c < 0 ? -1 : 1) * pow(fabs(c), q * (e - 1)) / ax : 0;
+    double gy = fabs(s) > 1e-12 ? (s < 0 ? -1 : 1) * pow(fabs(s), q * (e - 1)) / ay : 0;
+    double l = sqrt(gx * gx + gy * gy);
+    nrm[0] = l > 0 ? gx / l : c;
+    nrm[1] = l > 0 ? gy / l : s;
+}
+
+/* A solid whose cross-sections are superellipses (exponent e) around
+ * (cx, cy) with semi-axes scaled linearly from (ax0, ay0) at z0 to
+ * (ax1, ay1) at z1; caps at either end when asked. seg segments around. */
+static void extrude(builder *b, double cx, double cy, double ax0, double ay0, double z0, double ax1,
+                    double ay1, double z1, double e, int seg, int cap0, int cap1)
+{
+    double slope = 0.5 * ((ax0 - ax1) + (ay0 - ay1)) / (z1 - z0); /* radius shrink per mm up */
+    for (int i = 0; i < seg; i++) {
+        double t0 = 2 * M_PI * i / seg, t1 = 2 * M_PI * (i + 1) / seg, p[4][2], nr[4][2];
+        superellipse(cx, cy, ax0, ay0, e, t0, p[0], nr[0]);
+        superellipse(cx, cy, ax0, ay0, e, t1, p[1], nr[1]);
+        superellipse(cx, cy, ax1, ay1, e, t1, p[2], nr[2]);
+        superellipse(cx, cy, ax1, ay1, e, t0, p[3], nr[3]);
+        double z[4] = {z0, z0, z1, z1}, P[4][3], N[4][3];
+        for (int k = 0; k < 4; k++) {
+            double nz = slope, l = sqrt(1 + nz * nz);
+            P[k][0] = p[k][0], P[k][1] = p[k][1], P[k][2] = z[k];
+            N[k][0] = nr[k][0] / l, N[k][1] = nr[k][1] / l, N[k][2] = nz / l;
+        }
+        tri(b, (const double[3][3]){{P[0][0], P[0][1], P[0][2]}, {P[1][0], P[1][1], P[1][2]}, {P[2][0], P[2][1], P[2][2]}},
+            (const double[3][3]){{N[0][0], N[0][1], N[0][2]}, {N[1][0], N[1][1], N[1][2]}, {N[2][0], N[2][1], N[2][2]}});
+        tri(b, (const double[3][3]){{P[0][0], P[0][1], P[0][2]}, {P[2][0], P[2][1], P[2][2]}, {P[3][0], P[3][1], P[3][2]}},
+            (const double[3][3]){{N[0][0], N[0][1], N[0][2]}, {N[2][0], N[2][1], N[2][2]}, {N[3][0], N[3][1], N[3][2]}});
+        for (int cap = 0; cap < 2; cap++) {
+            if (!(cap ? cap1 : cap0))
+                continue;
+            double zz = cap ? z1 : z0, dir = cap ? 1 : -1;
+            const double *a = cap ? p[3] : p[0], *bb = cap ? p[2] : p[1];
+            double n3[3] = {0, 0, dir};
+            tri(b, (const double[3][3]){{cx, cy, zz}, {a[0], a[1], zz}, {bb[0], bb[1], zz}},
+                (const double[3][3]){{n3[0], n3[1], n3[2]}, {n3[0], n3[1], n3[2]}, {n3[0], n3[1], n3[2]}});
+        }
+    }
+}
+
+static int finish(builder *b, kb__dmesh *out, kb_error *err)
+{
+    if (b->failed) {
+        kb__dmesh_free(&b->m);
+        KB_FAIL(err, KB_EFAIL, "schematic mesh: out of memory");
+    }
+    *out = b->m;
+    return KB_OK;
+}
+
+int kb__dmesh_tray(const double lo[3], const double hi[3], kb__dmesh *out, kb_error *err)
+{
+    builder b = {0};
+    double cx = 0.5 * (lo[0] + hi[0]), cy = 0.5 * (lo[1] + hi[1]);
+    double ax = 0.5 * (hi[0] - lo[0]) * 0.99, ay = 0.5 * (hi[1] - lo[1]) * 0.97;
+    double z1 = lo[2], z0 = z1 - KB__TRAY_PLATE_MM;
+    extrude(&b, cx, cy, ax, ay, z0, ax, ay, z1, 4.0, 96, 1, 1);        /* the plate */
+    extrude(&b, cx, cy, 7.0, 7.0, z0 - KB__TRAY_STEM_MM, 8.0, 8.0, z0, 2.0, 32, 1, 0); /* the stem */
+    return finish(&b, out, err);
+}
+
+int kb__dmesh_bones(const double insert_lo[3], const double insert_hi[3], const double femur_lo[3],
+                    const double femur_hi[3], kb__dmesh *tibia, kb__dmesh *femur, kb_error *err)
+{
+    builder b = {0};
+    double cx = 0.5 * (insert_lo[0] + insert_hi[0]), cy = 0.5 * (insert_lo[1] + insert_hi[1]);
+    double ax = 0.5 * (insert_hi[0] - insert_lo[0]), ay = 0.5 * (insert_hi[1] - insert_lo[1]);
+    double z1 = insert_lo[2] - KB__TRAY_PLATE_MM, z0 = z1 - KB__BONE_MM;
+    /* the proximal tibia: the plateau's outline narrowing to the shaft */
+    extrude(&b, cx, cy, 0.42 * ax, 0.5 * ay, z0, ax, ay, z1, 2.6, 64, 1, 0);
+    KB_CALL(finish(&b, tibia, err));
+    builder f = {0};
+    double fx = 0.5 * (femur_lo[0] + femur_hi[0]), fy = 0.5 * (femur_lo[1] + femur_hi[1]);
+    double fax = 0.5 * (femur_hi[0] - femur_lo[0]), fay = 0.5 * (femur_hi[1] - femur_lo[1]);
+    double f0 = femur_lo[2] + 0.55 * (femur_hi[2] - femur_lo[2]), f1 = femur_hi[2] + KB__BONE_MM;
+    /* the distal femur: inside the component, widening condyles to the shaft */
+    extrude(&f, fx, fy, 0.85 * fax, 0.8 * fay, f0, 0.36 * fax, 0.42 * fay, f1, 2.6, 64, 0, 1);
+    int rc = finish(&f, femur, err);
+    if (rc)
+        kb__dmesh_free(tibia);
+    return rc;
+}

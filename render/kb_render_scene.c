@@ -511,23 +511,30 @@ void kb__scene_setup(kb_renderer *r)
     c = &r->cam[KB_VIEW_OVERVIEW][0];
     panel(c, KB_BODY_INSERT, margin, top, main_w, main_h, "");
     r->n_panels[KB_VIEW_OVERVIEW] = 1;
+    /* framed on the implant over the cycle (the insert with its tray, the
+     * femoral component's vertices and the button at every sampled step),
+     * not on the tubes' far ends or the bone outline, which may leave the
+     * panel: the knee fills the panel */
     double lo[3], hi[3];
     mesh_box(&r->info->mesh[KB_BODY_INSERT], lo, hi);
+    lo[2] -= 3.5;
     for (int k = 0; k < 8; k++) {
         double p[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
         ps_add(&ps, p);
     }
-    int stride = r->n_steps > 60 ? r->n_steps / 60 : 1;
+    const kb_state_mesh *fm = &r->info->mesh[KB_BODY_FEMUR];
+    size_t every = fm->n_vertices > 2000 ? fm->n_vertices / 2000 : 1;
+    int stride = r->n_steps > 40 ? r->n_steps / 40 : 1;
     for (int s = 0; s < r->n_steps; s += stride) {
-        add_box(&ps, r, c, KB_BODY_FEMUR, s);
+        double pose[16];
+        body_pose(r, KB_BODY_FEMUR, s, pose);
+        for (size_t i = 0; i < fm->n_vertices; i += every) {
+            double q[3];
+            kb__mat4_apply(pose, fm->vertices + 3 * i, q);
+            ps_add(&ps, q);
+        }
         if (r->info->with_patella)
             add_box(&ps, r, c, KB_BODY_PATELLA, s);
-        for (int i = r->info->with_patella ? 0 : 2; i < 4; i++) {
-            double a[3], b[3];
-            kb__tissue_line(r, i, s, a, b);
-            ps_add(&ps, a);
-            ps_add(&ps, b);
-        }
     }
     double to_eye[3] = {-0.55, 1.0, 0.35};
     fit_perspective(c, to_eye, up_z, &ps, 30);
