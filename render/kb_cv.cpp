@@ -9,11 +9,18 @@ extern "C" {
 #include "kb_cv_internal.hpp"
 
 #include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
+
+extern char **environ;
 
 #include <mutex>
 #include <new>
@@ -39,6 +46,11 @@ struct kb_cv_video {
     const char *codec;
     int width, height;
     long frames;
+    // the ffmpeg encoder (a child process fed raw frames through a pipe);
+    // pid 0: OpenCV's writer
+    pid_t pid = 0;
+    int fd = -1;
+    std::string log_path;
 };
 
 #define KB__CV_CATCH(err, ctx_)                                                              \
@@ -404,6 +416,134 @@ static bool open_writer(cv::VideoWriter &w, const std::string &path, int fourcc,
     return ok;
 }
 
+/* ------------------------------------------------------------ the ffmpeg encoder
+ *
+ * OpenCV 4.6 gives libx264 no options (preset medium: 10-16 ms of CPU per
+ * 720p frame, about 40 % of a render). When the ffmpeg program is there,
+ * H.264 goes through it instead: raw BGR frames into its standard input,
+ * libx264 preset veryfast, CRF 20, yuv420p, +faststart (plays in browsers
+ * before it has loaded). Its messages go to a hidden log beside the video,
+ * quoted in the error when it fails. KB_VIDEO_ENCODER=opencv selects
+ * OpenCV's writer. */
+static bool ffmpeg_wanted()
+{
+    const char *e = getenv("KB_VIDEO_ENCODER");
+    return !(e && !strcmp(e, "opencv"));
+}
+
+/* Starts ffmpeg writing v->tmp_path; false (nothing started) if it cannot
+ * be started, with the reason in why. */
+static bool ffmpeg_open(kb_cv_video *v, double fps, std::string &why)
+{
+    int p[2];
+    if (pipe2(p, O_CLOEXEC) != 0) {
+        why = std::string("pipe: ") + strerror(errno);
+        return false;
+    }
+    v->log_path = v->tmp_path + ".log";
+    char size[32], rate[32];
+    snprintf(size, sizeof size, "%dx%d", v->width, v->height);
+    snprintf(rate, sizeof rate, "%.6g", fps);
+    const char *argv[] = {"ffmpeg", "-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo",
+                          "-pix_fmt", "bgr24", "-video_size", size, "-framerate", rate, "-i", "pipe:0",
+                          "-an", "-c:v", "libx264", "-preset", "veryfast", "-crf", "20", "-pix_fmt",
+                          "yuv420p", "-movflags", "+faststart", "-f", "mp4", v->tmp_path.c_str(), NULL};
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, p[0], 0);
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 2, v->log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    pid_t pid = 0;
+    int e = posix_spawnp(&pid, "ffmpeg", &fa, NULL, (char *const *)argv, environ);
+    posix_spawn_file_actions_destroy(&fa);
+    close(p[0]);
+    if (e != 0) {
+        close(p[1]);
+        unlink(v->log_path.c_str());
+        why = std::string("ffmpeg: ") + strerror(e);
+        return false;
+    }
+    v->pid = pid;
+    v->fd = p[1];
+    return true;
+}
+
+/* The first lines of the encoder's log (for a message). */
+static std::string ffmpeg_log(const kb_cv_video *v)
+{
+    FILE *f = fopen(v->log_path.c_str(), "r");
+    if (!f)
+        return "";
+    char buf[400];
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[n] = 0;
+    for (size_t i = 0; i < n; i++)
+        if (buf[i] == '\n')
+            buf[i] = ' ';
+    return buf;
+}
+
+/* Writes all of buf to the encoder; SIGPIPE (the encoder died) is blocked
+ * and consumed in this thread, so it becomes an error, not the end of the
+ * process. */
+static int ffmpeg_write(kb_cv_video *v, const uint8_t *buf, size_t n)
+{
+    sigset_t pipe_set, old;
+    sigemptyset(&pipe_set);
+    sigaddset(&pipe_set, SIGPIPE);
+    pthread_sigmask(SIG_BLOCK, &pipe_set, &old);
+    int e = 0;
+    while (n > 0) {
+        ssize_t w = write(v->fd, buf, n);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            e = errno;
+            break;
+        }
+        buf += w;
+        n -= (size_t)w;
+    }
+    if (e == EPIPE) {
+        struct timespec zero = {0, 0};
+        sigtimedwait(&pipe_set, NULL, &zero);
+    }
+    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    return e;
+}
+
+/* Ends the encoder: 0 when it exited with status 0, else a message. */
+static std::string ffmpeg_finish(kb_cv_video *v, bool kill_it)
+{
+    if (v->fd >= 0)
+        close(v->fd);
+    v->fd = -1;
+    if (v->pid <= 0)
+        return "";
+    if (kill_it)
+        kill(v->pid, SIGTERM);
+    int st = 0;
+    pid_t w;
+    while ((w = waitpid(v->pid, &st, 0)) < 0 && errno == EINTR) {
+    }
+    v->pid = 0;
+    std::string why;
+    if (w < 0)
+        why = std::string("waiting for ffmpeg: ") + strerror(errno);
+    else if (WIFSIGNALED(st))
+        why = "ffmpeg was killed by signal " + std::to_string(WTERMSIG(st));
+    else if (WEXITSTATUS(st) != 0)
+        why = "ffmpeg exited with status " + std::to_string(WEXITSTATUS(st));
+    if (!why.empty()) {
+        std::string log = ffmpeg_log(v);
+        if (!log.empty())
+            why += ": " + log;
+    }
+    unlink(v->log_path.c_str());
+    return why;
+}
+
 extern "C" int kb_cv_video_open(const char *path_stem, const kb_cv_video_desc *desc,
                                 kb_cv_video **out, kb_error *err)
 {
@@ -431,6 +571,10 @@ extern "C" int kb_cv_video_open(const char *path_stem, const kb_cv_video_desc *d
         v->tmp_path = tmp_sibling(v->final_path);
         v->codec = "h264";
         std::string why;
+        if (ffmpeg_wanted() && ffmpeg_open(v, fps, why)) {
+            *out = v;
+            return KB_OK;
+        }
         bool ok = open_writer(v->writer, v->tmp_path, cv::VideoWriter::fourcc('a', 'v', 'c', '1'), fps,
                               cv::Size(width, height), why);
         if (!ok && d.allow_vp8) {
@@ -473,6 +617,19 @@ extern "C" int kb_cv_video_write(kb_cv_video *v, const kb_cv_image *frame, kb_er
         return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
                             "video %s: frame not written: drawing it failed (%s)",
                             v->final_path.c_str(), frame->error);
+    if (v->pid > 0) {
+        for (int y = 0; y < frame->mat.rows; y++) {
+            int e = ffmpeg_write(v, frame->mat.ptr<uint8_t>(y), (size_t)frame->mat.cols * 3);
+            if (e) {
+                std::string log = ffmpeg_log(v);
+                return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
+                                    "video %s: writing frame %ld to ffmpeg: %s%s%s", v->final_path.c_str(),
+                                    v->frames, strerror(e), log.empty() ? "" : ": ", log.c_str());
+            }
+        }
+        v->frames++;
+        return KB_OK;
+    }
     try {
         v->writer.write(frame->mat);
         v->frames++;
@@ -489,14 +646,21 @@ extern "C" int kb_cv_video_close(kb_cv_video **vp, kb_error *err)
     *vp = NULL;
     int rc = KB_OK;
     try {
-        v->writer.release();
+        std::string why;
+        if (v->pid > 0)
+            why = ffmpeg_finish(v, v->frames == 0);
+        else
+            v->writer.release();
         struct stat st;
-        if (stat(v->tmp_path.c_str(), &st) != 0 || st.st_size == 0) {
-            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
-                              "video %s: the encoder wrote no file", v->final_path.c_str());
-        } else if (v->frames == 0) {
+        if (v->frames == 0) {
             rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "video %s: no frames written",
                               v->final_path.c_str());
+        } else if (!why.empty()) {
+            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "video %s: %s", v->final_path.c_str(),
+                              why.c_str());
+        } else if (stat(v->tmp_path.c_str(), &st) != 0 || st.st_size == 0) {
+            rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__,
+                              "video %s: the encoder wrote no file", v->final_path.c_str());
         } else if (rename(v->tmp_path.c_str(), v->final_path.c_str()) != 0) {
             rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "video %s: cannot move in place: %s",
                               v->final_path.c_str(), strerror(errno));
@@ -522,6 +686,8 @@ extern "C" void kb_cv_video_abort(kb_cv_video **vp)
     *vp = NULL;
     /* abandoning is the cleanup of a failure already reported: a failure
      * to release the encoder is logged, not returned */
+    if (v->pid > 0 || v->fd >= 0)
+        ffmpeg_finish(v, true);
     try {
         v->writer.release();
     } catch (const cv::Exception &e) {

@@ -394,6 +394,21 @@ static void test_video(void **state)
     assert_int_equal(n, 12);
     assert_int_equal(count_entries(tmp_dir, ".clip"), 0);
 
+    /* the same through OpenCV's own writer (KB_VIDEO_ENCODER=opencv; the
+     * default is the ffmpeg program when it is installed) */
+    setenv("KB_VIDEO_ENCODER", "opencv", 1);
+    snprintf(stem, sizeof stem, "%s/clip_cv", tmp_dir);
+    KB_ASSERT_OK(kb_cv_video_open(stem, &d, &v, &err), &err);
+    for (int i = 0; i < 7; i++)
+        KB_ASSERT_OK(kb_cv_video_write(v, frame, &err), &err);
+    KB_ASSERT_OK(kb_cv_video_close(&v, &err), &err);
+    unsetenv("KB_VIDEO_ENCODER");
+    snprintf(final, sizeof final, "%s.mp4", stem);
+    assert_int_equal(probe(final, codec, &w, &h, &n), 0);
+    assert_string_equal(codec, "h264");
+    assert_int_equal(n, 7);
+    assert_int_equal(count_entries(tmp_dir, ".clip"), 0);
+
     /* aborted: no file at all */
     snprintf(stem, sizeof stem, "%s/aborted", tmp_dir);
     KB_ASSERT_OK(kb_cv_video_open(stem, &d, &v, &err), &err);
