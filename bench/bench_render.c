@@ -4,6 +4,7 @@
  * of one cycle, extrapolated to 601 steps when the run has fewer.
  *
  * Usage: bench_render RUN_DIR [WxH]   (RUN_DIR from `kneebench run --no-render`)
+ * KB_BENCH_PER_VIEW_ONLY=1 prints the per-view figures only (no whole render).
  * A run with fewer than 601 rows (the solver stops early today) is replayed
  * into a 601-step state (its rows forwards, backwards, forwards, ...) in a
  * temporary directory, so that the figures are those of a full cycle.
@@ -57,9 +58,12 @@ static int replay_601(const char *src, const char *dir, kb_error *err)
 
 static double cpu_seconds(void)
 {
-    struct rusage u;
+    /* this process and its waited-for children (the ffmpeg encoders) */
+    struct rusage u, c;
     getrusage(RUSAGE_SELF, &u);
-    return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    getrusage(RUSAGE_CHILDREN, &c);
+    return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec) +
+           c.ru_utime.tv_sec + c.ru_stime.tv_sec + 1e-6 * (c.ru_utime.tv_usec + c.ru_stime.tv_usec);
 }
 
 int main(int argc, char **argv)
@@ -127,6 +131,8 @@ int main(int argc, char **argv)
     }
     kb_cv_image_destroy(&img);
     kb_renderer_destroy(&r);
+    if (getenv("KB_BENCH_PER_VIEW_ONLY")) /* quick comparisons of the per-frame figures */
+        return 0;
 
     kb_render_summary sum;
     d.quiet_progress = 1;
@@ -141,10 +147,10 @@ int main(int argc, char **argv)
         nv += (sum.views & KB_VIEW_BIT(v)) != 0;
     long frames = (long)(sum.frames_per_second * sum.seconds + 0.5);
     printf("  whole render: %d views x %d video frames (every %d%s step of %d) + key frames = %ld frames "
-           "in %.2f s wall, %.2f s CPU: %.1f frames/s over all views (drawing, overlays, %s encoding)\n",
+           "in %.2f s wall, %.2f s CPU (with the encoder processes): %.1f frames/s over all views (drawing, overlays, %s encoding)\n",
            nv, sum.frames_per_view, sum.stride, sum.stride == 1 ? "" : sum.stride == 2 ? "nd" : "th",
            sum.steps_available, frames, sum.seconds, cpu, sum.frames_per_second, sum.codec);
-    printf("  all videos of one %d-step cycle: %.1f s wall (target <= 15 s); >= 60 frames/s: %s\n",
+    printf("  all videos of one %d-step cycle: %.1f s wall (target <= 10 s); >= 60 frames/s: %s\n",
            sum.steps_available, sum.seconds, sum.frames_per_second >= 60 ? "yes" : "NO");
     if (run != argv[1] && !getenv("KB_BENCH_KEEP"))
         kb_remove_tree(run, &err);

@@ -645,10 +645,10 @@ int kb__gl_create(kb_renderer *r, kb_error *err)
         KB_CALL(build_and_upload(g, KB__MESH_FEMUR_FULL, &m[KB_BODY_FEMUR], NULL, 0, 0, err));
     if (v & KB_VIEW_BIT(KB_VIEW_OVERVIEW)) {
         /* full meshes: vertex clustering made the femur blobby with a ragged
-         * edge where the bone side meets the articular surface (and the
-         * insert's rim ragged) */
-        KB_CALL(build_and_upload(g, KB__MESH_FEMUR, &m[KB_BODY_FEMUR], NULL, 0, KB__OVERVIEW_FULL_MESH, err));
-        KB_CALL(build_and_upload(g, KB__MESH_INSERT, &m[KB_BODY_INSERT], NULL, 0, KB__OVERVIEW_FULL_MESH, err));
+         * edge where the bone side meets the articular surface (the thin
+         * shell's two sides merge at the rim) and the insert's rim ragged */
+        KB_CALL(build_and_upload(g, KB__MESH_FEMUR, &m[KB_BODY_FEMUR], NULL, 0, KB__OVERVIEW_FEMUR_TRIANGLES, err));
+        KB_CALL(build_and_upload(g, KB__MESH_INSERT, &m[KB_BODY_INSERT], NULL, 0, KB__OVERVIEW_INSERT_TRIANGLES, err));
         kb__dmesh part, part2;
         KB_CALL(kb__dmesh_tray(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], &part, err));
         upload_mesh(&g->mesh[KB__MESH_TRAY], &part);

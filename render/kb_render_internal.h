@@ -51,14 +51,19 @@ typedef struct kb__dmesh {
  * than the mesh) every triangle is kept, the n_first triangles listed in
  * first (e.g. the pressure faces, in field order) come first so that
  * gl_PrimitiveID indexes the pressure field; otherwise the mesh is decimated
- * by vertex clustering to about target_triangles (first is ignored).
+ * by vertex clustering to about target_triangles (first is ignored), each
+ * cluster at its quadric-error point (sharp edges stay sharp).
  * Normals are averaged over faces within 50 degrees (creases stay sharp). */
 int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first,
                     size_t target_triangles, kb__dmesh *out, kb_error *err);
 
-/* The overview's femur and insert: target_triangles for kb__dmesh_build
- * (0 = the full mesh; vertex clustering made the femur ragged). */
-#define KB__OVERVIEW_FULL_MESH 0
+/* The overview's femur and insert: target_triangles for kb__dmesh_build,
+ * 0 = the full mesh. Vertex clustering (even at quadric-error points)
+ * merges the two sides of the femoral component's thin shell at its rim,
+ * which then looks ragged; the full meshes cost llvmpipe about twice the
+ * overview's drawing time. */
+#define KB__OVERVIEW_FEMUR_TRIANGLES 0
+#define KB__OVERVIEW_INSERT_TRIANGLES 0
 
 /* A unit cylinder along z (radius 1, z in [0, 1]) with radial normals. */
 int kb__dmesh_cylinder(int segments, kb__dmesh *out, kb_error *err);

@@ -140,6 +140,60 @@ static int emit(const double *v, size_t nv, const int32_t *t, size_t nt, kb__dme
     return KB_OK;
 }
 
+/* Each cluster's representative: the point minimising the summed squared
+ * distances to the planes of the faces around its vertices (Lindstrom's
+ * out-of-core simplification), which stays on sharp edges and creases,
+ * where the mean of the vertices cuts the corner (the ragged rim of a
+ * clustered femoral component). Kept at the mean (cv on entry) when the
+ * system is ill-conditioned (a flat or cylindrical patch) or the point
+ * leaves the cluster's neighbourhood (more than a cell away). */
+static void quadric_positions(const kb_state_mesh *m, const int32_t *cluster, size_t n_clusters,
+                              double cell, double *cv)
+{
+    double *Q = kb_calloc(10 * (n_clusters ? n_clusters : 1), sizeof(double));
+    if (!Q)
+        return; /* the means stay */
+    for (size_t f = 0; f < m->n_triangles; f++) {
+        const int32_t *t = m->triangles + 3 * f;
+        const double *a = m->vertices + 3 * t[0], *b = m->vertices + 3 * t[1], *c = m->vertices + 3 * t[2];
+        double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+        double l = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (!(l > 0))
+            continue;
+        double area = 0.5 * l;
+        for (int d = 0; d < 3; d++)
+            n[d] /= l;
+        double dd = -(n[0] * a[0] + n[1] * a[1] + n[2] * a[2]);
+        double q[10] = {n[0] * n[0], n[0] * n[1], n[0] * n[2], n[1] * n[1], n[1] * n[2], n[2] * n[2],
+                        n[0] * dd,   n[1] * dd,   n[2] * dd,   dd * dd};
+        for (int k = 0; k < 3; k++) {
+            double *Qc = Q + 10 * cluster[t[k]];
+            for (int j = 0; j < 10; j++)
+                Qc[j] += area * q[j];
+        }
+    }
+    for (size_t c = 0; c < n_clusters; c++) {
+        const double *q = Q + 10 * c;
+        /* A x = -b with A = [q0 q1 q2; q1 q3 q4; q2 q4 q5], b = (q6, q7, q8) */
+        double A00 = q[0], A01 = q[1], A02 = q[2], A11 = q[3], A12 = q[4], A22 = q[5];
+        double det = A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02);
+        double tr = A00 + A11 + A22;
+        if (!(tr > 0) || fabs(det) < 1e-3 * tr * tr * tr)
+            continue; /* fewer than three independent planes */
+        double b0 = -q[6], b1 = -q[7], b2 = -q[8];
+        double x = (b0 * (A11 * A22 - A12 * A12) - A01 * (b1 * A22 - A12 * b2) + A02 * (b1 * A12 - A11 * b2)) / det;
+        double y = (A00 * (b1 * A22 - A12 * b2) - b0 * (A01 * A22 - A12 * A02) + A02 * (A01 * b2 - b1 * A02)) / det;
+        double z = (A00 * (A11 * b2 - b1 * A12) - A01 * (A01 * b2 - b1 * A02) + b0 * (A01 * A12 - A11 * A02)) / det;
+        double *p = cv + 3 * c;
+        double dx = x - p[0], dy = y - p[1], dz = z - p[2];
+        if (dx * dx + dy * dy + dz * dz > cell * cell)
+            continue;
+        p[0] = x, p[1] = y, p[2] = z;
+    }
+    kb_free(Q);
+}
+
 int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first,
                     size_t target_triangles, kb__dmesh *out, kb_error *err)
 {
@@ -227,6 +281,7 @@ int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first
     for (size_t c = 0; c < n_clusters; c++)
         for (int d = 0; d < 3; d++)
             cv[3 * c + d] /= cn[c] ? cn[c] : 1;
+    quadric_positions(m, cluster, n_clusters, cell, cv);
     size_t k = 0;
     for (size_t f = 0; f < nt; f++) {
         int32_t a = cluster[m->triangles[3 * f]], b = cluster[m->triangles[3 * f + 1]],
