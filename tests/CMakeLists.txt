@@ -19,6 +19,7 @@ endfunction()
 
 # --- core ---
 kb_add_test(test_core SOURCES core/test_core.c)
+kb_add_test(test_csv SOURCES core/test_csv.c)
 
 # --- study ---
 kb_add_test(test_study SOURCES solver/study/test_study.c LIBS kb_study)
@@ -41,6 +42,8 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/job/tests.cmake)
 
 # --- state ---
 kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
+kb_add_test(test_metrics SOURCES state/test_metrics.c LIBS kb_state
+            ARGS ${CMAKE_SOURCE_DIR}/docs/model.md)
 
 # --- render (tests/render/tests.cmake, owned by render/) ---
 include(${CMAKE_CURRENT_SOURCE_DIR}/render/tests.cmake OPTIONAL)

@@ -271,9 +271,14 @@ typedef struct sym_result { double vv, ie, shift; int converged, steps; } sym_re
 
 /* The meshes are generated independently of the side, so their triangles are
  * not mirror images: the elastic foundation sees a mesh-level asymmetry of
- * ~1e-3 deg / 1e-3 mm. 0.01 deg / 0.01 mm is far below any clinical reading
- * (tibial rotation ranges over degrees) and far above that noise; a sign
- * error in a medio-lateral term gives tenths of a degree. */
+ * ~1e-3 deg / 1e-3 mm. 0.01 deg is far below any clinical reading (tibial
+ * rotation ranges over degrees) and far above that noise; a sign error in a
+ * medio-lateral term gives tenths of a degree. The patellar shift gets
+ * 0.05 mm: the dome sits in a groove only 1.97 mm larger in radius (the
+ * dome-compatible trochlea), which centres it like a pendulum of that
+ * radius, softly at the small forces near extension, and the mesh noise
+ * shows as ~0.02 mm there (1.5e-3 mm in the former V-shaped groove); 0.05 mm
+ * is still 5 times below the smallest shift of the paper's study (0.27 mm). */
 static int check_symmetry(const kb_study *study, kb_verify_report *rep, kb_error *err)
 {
     kb_study st = *study;
@@ -310,8 +315,8 @@ static int check_symmetry(const kb_study *study, kb_verify_report *rep, kb_error
     }
     if (rc == KB_OK)
         add_check(rep, "mirror symmetry", 1,
-                  r.converged == (int)cyc.n && r.vv < 1e-2 && r.ie < 1e-2 && r.shift < 1e-2,
-                  "< 0.01 deg/mm", "max |VV| %.1e deg, |IE| %.1e deg, |shift| %.1e mm over %d steps",
+                  r.converged == (int)cyc.n && r.vv < 1e-2 && r.ie < 1e-2 && r.shift < 5e-2,
+                  "< 0.01 deg, shift < 0.05 mm", "max |VV| %.1e deg, |IE| %.1e deg, |shift| %.1e mm over %d steps",
                   r.vv, r.ie, r.shift, r.converged);
     kb_model_destroy(&m);
     kb_load_cycle_free(&cyc);
@@ -366,8 +371,8 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
     kb_cycle_summary ls;
     KB_CALL(solve_kneebend(&lag, imp, &ls, NULL, err));
     add_check(rep, "lagged load split (paper) vs coupled", 0, 1, "reported",
-              "PF peak %.0f vs %.0f N (%+.1f N); max |F_tf - FB| %.1f N lagged", ls.peak_pf_N,
-              base.peak_pf_N, ls.peak_pf_N - base.peak_pf_N, ls.max_equilibrium_error_N);
+              "PF peak %.0f vs %.0f N (%+.1f N); max |F_tf - FB| %.1f N lagged", ls.metrics.value[KB_METRIC_PEAK_PF_N],
+              base.metrics.value[KB_METRIC_PEAK_PF_N], ls.metrics.value[KB_METRIC_PEAK_PF_N] - base.metrics.value[KB_METRIC_PEAK_PF_N], ls.max_equilibrium_error_N);
     if (quick)
         return KB_OK;
 
@@ -379,7 +384,7 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
     int rc = solve_kneebend(&fine, imp2, &fs, mf, err);
     kb_implant_destroy(&imp2);
     KB_CALL(rc);
-    double dpf = fabs(fs.peak_pf_N - base.peak_pf_N) / base.peak_pf_N;
+    double dpf = fabs(fs.metrics.value[KB_METRIC_PEAK_PF_N] - base.metrics.value[KB_METRIC_PEAK_PF_N]) / base.metrics.value[KB_METRIC_PEAK_PF_N];
     /* moment curves: max difference relative to the curve's range, per axis */
     /* moment curves: RMS of the change relative to the curve's range per
      * axis (the nRMSE used for the moment comparison), and the largest
@@ -402,7 +407,7 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
     }
     add_check(rep, "mesh convergence (half triangle size)", 1, fs.complete && dpf < 0.02 && dm < 0.02,
               "< 2 %", "PF peak %.0f -> %.0f N (%.2f %%); moment curves RMS change Mx %.2f, My %.2f, Mz %.2f %% of range (largest pointwise %.2f %%)",
-              base.peak_pf_N, fs.peak_pf_N, 100 * dpf, 100 * dk[0], 100 * dk[1], 100 * dk[2], 100 * dmax);
+              base.metrics.value[KB_METRIC_PEAK_PF_N], fs.metrics.value[KB_METRIC_PEAK_PF_N], 100 * dpf, 100 * dk[0], 100 * dk[1], 100 * dk[2], 100 * dmax);
     return KB_OK;
 }
 
