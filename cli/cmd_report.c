@@ -6,6 +6,7 @@
 
 #include "kb_cli.h"
 #include "kb_log.h"
+#include "kb_render.h"
 #include "kb_report.h"
 #include "kb_report_study.h"
 #include "kb_util.h"
@@ -136,6 +137,7 @@ int kb_cmd_report(int argc, char **argv, kb_error *err)
                                       "--rigid: the study report of a sweep directory (%s) has no "
                                       "rigid-vs-deformable section; report a deformable job",
                                       argv[optind]);
+        desc.montage = kb_render_study_montage; /* every member's insert pressure at its peak TF */
         KB_CALL(kb_report_study_build(argv[optind], &desc, &res, err));
         printf("%s\n", res.html_path);
         if (res.pdf_path[0])

@@ -660,6 +660,7 @@ static int sweep_main(sweep_ctx *c, int only, int no_report, kb_job_sweep_result
         snprintf(command, sizeof command, "kneebench sweep %s --out %s", c->study_path, c->dir);
         kb_report_desc desc = {0};
         desc.command_line = command;
+        desc.montage = kb_render_study_montage; /* every member's insert pressure at its peak TF */
         kb_report_result rr;
         kb_error rerr = {0};
         report_rc = kb_report_study_build(c->dir, &desc, &rr, &rerr);

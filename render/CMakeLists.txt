@@ -25,6 +25,7 @@ add_library(kb_render STATIC
   kb_render_compose.c
   kb_render_field.c
   kb_render_compare.c
+  kb_render_montage.c
   kb_render_overlay.c
   kb_render_colormap.c
 )

@@ -199,4 +199,24 @@ int kb_render_run(const char *run_dir, const kb_render_desc *desc, kb_render_sum
 int kb_render_compare(const char *run_a, const char *run_b, const kb_render_desc *desc, const char *out_dir,
                       int force, kb_render_summary *sum, kb_error *err);
 
+/* A montage of n runs' insert view, each at its own step of peak
+ * tibiofemoral force, on ONE pressure colour scale (pressure_scale_MPa,
+ * or 0: the largest insert pressure of all the runs), into png_path: tiles
+ * of 320 x 180 pixels (drawn at 640 x 360 and shrunk), at most 5 a row,
+ * each under its label (labels[i], NULL = the run directory) with the step
+ * and F_tf. Each tile's colour bar shows the shared scale. A missing or
+ * corrupt state is KB_EINPUT naming it. info (may be NULL): what was drawn. */
+typedef struct kb_render_montage_info {
+    int n, width, height;   /* tiles, picture size (pixels) */
+    double scale_MPa;       /* the shared colour scale */
+    int first_step;         /* the first run's peak TF step */
+} kb_render_montage_info;
+int kb_render_montage(const char *const *run_dirs, const char *const *labels, int n,
+                      double pressure_scale_MPa, const char *png_path, kb_render_montage_info *info,
+                      kb_error *err);
+/* kb_render_montage on the runs' own shared peak, the signature of the
+ * study report's kb_report_desc.montage. */
+int kb_render_study_montage(const char *const *run_dirs, const char *const *labels, int n, const char *png_path,
+                            kb_error *err);
+
 #endif

@@ -88,6 +88,13 @@ typedef struct kb_report_desc {
      * the section says why the comparison is absent. Only a rigid_dir that
      * is not a directory fails (kb_report_create, KB_EINPUT). */
     const char *rigid_dir;
+    /* The study report's montage (every member's insert pressure at its
+     * peak TF step on one colour scale) drawn into png_path: report/ does
+     * not render, so the caller passes the renderer's
+     * kb_render_study_montage (render/kb_render.h). NULL = no montage. A
+     * failure is no error: the report says why the montage is absent. */
+    int (*montage)(const char *const *run_dirs, const char *const *labels, int n, const char *png_path,
+                   kb_error *err);
 } kb_report_desc;
 
 /* What kb_report_write produced: absolute or caller-relative paths as given,

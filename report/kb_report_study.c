@@ -474,6 +474,8 @@ typedef struct study {
     int n_fig;
     char fig_rel[KB_STUDY_N_METRICS][64], fig_caption[KB_STUDY_N_METRICS][512];
     char fig_note[256];                 /* why there is no chart, or "" */
+    int has_montage;                    /* study_assets/montage_insert_peak_tf.png written */
+    char montage_note[1100];            /* why there is no montage, or "" */
     /* sensitivity rows: n_keys x 4 */
     char (*sens)[6][96];
     int n_sens;
@@ -627,6 +629,45 @@ static int draw_figures(study *s, kb_error *err)
     return rc;
 }
 
+/* The montage of every member's insert pressure at its peak TF step (one
+ * colour scale), drawn by desc->montage; its failure is a note. */
+static void draw_montage(study *s, const kb_report_desc *desc)
+{
+    if (!desc || !desc->montage)
+        return;
+    const kb_study_table *t = &s->t;
+    char(*dirs)[KB_REPORT_PATH_MAX + 128] = kb_calloc((size_t)t->n_rows + 1, sizeof *dirs);
+    char(*names)[32] = kb_calloc((size_t)t->n_rows + 1, sizeof *names);
+    const char **dp = kb_calloc((size_t)t->n_rows + 1, sizeof *dp), **np = kb_calloc((size_t)t->n_rows + 1, sizeof *np);
+    int n = 0;
+    if (dirs && names && dp && np) {
+        for (int i = 0; i < t->n_rows; i++) {
+            if (!t->run_dir[i][0])
+                continue;
+            snprintf(dirs[n], sizeof dirs[n], "%s/%s", s->dir, t->run_dir[i]);
+            snprintf(names[n], sizeof names[n], "member-%03d", t->member[i]);
+            dp[n] = dirs[n];
+            np[n] = names[n];
+            n++;
+        }
+        char png[KB_REPORT_PATH_MAX + 128];
+        snprintf(png, sizeof png, "%s/study_assets/montage_insert_peak_tf.png", s->tmp);
+        kb_error e = {0};
+        if (n == 0)
+            snprintf(s->montage_note, sizeof s->montage_note, "No montage: no member has a run directory.");
+        else if (desc->montage(dp, np, n, png, &e) == KB_OK)
+            s->has_montage = 1;
+        else
+            snprintf(s->montage_note, sizeof s->montage_note, "No montage: %s", e.message);
+    } else {
+        snprintf(s->montage_note, sizeof s->montage_note, "No montage: out of memory.");
+    }
+    kb_free(dirs);
+    kb_free(names);
+    kb_free(dp);
+    kb_free(np);
+}
+
 static int build_sensitivity(study *s, kb_error *err)
 {
     const kb_study_table *t = &s->t;
@@ -730,6 +771,9 @@ static int write_html(study *s, const kb_report_desc *desc, kb_error *err)
             l += (size_t)snprintf(buf + l, sizeof buf - l, "%s%g", k ? ", " : "", v[k]);
         kb__tpl_set(it, "values", n > MAX_VALUES ? "more than 40 values" : buf);
     }
+    kb__tpl_flag(c, "has_montage", s->has_montage);
+    kb__tpl_set(c, "montage_note", s->montage_note);
+    kb__tpl_flag(c, "has_montage_note", s->montage_note[0] != '\0');
     kb__tpl_set(c, "figure_note", s->fig_note);
     kb__tpl_flag(c, "has_figure_note", s->fig_note[0] != '\0');
     kb__tpl_section(c, "figures");
@@ -1029,6 +1073,7 @@ int kb_report_study_build(const char *sweep_dir, const kb_report_desc *desc,
     KB_CALL_GOTO(rc, done, kb_mkdir_p(assets, err));
     double t1 = kb_now();
     KB_CALL_GOTO(rc, done, draw_figures(s, err));
+    draw_montage(s, desc);
     KB_CALL_GOTO(rc, done, build_sensitivity(s, err));
     double t2 = kb_now();
     KB_CALL_GOTO(rc, done, write_html(s, desc, err));

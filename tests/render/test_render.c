@@ -939,6 +939,45 @@ static void test_compare(void **state)
     assert_int_equal(count_entries(root, ".cmp2"), 0);
 }
 
+/* The study montage: two runs (10 and 5 MPa on the insert) on one scale
+ * (10 MPa): tile 0's insert centre is viridis(1), tile 1's viridis(0.5);
+ * the tiles are 320 x 180 under a 22-pixel label row. */
+static void test_montage(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char a[600], b[600], png[700];
+    fixture_path(a, sizeof a, "uniform");
+    fixture_path(b, sizeof b, "uniform5");
+    fixture_opts o = {6, 5, 1, 1, PRESSURE_UNIFORM, 5, 0, "name: half pressure\n"};
+    if (!kb_path_exists(b))
+        assert_int_equal(write_fixture(b, &o), 0);
+    snprintf(png, sizeof png, "%s/montage.png", root);
+    const char *dirs[2] = {a, b}, *labels[2] = {"member-000", "member-001"};
+    kb_render_montage_info info;
+    KB_ASSERT_OK(kb_render_montage(dirs, labels, 2, 0, png, &info, &err), &err);
+    KB_ASSERT_NEAR(info.scale_MPa, 10, 1e-6);
+    assert_int_equal(info.width, 640);
+    assert_int_equal(info.height, 180 + 22);
+    assert_int_equal(info.first_step, 2); /* the fixture's peak TF */
+    kb_render_desc hd = {.width = 640, .height = 360};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(a, &hd, &r, &err), &err);
+    double px, py;
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_INSERT, 0, KB_BODY_INSERT, 2, (double[3]){0, 0, 0}, &px, &py, &err), &err);
+    kb_renderer_destroy(&r);
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_read(png, &img, &err), &err);
+    int x = (int)(px / 2), y = 22 + (int)(py / 2);
+    ASSERT_RGB(kb_cv_image_pixel(img, x, y), kb_render_colormap(1), 2);
+    ASSERT_RGB(kb_cv_image_pixel(img, 320 + x, y), kb_render_colormap(0.5), 2);
+    kb_cv_image_destroy(&img);
+    /* a missing state names it */
+    const char *bad[2] = {a, "/no/such/run"};
+    KB_ASSERT_STATUS(kb_render_montage(bad, NULL, 2, 0, png, NULL, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "/no/such/run");
+}
+
 /* An encoder thread that cannot start: the message carries pthread_create's
  * returned error number (EAGAIN here), not errno (which pthread_create does
  * not set: it is 0 below); nothing is left behind and the old render/ stays. */
@@ -1271,6 +1310,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_thread_start_failure),
         cmocka_unit_test(test_hertz_iso_lines),
         cmocka_unit_test(test_compare),
+        cmocka_unit_test(test_montage),
         cmocka_unit_test(test_button_scale_is_its_own),
         cmocka_unit_test(test_command_line),
     };

@@ -168,6 +168,24 @@ static void test_read_errors(void **state)
 }
 
 /* summary.csv + fixture runs (synthetic) -> study.html, study_assets/, study.pdf. */
+/* A montage callback standing in for the renderer: records what it was
+ * given and writes a file; or fails. */
+static int montage_calls, montage_n;
+static char montage_first[512], montage_label[64];
+static int fake_montage(const char *const *dirs, const char *const *labels, int n, const char *png, kb_error *err)
+{
+    montage_calls++;
+    montage_n = n;
+    snprintf(montage_first, sizeof montage_first, "%s", dirs[0]);
+    snprintf(montage_label, sizeof montage_label, "%s", labels[0]);
+    return kb_write_file(png, "png", 3, err);
+}
+static int failing_montage(const char *const *dirs, const char *const *labels, int n, const char *png, kb_error *err)
+{
+    (void)dirs, (void)labels, (void)n, (void)png;
+    return kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "member-001/kneebend/state.h5: not an HDF5 file");
+}
+
 static void test_build(void **state)
 {
     (void)state;
@@ -224,7 +242,31 @@ static void test_build(void **state)
     KB_ASSERT_CONTAINS(html, "href=\"member-000/kneebend/\"");
     KB_ASSERT_CONTAINS(html, "study_assets/peak_patella_tilt_change_deg.png");
     assert_null(strstr(html, "alidation report"));
+    assert_null(strstr(html, "montage_insert_peak_tf.png")); /* no montage callback: none */
     kb_free(html);
+
+    /* the montage: every ok member's run directory, labelled by member, in study_assets/ */
+    desc.montage = fake_montage;
+    desc.no_pdf = 1;
+    KB_ASSERT_OK(kb_report_study_build(dir, &desc, &res, &err), &err);
+    assert_int_equal(montage_calls, 1);
+    assert_int_equal(montage_n, 6);
+    KB_ASSERT_CONTAINS(montage_first, "/member-000/kneebend");
+    assert_string_equal(montage_label, "member-000");
+    KB_ASSERT_OK(kb_read_file(res.html_path, &html, &n, &err), &err);
+    KB_ASSERT_CONTAINS(html, "<img src=\"study_assets/montage_insert_peak_tf.png\"");
+    kb_free(html);
+    snprintf(path, sizeof path, "%s/study_assets/montage_insert_peak_tf.png", dir);
+    assert_true(kb_path_exists(path));
+    /* a failing montage is a note, not a failed report */
+    desc.montage = failing_montage;
+    KB_ASSERT_OK(kb_report_study_build(dir, &desc, &res, &err), &err);
+    KB_ASSERT_OK(kb_read_file(res.html_path, &html, &n, &err), &err);
+    KB_ASSERT_CONTAINS(html, "No montage: member-001/kneebend/state.h5: not an HDF5 file");
+    assert_null(strstr(html, "<img src=\"study_assets/montage_insert_peak_tf.png\""));
+    kb_free(html);
+    desc.montage = NULL;
+    desc.no_pdf = 0;
     snprintf(path, sizeof path, "%s/study_assets/peak_patella_flexion_change_deg.png", dir);
     assert_true(kb_path_exists(path));
     snprintf(path, sizeof path, "%s/.study.tmp-%ld", dir, (long)getpid());
