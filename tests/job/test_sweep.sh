@@ -138,7 +138,8 @@ print('refs', n, 'bad', bad)
 PYEOF
 check "study.html references only existing local files ($(tail -1 $work/refs))" "grep -q 'bad 0' $work/refs && ! grep -q 'refs 0 ' $work/refs"
 check "study.html links the member runs" "grep -q 'href=\"member-000/kneebend/\"' $st && grep -q 'href=\"member-004/kneebend/\"' $st"
-check "study.html has the four bar charts" "[ \$(ls $work/out/study_assets/*.png | wc -l) -eq 4 ] && grep -q 'study_assets/peak_patella_spin_change_deg.png' $st"
+check "study.html has the four bar charts" "[ \$(ls $work/out/study_assets/peak_*.png | wc -l) -eq 4 ] && grep -q 'study_assets/peak_patella_spin_change_deg.png' $st"
+check "study.html has the members' insert pressure montage" "[ -s $work/out/study_assets/montage_insert_peak_tf.png ] && grep -q 'study_assets/montage_insert_peak_tf.png' $st"
 check "study.html: a sentence per paper trend" \
   "[ \$(grep -c -E '(Reproduced|Not reproduced|Not assessable): the paper reports' $st) -eq 6 ]"
 check "study.html: the central-patella trend is not assessable (heights -4, 4 only)" \
