@@ -17,30 +17,36 @@ for tool in pvbatch Xvfb; do
         exit 77
     fi
 done
-# the work files (and the X authority file) in the build tree, not /tmp: stale-temporary cleanups
-# elsewhere on a shared machine have removed xvfb-run's /tmp files mid-run
+# the work files in the build tree (the test's working directory)
 work=$(mktemp -d "$PWD/paraview-test.XXXXXX")
 xpid=""
-trap '[ -n "$xpid" ] && kill "$xpid" 2> /dev/null; rm -rf "$work"' EXIT
+trap 'stop_display; rm -rf "$work"' EXIT
 # Debian's ParaView is built for X only: pvbatch needs a display, --force-offscreen aborts. The test
-# runs its own Xvfb (no authority file: xvfb-run keeps one in /tmp, and on this shared machine
-# pvbatch has lost its xvfb-run display mid-run) on a free display number, stopped by its pid.
+# runs its own Xvfb per case, started after the case's kneebench run, on a free display number, and
+# stops it by its pid (on this shared machine pvbatch lost xvfb-run displays and displays started
+# before the run).
 start_display() {
-    local n
+    local n k
     for n in $(seq $((100 + RANDOM % 800)) 999); do
         [ -e "/tmp/.X$n-lock" ] && continue
         Xvfb ":$n" -screen 0 1280x1024x24 -nolisten tcp > "$work/xvfb.log" 2>&1 &
         xpid=$!
-        sleep 2
-        if kill -0 "$xpid" 2> /dev/null; then
+        for k in $(seq 40); do # ready when its socket exists (up to 20 s on a loaded machine)
+            [ -S "/tmp/.X11-unix/X$n" ] && break
+            kill -0 "$xpid" 2> /dev/null || break
+            sleep 0.5
+        done
+        sleep 1 # the socket comes a little before the server accepts clients
+        if [ -S "/tmp/.X11-unix/X$n" ] && kill -0 "$xpid" 2> /dev/null; then
             export DISPLAY=":$n"
             return 0
         fi
+        kill "$xpid" 2> /dev/null
         xpid=""
     done
     return 1
 }
-start_display || { echo "FAIL: no Xvfb display could be started"; cat "$work/xvfb.log"; exit 1; }
+stop_display() { [ -n "$xpid" ] && kill "$xpid" 2> /dev/null; xpid=""; }
 fail=0
 run_case() { # name, expect-volume flag, study lines...
     local name="$1" flag="$2"; shift 2
@@ -49,16 +55,16 @@ run_case() { # name, expect-volume flag, study lines...
     if ! "$kb" run "$work/$name.yaml" --out "$work/$name" --no-render -q > "$work/$name.log" 2>&1; then
         echo "FAIL: $name: kneebench run failed:"; tail -20 "$work/$name.log"; fail=1; return
     fi
-    # a lost X connection (the display, not a check) is retried once on a new display
-    local try rc
+    # a display per case, started after the run; a lost X connection (the display, not a check)
+    # is retried once on a new display
+    local try rc=1
     for try in 1 2; do
+        start_display || { echo "FAIL: no Xvfb display could be started"; cat "$work/xvfb.log"; break; }
         pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag > "$work/$name.pv" 2>&1
         rc=$?
+        stop_display
         grep -q "bad X server connection" "$work/$name.pv" || break
-        echo "note: $name: pvbatch lost its X display $DISPLAY (try $try)"
-        kill "$xpid" 2> /dev/null
-        xpid=""
-        start_display || break
+        echo "note: $name: pvbatch lost its X display (try $try)"
     done
     if [ $rc -eq 0 ]; then
         grep -E '^(ok|skipped):' "$work/$name.pv"
