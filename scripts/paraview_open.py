@@ -1,7 +1,7 @@
 """Open a kneebench run in ParaView and check what ParaView reads.
 
 Usage (ParaView's Python; Debian's ParaView needs an X display, so under xvfb-run):
-    xvfb-run -a pvbatch scripts/paraview_open.py RUN_DIR [--png FILE] [--expect-volume]
+    xvfb-run -a pvbatch scripts/paraview_open.py RUN_DIR [--png FILE | --no-png] [--expect-volume]
 (pvpython works the same way).
 
 RUN_DIR is a cycle's run directory (state.h5, state.xdmf, state-xdmf2.xmf,
@@ -26,7 +26,8 @@ time step:
   - deformable runs: insert_volume holds hexahedra with the cell arrays
     von_mises_MPa and eqps and the point array displacement_mm;
 then writes a PNG of the insert coloured by pressure at that snapshot (default
-RUN_DIR/insert_pressure.png) and checks that the picture shows the colour map.
+RUN_DIR/insert_pressure.png) and checks that the picture shows the colour map;
+--no-png leaves the picture out (no X display needed).
 Exit status: 0 all checks pass, 1 a check failed (each failure is printed),
 2 bad usage or missing files.
 """
@@ -115,6 +116,7 @@ def cell_array_max(ds, name):
 def main(argv):
     args = [a for a in argv if not a.startswith("--")]
     expect_volume = "--expect-volume" in argv
+    picture = "--no-png" not in argv
     png = None
     if "--png" in argv:
         k = argv.index("--png")
@@ -145,7 +147,7 @@ def main(argv):
     # The render view first, while few files are open: the readers hold many (the legacy reader
     # opens state.h5 once per data item it reads) and with the X connection opened after them,
     # (at a file descriptor above 1023, it seems) pvbatch aborted with "bad X server connection".
-    view = CreateView("RenderView")
+    view = CreateView("RenderView") if picture else None
     legacy = XDMFReader(FileNames=[xdmf2])
     t3 = Xdmf3ReaderT(FileName=[xdmf3])
     s3 = Xdmf3ReaderS(FileName=[xdmf3])
@@ -222,6 +224,9 @@ def main(argv):
                 check(hexes and arrays, "%s, t = %g s: insert_volume has %d hexahedra with von_mises_MPa, eqps, "
                       "displacement_mm" % (label, t, v.GetNumberOfCells()))
 
+    if not picture:
+        print("skipped: --no-png: no picture of the insert")
+        return finish(readers)
     # the picture: the insert (both of its blocks) coloured by pressure at the peak snapshot
     t = steps[k_peak]
     for _, r in readers[1:]:
@@ -257,11 +262,16 @@ def main(argv):
     Delete(shown)
     Delete(insert)
     Delete(view)
-    Delete(legacy)
+    return finish(readers[:1])
+
+
+def finish(readers):
+    for _, r in readers:
+        Delete(r)
     if failures:
         print("paraview_open.py: %d check(s) failed" % len(failures))
         return 1
-    print("paraview_open.py: all checks passed: %s" % run)
+    print("paraview_open.py: all checks passed")
     return 0
 
 

@@ -64,8 +64,14 @@ run_case() { # name, expect-volume flag, study lines...
         rc=$?
         stop_display
         grep -q "bad X server connection" "$work/$name.pv" || break
-        echo "note: $name: pvbatch lost its X display (try $try)"
+        echo "note: $name: pvbatch could not open its X display (try $try)"
     done
+    if [ $rc -ne 0 ] && grep -q "bad X server connection" "$work/$name.pv"; then
+        # the display, not a check, failed twice: run the checks without the picture
+        echo "note: $name: the picture is NOT checked (no usable X display); the reader checks run without it"
+        pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag --no-png > "$work/$name.pv" 2>&1
+        rc=$?
+    fi
     if [ $rc -eq 0 ]; then
         grep -E '^(ok|skipped):' "$work/$name.pv"
         echo "PASS: $name: ParaView reads the run as described"
