@@ -31,6 +31,7 @@
 #ifndef KB_RENDER_INTERNAL_H
 #define KB_RENDER_INTERNAL_H
 
+#include <pthread.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -50,13 +51,37 @@ typedef struct kb__dmesh {
  * than the mesh) every triangle is kept, the n_first triangles listed in
  * first (e.g. the pressure faces, in field order) come first so that
  * gl_PrimitiveID indexes the pressure field; otherwise the mesh is decimated
- * by vertex clustering to about target_triangles (first is ignored).
+ * by vertex clustering to about target_triangles (first is ignored), each
+ * cluster at its quadric-error point (sharp edges stay sharp).
  * Normals are averaged over faces within 50 degrees (creases stay sharp). */
 int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first,
                     size_t target_triangles, kb__dmesh *out, kb_error *err);
 
+/* The overview's femur and insert: target_triangles for kb__dmesh_build,
+ * 0 = the full mesh. Vertex clustering (even at quadric-error points)
+ * merges the two sides of the femoral component's thin shell at its rim,
+ * which then looks ragged; the full meshes cost llvmpipe about twice the
+ * overview's drawing time. */
+#define KB__OVERVIEW_FEMUR_TRIANGLES 0
+#define KB__OVERVIEW_INSERT_TRIANGLES 0
+
 /* A unit cylinder along z (radius 1, z in [0, 1]) with radial normals. */
 int kb__dmesh_cylinder(int segments, kb__dmesh *out, kb_error *err);
+
+/* The overview's schematic parts (mm):
+ * a parametric tibial tray under the insert (body frame of the insert, box
+ * lo..hi): a rounded-rectangle plate KB__TRAY_PLATE_MM thick covering the
+ * insert's footprint and a central stem KB__TRAY_STEM_MM long; */
+#define KB__TRAY_PLATE_MM 3.5
+#define KB__TRAY_STEM_MM 38.0
+int kb__dmesh_tray(const double lo[3], const double hi[3], kb__dmesh *out, kb_error *err);
+/* and the bone outline: the proximal tibia under the tray (insert frame),
+ * from the plateau's outline narrowing over KB__BONE_MM to the shaft, and
+ * the distal femur (femur frame), from inside the component widening up to
+ * the shaft KB__BONE_MM above it; drawn translucent. */
+#define KB__BONE_MM 55.0
+int kb__dmesh_bones(const double insert_lo[3], const double insert_hi[3], const double femur_lo[3],
+                    const double femur_hi[3], kb__dmesh *tibia, kb__dmesh *femur, kb_error *err);
 
 void kb__dmesh_free(kb__dmesh *m);
 
@@ -100,6 +125,9 @@ enum {
     KB__MESH_INSERT,
     KB__MESH_PATELLA,
     KB__MESH_TUBE,
+    KB__MESH_TRAY,            /* overview: schematic tray (insert frame) */
+    KB__MESH_TIBIA_BONE,      /* overview: bone outline (insert frame), translucent */
+    KB__MESH_FEMUR_BONE,      /* overview: bone outline (femur frame), translucent */
     KB__MESH_COUNT
 };
 
@@ -129,7 +157,51 @@ typedef struct kb__static_view {
     int32_t *active_pixel;   /* y * width + x */
     int32_t *active_face;    /* 4 per active pixel (2x2 samples), -1 = not a pressure face */
     uint8_t *active_shade;   /* 4 per active pixel: 255 * (0.7 + 0.3 n_z) */
+    /* the smooth field (kb_render_field.c) */
+    uint16_t *active_bary;   /* 8 per active pixel: 2 barycentric coordinates per sample (/65535) */
+    int32_t *active_nb;      /* 4 per active pixel: left, right, up, down active pixel, -1 none */
+    int32_t *face_vert;      /* 3 per field face: local vertex numbers */
+    float *face_area;        /* per field face (mm^2) */
+    size_t n_field_vertices;
+    float *vertex_scratch;   /* 4 * n_field_vertices: per-frame work (one thread per view) */
+    float *pixel_value;      /* n_active: per-frame work */
 } kb__static_view;
+
+/* ------------------------------------------------------------ smooth fields (kb_render_field.c) */
+/* The iso-line step of a colour bar from 0 to top: its tick step (1, 2,
+ * 2.5, 5 x 10^k, at most 6 intervals). */
+double kb__iso_step(double top);
+
+/* Where each iso-line's label goes: the outermost point of level l's line
+ * (value (l + 1) * step) in the panel's left (h = 0: leftmost) and right
+ * (h = 1: rightmost) half; y < 0 when the line is not there. */
+enum { KB__ISO_MAX = 12 };
+typedef struct kb__iso_labels {
+    int x_mid;                  /* in: the panel's middle column */
+    int n;                      /* levels */
+    double step;
+    int x[KB__ISO_MAX][2], y[KB__ISO_MAX][2];
+} kb__iso_labels;
+
+/* Once per recoloured view, after its face-id table: the field's vertices,
+ * face areas, every sample's barycentric coordinates and the neighbours of
+ * the active pixels. */
+int kb__field_setup(kb_renderer *r, int view, kb_error *err);
+
+/* Recolours the view's active pixels by the smooth field of the per-face
+ * values field (n_faces, field order): the colormap colour of value / scale
+ * times the shading where the interpolated value is > 0, the base colour
+ * elsewhere, and the iso-lines. labels (may be NULL) receives where to
+ * label them. Uses the view's scratch (one caller per view at a time). */
+void kb__field_draw(const kb__static_view *sv, const float *field, size_t n_faces,
+                    const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img,
+                    kb__iso_labels *labels);
+/* A signed field (a difference A - B): vertex values are the plain
+ * area-weighted means, the colour is cmap(0.5 + 0.5 value / scale)
+ * (clamped) wherever |value| > scale / 255, the base colour elsewhere; no
+ * iso-lines. */
+void kb__field_draw_signed(const kb__static_view *sv, const float *field, size_t n_faces,
+                           const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img);
 
 /* ------------------------------------------------------------ the renderer */
 struct kb_renderer {
@@ -218,6 +290,14 @@ extern const kb_rgb kb__cop_colour[3]; /* medial, lateral, patellofemoral */
  * recolouring (viridis: pressure; plasma: forces and von Mises). */
 const unsigned char (*kb__render_viridis(void))[3];
 const unsigned char (*kb__render_plasma(void))[3];
+/* Blue - white - red, 0.5 = white (difference maps). */
+const unsigned char (*kb__render_diverging(void))[3];
+
+/* How kb_render_run starts its encoder threads: pthread_create, replaced
+ * by tests to make the start fail (it returns an error number, errno is
+ * not set). */
+typedef int (*kb__thread_create_fn)(pthread_t *, const pthread_attr_t *, void *(*)(void *), void *);
+extern kb__thread_create_fn kb__render_thread_create;
 
 /* Force of tissue line i at a step: 0 patellar tendon, 1 quadriceps, 2 MCL, 3 LCL. */
 double kb__tissue_force(const kb_step_state *s, int i);
