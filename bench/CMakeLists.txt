@@ -11,3 +11,8 @@ set_target_properties(bench_solver PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_B
 include(${CMAKE_CURRENT_SOURCE_DIR}/render.cmake OPTIONAL)
 include(${CMAKE_CURRENT_SOURCE_DIR}/report.cmake OPTIONAL)
 include(${CMAKE_CURRENT_SOURCE_DIR}/fe.cmake OPTIONAL)
+
+# building an imported implant (the GC4 CAD meshes): time and field accuracy
+add_executable(bench_implant_import bench_implant_import.c)
+target_link_libraries(bench_implant_import PRIVATE kb_geometry kb_study kb_core)
+set_target_properties(bench_implant_import PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

@@ -19,8 +19,9 @@ static const char help[] =
     "  femur.FMT    femoral component, femur frame F (mm)\n"
     "  insert.FMT   PE insert, tibia frame T (mm)\n"
     "  patella.FMT  patellar button, patella frame P (mm)\n"
-    "  landmarks.csv  name,frame,x_mm,y_mm,z_mm (rotation centre, ligament and tendon\n"
-    "                 attachments, neutral patella origin, lowest points)\n"
+    "  landmarks.csv  name,frame,x_mm,y_mm,z_mm,source (rotation centre, ligament and\n"
+    "                 tendon attachments, neutral patella origin, lowest points; source is\n"
+    "                 \"given\" (design.landmarks) or the rule that found it)\n"
     "and prints triangle counts, areas (mm^2), volumes (mm^3) and the femur's AP/ML size.\n"
     "Output goes to a temporary directory renamed to DIR when complete; an existing DIR is\n"
     "replaced only with --force. docs/geometry.md describes the construction and frames.\n\n"
@@ -38,30 +39,13 @@ static int write_landmarks(const kb_landmarks *lm, const char *dir, kb_error *er
     snprintf(path, sizeof path, "%s/landmarks.csv", dir);
     FILE *f = fopen(path, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot write", path);
-    struct { const char *name, *frame; const double *v; } rows[] = {
-        {"rotation_centre", "F", lm->rotation_centre},
-        {"mcl_femur", "F", lm->mcl_femur},
-        {"lcl_femur", "F", lm->lcl_femur},
-        {"mcl_tibia", "T", lm->mcl_tibia},
-        {"lcl_tibia", "T", lm->lcl_tibia},
-        {"tubercle_medial", "T", lm->tubercle_medial},
-        {"tubercle_lateral", "T", lm->tubercle_lateral},
-        {"pt_patella_medial", "P", lm->pt_patella_medial},
-        {"pt_patella_lateral", "P", lm->pt_patella_lateral},
-        {"qt_patella_medial", "P", lm->qt_patella_medial},
-        {"qt_patella_lateral", "P", lm->qt_patella_lateral},
-        {"quad_origin_medial", "F", lm->quad_origin_medial},
-        {"quad_origin_lateral", "F", lm->quad_origin_lateral},
-        {"patella_origin", "F", lm->patella_origin},
-        {"dish_lowest_medial", "T", lm->dish_lowest_medial},
-        {"dish_lowest_lateral", "T", lm->dish_lowest_lateral},
-        {"condyle_lowest_medial", "F", lm->condyle_lowest_medial},
-        {"condyle_lowest_lateral", "F", lm->condyle_lowest_lateral},
-    };
-    fprintf(f, "name,frame,x_mm,y_mm,z_mm\n");
-    for (size_t k = 0; k < sizeof rows / sizeof rows[0]; k++)
-        fprintf(f, "%s,%s,%.6f,%.6f,%.6f\n", rows[k].name, rows[k].frame, rows[k].v[0], rows[k].v[1],
-                rows[k].v[2]);
+    fprintf(f, "name,frame,x_mm,y_mm,z_mm,source\n");
+    for (int k = 0; k < KB_LANDMARK_COUNT; k++) {
+        const kb_landmark_row *r = &kb_landmark_table[k];
+        const double *v = (const double *)((const char *)lm + r->offset);
+        fprintf(f, "%s,%s,%.6f,%.6f,%.6f,%s\n", r->name, r->frame, v[0], v[1], v[2],
+                lm->source[k] ? lm->source[k] : "");
+    }
     int bad = ferror(f);
     bad |= fclose(f) != 0;
     KB_CHECK(err, !bad, KB_EFAIL, "%s: write failed", path);

@@ -5,10 +5,12 @@ add_library(kb_geometry STATIC
   kb_geometry_parametric.c
   kb_geometry_parts.c
   kb_geometry_landmarks.c
+  kb_geometry_rules.c
   kb_geometry_mesh.c
   kb_implant.c
   kb_distance.c
   kb_mesh_io.c
+  kb_mesh_repair.c
   kb_mesh_distance.c
 )
 target_include_directories(kb_geometry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -47,6 +47,7 @@ typedef struct build_job {
     kb__sdf_fn fn;
     const void *ctx;
     int32_t *brick_pos;    /* n_bricks x 3 brick coordinates */
+    int skip_far;          /* bound nodes far outside the band instead of sampling them */
     atomic_size_t next;
 } build_job;
 
@@ -55,15 +56,35 @@ static void fill_brick(build_job *job, size_t b)
     kb_distance_field *f = job->f;
     const int32_t *bp = job->brick_pos + 3 * b;
     float *out = f->data + b * BRICK_NODES * 4;
+    /* Far skipping (job->skip_far): the distance is 1-Lipschitz, so
+     * |phi(node)| >= |phi(neighbour)| - h. A node whose bound exceeds
+     * band + h sqrt(3) is a corner of no cell that holds a point within the
+     * band; it gets the bound (a lower bound of |phi|, with the neighbour's
+     * sign) and a zero gradient instead of an exact sample. */
+    double lb[BRICK_NODES];
+    double need = f->band + f->h * sqrt(3.0) + 0.05;
     for (int k = 0; k < BN; k++)
         for (int j = 0; j < BN; j++)
             for (int i = 0; i < BN; i++) {
                 double p[3] = {f->lo[0] + (bp[0] * BRICK + i) * f->h,
                                f->lo[1] + (bp[1] * BRICK + j) * f->h,
                                f->lo[2] + (bp[2] * BRICK + k) * f->h};
-                double g[3];
-                double v = job->fn(job->ctx, p, g);
-                float *node = out + 4 * ((k * BN + j) * BN + i);
+                double g[3] = {0, 0, 0}, v = 0, bound = -1;
+                int idx = (k * BN + j) * BN + i;
+                if (job->skip_far) {
+                    int nb[3] = {i ? idx - 1 : -1, j ? idx - BN : -1, k ? idx - BN * BN : -1};
+                    for (int q = 0; q < 3; q++)
+                        if (nb[q] >= 0 && fabs(lb[nb[q]]) - f->h > bound) {
+                            bound = fabs(lb[nb[q]]) - f->h;
+                            v = lb[nb[q]] < 0 ? -bound : bound;
+                        }
+                }
+                if (bound <= need)
+                    v = job->fn(job->ctx, p, g);
+                else
+                    g[0] = g[1] = g[2] = 0;
+                lb[idx] = v;
+                float *node = out + 4 * idx;
                 /* stored as a + G . u with u the brick-local cell coordinate */
                 node[0] = (float)(v - f->h * (g[0] * i + g[1] * j + g[2] * k));
                 node[1] = (float)(g[0] * f->h);
@@ -124,6 +145,13 @@ int kb__distance_build(kb__sdf_fn fn, const void *ctx, const double lo[3], const
                        double h, double band, int threads, kb_distance_field **out,
                        kb_error *err)
 {
+    return kb__distance_build_ex(fn, ctx, lo, hi, h, band, threads, 0, out, err);
+}
+
+int kb__distance_build_ex(kb__sdf_fn fn, const void *ctx, const double lo[3], const double hi[3],
+                          double h, double band, int threads, int skip_far,
+                          kb_distance_field **out, kb_error *err)
+{
     KB_CHECK(err, h > 0 && band > 0, KB_EINPUT, "distance field: spacing %g and band %g must be > 0",
              h, band);
     kb_distance_field *f = kb_calloc(1, sizeof *f);
@@ -157,7 +185,7 @@ int kb__distance_build(kb__sdf_fn fn, const void *ctx, const double lo[3], const
                               "distance field: out of memory (%zu bricks)", f->n_bricks);
     }
     if (rc == KB_OK) {
-        build_job job = {f, fn, ctx, pos, 0};
+        build_job job = {f, fn, ctx, pos, skip_far, 0};
         if (threads < 1)
             threads = 1;
         if (threads > 16)

@@ -75,7 +75,21 @@ typedef struct kb_landmarks {
                                                    about the flexion axis (F x through C) */
     double dish_lowest_medial[3], dish_lowest_lateral[3];       /* T frame */
     double condyle_lowest_medial[3], condyle_lowest_lateral[3]; /* F frame, at extension */
+    /* where each landmark came from, in the order of kb_landmark_table:
+     * "given" (design.landmarks) or the name of its rule (docs/geometry.md) */
+    const char *source[18];
 } kb_landmarks;
+
+/* One row per landmark of kb_landmarks: its name, frame ("F", "T" or "P")
+ * and byte offset of its double[3] in kb_landmarks; kb_landmarks.source[i]
+ * belongs to row i. */
+typedef struct kb_landmark_row {
+    const char *name;
+    const char *frame;
+    size_t offset;
+} kb_landmark_row;
+#define KB_LANDMARK_COUNT 18
+extern const kb_landmark_row kb_landmark_table[KB_LANDMARK_COUNT];
 
 typedef struct kb_distance_field kb_distance_field;
 

@@ -104,6 +104,27 @@ int kb__build_patella(const kb_parametric_design *d, kb_mesh *out, kb_contact_su
 int kb__parametric_landmarks(const kb_study *st, const kb__femur_geom *g,
                              const kb_mesh *patella, kb_landmarks *lm, kb_error *err);
 
+/* Overrides the rules' landmarks by the keys design.landmarks gives
+ * (source "given"). phase 0: rotation centre, collateral attachments,
+ * tubercle (the tendon halves -+6 mm in x); phase 1: the quadriceps origins
+ * (given: -+6 mm; else the Q-angle rule from the proximal poles, which needs
+ * patella_origin). */
+int kb__landmarks_apply_given(const kb_study *st, kb_landmarks *lm, int phase, kb_error *err);
+/* Landmarks of an imported or mixed design (kb_geometry_rules.c): the mesh
+ * rules for the mesh components, the parametric values for the others, the
+ * given keys over both; needs the components, the contact surfaces and the
+ * femoral distance field. Warns (kb_log_warn) or fails (KB_EINPUT) naming
+ * the landmark and its value when a rule's result is implausible. */
+int kb__mesh_landmarks(const kb_study *st, kb_implant *imp, kb_error *err);
+/* Insert triangles of the top envelope (facing up, nothing above them). */
+int kb__insert_top_envelope(const kb_mesh *m, unsigned char *top, kb_error *err);
+/* Base level z of an imported insert (lowest vertex; articular-only: the
+ * parametric minimum thickness below the surface's lowest point). */
+double kb__insert_base_z(const kb_study *st, const kb_mesh *m);
+/* Base plane y of an imported button (the +y-facing level with the most
+ * area), its centre (x, z) and the button's radius (half its larger extent). */
+void kb__patella_base(const kb_mesh *m, double *y_base, double centre[2], double *radius);
+
 /* Fills a contact surface from the triangles flagged in is_articular (NULL:
  * all); thickness and region from the callback. */
 typedef void (*kb__cs_fn)(const void *ctx, const double c[3], double *thickness, int *region);
@@ -118,6 +139,14 @@ typedef double (*kb__sdf_fn)(const void *ctx, const double p[3], double grad[3])
 int kb__distance_build(kb__sdf_fn fn, const void *ctx, const double lo[3], const double hi[3],
                        double h, double band, int threads, kb_distance_field **out,
                        kb_error *err);
+/* kb__distance_build; with skip_far, nodes that are corners of no cell
+ * within the band (by the 1-Lipschitz bound from their sampled neighbours)
+ * store that lower bound of |phi| and a zero gradient instead of a sample:
+ * values within the band are unchanged, values beyond it are lower bounds
+ * of the distance (never "farther" than the truth). */
+int kb__distance_build_ex(kb__sdf_fn fn, const void *ctx, const double lo[3], const double hi[3],
+                          double h, double band, int threads, int skip_far,
+                          kb_distance_field **out, kb_error *err);
 void kb__distance_destroy(kb_distance_field **f);
 
 /* Prefetches the field nodes a query at p will read (no effect outside the
@@ -134,6 +163,26 @@ int kb__distance_eval_below(const kb_distance_field *f, const double p[3], doubl
 size_t kb__distance_bytes(const kb_distance_field *f);
 /* Number of active blocks and nodes. */
 size_t kb__distance_nodes(const kb_distance_field *f);
+
+/* ---- mesh repair (kb_mesh_repair.c) ---- */
+typedef struct kb__mesh_repair_report {
+    size_t welded;           /* vertices merged into a neighbour closer than the tolerance */
+    size_t degenerate;       /* triangles dropped: a repeated vertex or no area */
+    size_t fin_pairs;        /* pairs of coincident opposite triangles (zero-volume fins) dropped */
+    size_t duplicates;       /* same-orientation copies of a triangle dropped */
+    size_t removed_vertices; /* vertices no triangle uses any more (incl. the welded ones) */
+} kb__mesh_repair_report;
+/* Welds vertices closer than weld_tol_mm, drops degenerate triangles, fins
+ * and duplicate copies, and compacts the arrays; r says what changed. */
+int kb__mesh_repair(kb_mesh *m, double weld_tol_mm, kb__mesh_repair_report *r, kb_error *err);
+
+typedef struct kb__edge_census {
+    size_t open;             /* directed edges without an opposite twin (boundary) */
+    size_t misoriented;      /* directed edges used twice (inconsistent orientation or non-manifold) */
+    double first_open[3][3]; /* midpoints of the first (up to) three open edges, mm */
+    double open_lo[3], open_hi[3]; /* bounding box of all open-edge midpoints */
+} kb__edge_census;
+int kb__mesh_edge_census(const kb_mesh *m, kb__edge_census *c, kb_error *err);
 
 /* ---- triangle-mesh signed distance (imported femur) ---- */
 typedef struct kb__mesh_sdf kb__mesh_sdf;

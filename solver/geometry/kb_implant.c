@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "kb_geometry_internal.h"
+#include "kb_log.h"
 #include "kb_util.h"
 
 #define KB__FIELD_H_PARAMETRIC_MM 0.25
@@ -30,9 +31,9 @@ static void bbox(const double *v, size_t n, double lo[3], double hi[3])
         }
 }
 
-/* Imported insert: articular = triangles facing up (n_z > 0.5); thickness =
- * height above the lowest vertex (the base); region by side of x = 0 outside
- * |x| < 5 mm. */
+/* Imported insert: articular = the top envelope (triangles facing up with
+ * nothing above them); thickness = height above the base (kb__insert_base_z);
+ * region by side of x = 0 outside |x| < 5 mm. */
 static void imported_insert_cs(const void *ctx, const double c[3], double *thickness, int *region)
 {
     const double *zmin = ctx;
@@ -41,7 +42,8 @@ static void imported_insert_cs(const void *ctx, const double c[3], double *thick
 }
 
 /* Imported patella: articular = triangles facing the femur (n_y < -0.5);
- * thickness = distance to the base plane y = max y. */
+ * thickness = distance to the base plane (kb__patella_base; pegs beyond it
+ * do not count). */
 static void imported_patella_cs(const void *ctx, const double c[3], double *thickness, int *region)
 {
     const double *ymax = ctx;
@@ -82,72 +84,28 @@ static int build_components(const kb_study *st, kb_implant *imp, const kb__femur
     }
     if (d->insert.file[0]) {
         KB_CALL(kb_mesh_import(&d->insert, &imp->insert, err));
-        double lo[3], hi[3];
-        bbox(imp->insert.vertices, imp->insert.n_vertices, lo, hi);
-        KB_CALL(imported_surface(&imp->insert, 2, 1.0, imported_insert_cs, &lo[2],
-                                 &imp->insert_surface, err));
+        double zb = kb__insert_base_z(st, &imp->insert);
+        unsigned char *top = kb_calloc(imp->insert.n_triangles + 1, 1);
+        KB_CHECK(err, top, KB_EFAIL, "contact surface: out of memory");
+        int rc = kb__insert_top_envelope(&imp->insert, top, err);
+        if (rc == KB_OK)
+            rc = kb__contact_surface_from(&imp->insert, top, imported_insert_cs, &zb,
+                                          &imp->insert_surface, err);
+        kb_free(top);
+        KB_CALL(rc);
     } else {
         KB_CALL(kb__build_insert(&imp->design, g, &imp->insert, &imp->insert_surface, err));
     }
     if (d->patella.file[0]) {
         KB_CALL(kb_mesh_import(&d->patella, &imp->patella, err));
-        double lo[3], hi[3];
-        bbox(imp->patella.vertices, imp->patella.n_vertices, lo, hi);
-        KB_CALL(imported_surface(&imp->patella, 1, -1.0, imported_patella_cs, &hi[1],
+        double yb, centre[2], radius;
+        kb__patella_base(&imp->patella, &yb, centre, &radius);
+        KB_CALL(imported_surface(&imp->patella, 1, -1.0, imported_patella_cs, &yb,
                                  &imp->patella_surface, err));
     } else {
         KB_CALL(kb__build_patella(&imp->design, &imp->patella, &imp->patella_surface, err));
     }
     return KB_OK;
-}
-
-/* Landmarks of an imported design from the study file (kb_landmarks_in). */
-static void imported_landmarks(const kb_study *st, kb_implant *imp)
-{
-    const kb_landmarks_in *in = &st->design.landmarks;
-    kb_landmarks *lm = &imp->landmarks;
-    kb_landmarks para = *lm; /* pole points in P follow the parametric rule */
-    memset(lm, 0, sizeof *lm);
-    memcpy(lm->rotation_centre, in->rotation_centre_mm, sizeof lm->rotation_centre);
-    memcpy(lm->mcl_femur, in->mcl_femur_mm, sizeof lm->mcl_femur);
-    memcpy(lm->lcl_femur, in->lcl_femur_mm, sizeof lm->lcl_femur);
-    memcpy(lm->mcl_tibia, in->mcl_tibia_mm, sizeof lm->mcl_tibia);
-    memcpy(lm->lcl_tibia, in->lcl_tibia_mm, sizeof lm->lcl_tibia);
-    for (int a = 0; a < 3; a++) {
-        lm->tubercle_medial[a] = lm->tubercle_lateral[a] = in->tibial_tubercle_mm[a];
-        lm->quad_origin_medial[a] = lm->quad_origin_lateral[a] = in->quadriceps_origin_mm[a];
-        lm->patella_origin[a] = in->patella_centre_mm[a];
-    }
-    lm->tubercle_medial[0] -= 6.0;
-    lm->tubercle_lateral[0] += 6.0;
-    lm->quad_origin_medial[0] -= 6.0;
-    lm->quad_origin_lateral[0] += 6.0;
-    lm->patella_origin[2] += st->soft_tissue.patella_height_offset_mm;
-    memcpy(lm->pt_patella_medial, para.pt_patella_medial, sizeof lm->pt_patella_medial);
-    memcpy(lm->pt_patella_lateral, para.pt_patella_lateral, sizeof lm->pt_patella_lateral);
-    memcpy(lm->qt_patella_medial, para.qt_patella_medial, sizeof lm->qt_patella_medial);
-    memcpy(lm->qt_patella_lateral, para.qt_patella_lateral, sizeof lm->qt_patella_lateral);
-    /* lowest points: over the insert's articular centroids and the femur's vertices per side */
-    double inf[3] = {0, 0, INFINITY};
-    memcpy(lm->dish_lowest_medial, inf, sizeof inf);
-    memcpy(lm->dish_lowest_lateral, inf, sizeof inf);
-    const kb_contact_surface *cs = &imp->insert_surface;
-    if (!st->design.insert.file[0]) { /* parametric insert: its exact dish bottoms */
-        double xc = imp->design.condyle_spacing_mm / 2;
-        double m[3] = {-xc, 0, 0}, l[3] = {xc, 0, 0};
-        memcpy(lm->dish_lowest_medial, m, sizeof m);
-        memcpy(lm->dish_lowest_lateral, l, sizeof l);
-        cs = &(kb_contact_surface){0};
-    }
-    for (size_t k = 0; k < cs->n; k++) {
-        const double *c = cs->centroid + 3 * k;
-        double *best = c[0] < 0 ? lm->dish_lowest_medial : lm->dish_lowest_lateral;
-        if (c[2] < best[2])
-            memcpy(best, c, 3 * sizeof(double));
-    }
-    double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, zero[3] = {0, 0, 0};
-    kb_implant_condyle_lowest_point(imp, KB_REGION_MEDIAL, I, zero, lm->condyle_lowest_medial);
-    kb_implant_condyle_lowest_point(imp, KB_REGION_LATERAL, I, zero, lm->condyle_lowest_lateral);
 }
 
 static int build_field(kb_implant *imp, const kb__femur_geom *g, kb__mesh_sdf *msdf,
@@ -162,8 +120,8 @@ static int build_field(kb_implant *imp, const kb__femur_geom *g, kb__mesh_sdf *m
         hi[a] += band + 0.5;
     }
     if (msdf)
-        return kb__distance_build(kb__mesh_sdf_eval, msdf, lo, hi, KB__FIELD_H_MESH_MM, band,
-                                  KB__FIELD_THREADS, &imp->femur_distance, err);
+        return kb__distance_build_ex(kb__mesh_sdf_eval, msdf, lo, hi, KB__FIELD_H_MESH_MM, band,
+                                     KB__FIELD_THREADS, 1, &imp->femur_distance, err);
     return kb__distance_build(femur_sdf, g, lo, hi, KB__FIELD_H_PARAMETRIC_MM, band,
                               KB__FIELD_THREADS, &imp->femur_distance, err);
 }
@@ -182,19 +140,24 @@ int kb_implant_create(const kb_study *study, kb_implant **out, kb_error *err)
     int rc = kb__femur_geom_init(&imp->design, &g, err);
     if (rc != KB_OK && !d->femur.file[0])
         goto fail;
+    double t0 = kb_now();
     rc = build_components(study, imp, &g, &msdf, &n_art, err);
     if (rc != KB_OK)
         goto fail;
-    if (!d->femur.file[0]) {
-        rc = kb__parametric_landmarks(study, &g, &imp->patella, &imp->landmarks, err);
-        if (rc != KB_OK)
-            goto fail;
-    }
-    if (d->femur.file[0] || d->insert.file[0])
-        imported_landmarks(study, imp);
+    double t1 = kb_now();
     rc = build_field(imp, &g, msdf, n_art, err);
     if (rc != KB_OK)
         goto fail;
+    double t2 = kb_now();
+    /* landmarks last: the mesh rules seat the patella on the distance field */
+    if (imp->parametric)
+        rc = kb__parametric_landmarks(study, &g, &imp->patella, &imp->landmarks, err);
+    else
+        rc = kb__mesh_landmarks(study, imp, err);
+    if (rc != KB_OK)
+        goto fail;
+    kb_log_debug("implant: components %.2f s, distance field %.2f s, landmarks %.2f s",
+                 t1 - t0, t2 - t1, kb_now() - t2);
     kb__mesh_sdf_destroy(&msdf);
     *out = imp;
     return KB_OK;

@@ -247,6 +247,12 @@ static double box_dist2(const bvh_node *n, const double *p)
     return d;
 }
 
+/* The nearest triangle of this thread's previous query: the field is built
+ * node after neighbouring node, so its distance is a tight first bound that
+ * prunes most of the tree at once (only a bound: the result is exact). */
+static _Thread_local const kb__mesh_sdf *g_hint_sdf;
+static _Thread_local int32_t g_hint = -1;
+
 double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
 {
     const kb__mesh_sdf *s = sdf;
@@ -254,6 +260,13 @@ double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
     double best = INFINITY, bq[3] = {0, 0, 0};
     int32_t bt = -1;
     int bf = 6;
+    if (g_hint_sdf == s && g_hint >= 0 && (size_t)g_hint < m->n_triangles) {
+        double d[3];
+        closest_on_triangle(p, V(m, g_hint, 0), V(m, g_hint, 1), V(m, g_hint, 2), bq, &bf);
+        sub(p, bq, d);
+        best = dot(d, d);
+        bt = g_hint;
+    }
     int32_t stack[128];
     int sp = 0;
     stack[sp++] = 0;
@@ -294,6 +307,8 @@ double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
             grad[0] = grad[1] = grad[2] = 0;
         return INFINITY;
     }
+    g_hint_sdf = s;
+    g_hint = bt;
     const double *pn;
     if (bf < 3)
         pn = s->vert_n + 3 * m->triangles[3 * bt + bf];

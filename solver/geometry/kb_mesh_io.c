@@ -11,6 +11,7 @@
 #include <assimp/scene.h>
 
 #include "kb_geometry_internal.h"
+#include "kb_log.h"
 #include "kb_util.h"
 
 /* ------------------------------------------------------------ export */
@@ -229,17 +230,51 @@ static void pose_matrix(const kb_mesh_component *c, double R[9])
         }
 }
 
-static int check_mesh(const char *path, const char *units, kb_mesh *m, kb_error *err)
+#define KB__WELD_TOL_MM 1e-3 /* vertices closer than 1 um are one (CAD export round-off) */
+
+/* Repairs what CAD exporters leave behind and reports it as one warning. */
+static int repair_mesh(const char *path, kb_mesh *m, kb_error *err)
 {
+    kb__mesh_repair_report r;
+    KB_CALL(kb__mesh_repair(m, KB__WELD_TOL_MM, &r, err));
+    if (r.welded || r.degenerate || r.fin_pairs || r.duplicates)
+        kb_log_warn("%s: repaired: welded %zu vertices closer than %g mm, removed %zu degenerate "
+                    "triangles, %zu pairs of coincident opposite triangles (zero-volume sliver "
+                    "fins) and %zu duplicate triangles; now %zu vertices, %zu triangles",
+                    path, r.welded, KB__WELD_TOL_MM, r.degenerate, r.fin_pairs, r.duplicates,
+                    m->n_vertices, m->n_triangles);
+    return KB_OK;
+}
+
+static int check_mesh(const kb_mesh_component *comp, kb_mesh *m, kb_error *err)
+{
+    const char *path = comp->file, *units = comp->units[0] ? comp->units : "mm";
     KB_CHECK(err, m->n_triangles > 0 && m->n_vertices >= 4, KB_EINPUT,
              "%s: the mesh has no triangles (expected a closed triangle mesh)", path);
     for (size_t v = 0; v < 3 * m->n_vertices; v++)
         KB_CHECK(err, isfinite(m->vertices[v]), KB_EINPUT,
                  "%s: vertex %zu has a non-finite coordinate (%g): expected finite numbers", path,
                  v / 3, m->vertices[v]);
-    KB_CHECK(err, kb_mesh_is_closed_oriented(m), KB_EINPUT,
-             "%s: the mesh is not closed and consistently oriented (every edge must be shared by "
-             "exactly two triangles in opposite directions): repair it in the CAD tool", path);
+    kb__edge_census c;
+    KB_CALL(kb__mesh_edge_census(m, &c, err));
+    KB_CHECK(err, c.misoriented == 0, KB_EINPUT,
+             "%s: %zu edges are used twice in the same direction (inconsistent orientation or a "
+             "non-manifold edge) after repair: expected every edge shared by two triangles in "
+             "opposite directions; fix the orientation in the CAD tool", path, c.misoriented);
+    if (!comp->articular_only && c.open) {
+        char where[256];
+        int n = snprintf(where, sizeof where, "(%.2f, %.2f, %.2f)", c.first_open[0][0],
+                         c.first_open[0][1], c.first_open[0][2]);
+        for (size_t k = 1; k < c.open && k < 3 && n > 0 && (size_t)n < sizeof where; k++)
+            n += snprintf(where + n, sizeof where - (size_t)n, ", (%.2f, %.2f, %.2f)",
+                          c.first_open[k][0], c.first_open[k][1], c.first_open[k][2]);
+        KB_FAIL(err, KB_EINPUT,
+                "%s: the mesh is open after repair: %zu open edges (not shared by two triangles), "
+                "first at %s mm, all within x %.1f..%.1f, y %.1f..%.1f, z %.1f..%.1f mm (component "
+                "frame): close the hole in the CAD tool, or set articular_only: true if the file "
+                "is only the articular face", path, c.open, where, c.open_lo[0], c.open_hi[0],
+                c.open_lo[1], c.open_hi[1], c.open_lo[2], c.open_hi[2]);
+    }
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
     for (size_t v = 0; v < m->n_vertices; v++)
         for (int a = 0; a < 3; a++) {
@@ -253,6 +288,8 @@ static int check_mesh(const char *path, const char *units, kb_mesh *m, kb_error 
              "%s: bounding-box diagonal %.4g mm after scaling (units: %s): expected 10 to 300 mm "
              "for a knee component; did you mean units: %s?", path, diag, units,
              diag < 10.0 && !in_m ? "m" : "mm");
+    if (comp->articular_only)
+        return KB_OK; /* an open face has no volume; its side is checked by its user */
     double vol = kb_mesh_volume(m);
     KB_CHECK(err, vol > 0, KB_EINPUT,
              "%s: the mesh is oriented inwards (volume %.4g mm^3): expected outward normals "
@@ -300,7 +337,9 @@ int kb_mesh_import(const kb_mesh_component *comp, kb_mesh *out, kb_error *err)
         for (int i = 0; i < 3; i++)
             p[i] = R[3 * i] * q[0] + R[3 * i + 1] * q[1] + R[3 * i + 2] * q[2] + comp->translation_mm[i];
     }
-    rc = check_mesh(path, units, out, err);
+    rc = repair_mesh(path, out, err);
+    if (rc == KB_OK)
+        rc = check_mesh(comp, out, err);
     if (rc != KB_OK)
         kb_mesh_free(out);
     return rc;

@@ -825,6 +825,8 @@ static int validate_field(const kb__field *f, const char *base, const char *path
     case KB__VEC3: {
         double v[3];
         memcpy(v, p, sizeof v);
+        if (f->nonempty < 0 && isnan(v[0]) && isnan(v[1]) && isnan(v[2]))
+            break; /* an optional vector that is not given */
         for (int i = 0; i < 3; i++) {
             if (!isfinite(v[i])) {
                 char a[32], b[32], c[32];
@@ -852,14 +854,6 @@ static int cross_error(const where *w, const char *path, const char *other, doub
     where_text(w, keys_find(w->keys, path) || !other ? path : other, loc, sizeof loc);
     format_double(value, sizeof value, v);
     KB_FAIL(err, KB_EINPUT, "%skey '%s': value %s: expected %s", loc, path, value, expected);
-}
-
-static int all_zero(const double *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (v[i] != 0.0)
-            return 0;
-    return 1;
 }
 
 static int validate_where(const kb_study *s, const where *w, kb_error *err)
@@ -892,13 +886,11 @@ static int validate_where(const kb_study *s, const where *w, kb_error *err)
                            "design.parametric.patella_diameter_mm", p->patella_dome_radius_mm, buf,
                            err);
     }
-    const kb_landmarks_in *lm = &s->design.landmarks;
-    if ((s->design.femur.file[0] || s->design.insert.file[0]) &&
-        all_zero((const double *)lm, sizeof *lm / sizeof(double))) {
-        const char *key = s->design.femur.file[0] ? "design.femur.file" : "design.insert.file";
-        where_text(w, key, buf, sizeof buf);
-        KB_FAIL(err, KB_EINPUT, "%skey 'design.landmarks': missing: required when %s is given "
-                "(an imported design cannot derive its own landmarks)", buf, key);
+    if (s->design.patella.articular_only) {
+        where_text(w, "design.patella.articular_only", buf, sizeof buf);
+        KB_FAIL(err, KB_EINPUT, "%skey 'design.patella.articular_only': value true: expected "
+                "false (only the femur and the insert may be open articular surfaces; the "
+                "button's thickness needs its base)", buf);
     }
     if (s->outputs.video_width % 2)
         return cross_error(w, "outputs.video_width", NULL, s->outputs.video_width,
@@ -1093,9 +1085,17 @@ static int write_study(const kb_study *s, FILE *out, int comments, kb_error *err
                 j++;
         }
         snprintf(prev, sizeof prev, "%s", parent);
+        double v3[3];
+        if (f->type == KB__VEC3)
+            memcpy(v3, (const char *)s + f->offset, sizeof v3);
         if (f->type == KB__CYCLES)
             write_cycles(out, (int)(2 * depth), f, s, comments);
-        else
+        else if (f->type == KB__VEC3 && f->nonempty < 0 && isnan(v3[0]) && isnan(v3[1]) &&
+                 isnan(v3[2])) {
+            if (comments) /* not given: found by its rule; show the key commented out */
+                fprintf(out, "%*s# %s: [x, y, z]%*s# %s; absent = the rule\n", (int)(2 * depth),
+                        "", key, 8, "", f->doc);
+        } else
             write_line(out, (int)(2 * depth), "", key, f, (const char *)s, comments);
     }
     fflush(out);

@@ -62,10 +62,14 @@ typedef struct kb_mesh_component {
     char units[8];                   /* "mm" (default) or "m" */
     double translation_mm[3];        /* pose applied after scaling: x' = R x + t */
     double rotation_deg[3];          /* rotations about x, then y, then z (degrees) */
+    int articular_only;              /* 1: the file is only the articular (contact) face, an
+                                        open surface (femur and insert only) */
 } kb_mesh_component;
 
-/* Landmarks of an imported design (required when a femur or insert mesh is
- * given; ignored for the parametric design, which derives its own). */
+/* Landmarks given in the study file. A landmark that is not given is NAN in
+ * all three coordinates (the default) and is found from the geometry by the
+ * rules of docs/geometry.md; a given one overrides its rule, for imported and
+ * parametric designs alike. */
 typedef struct kb_landmarks_in {
     double rotation_centre_mm[3];    /* C, femur frame */
     double mcl_femur_mm[3], lcl_femur_mm[3];       /* epicondyle points, femur frame */

@@ -1,5 +1,6 @@
 /* kb_study_defaults.c - the built-in default study (docs/study.md lists the
  * same values with their sources and reasons). */
+#include <math.h>
 #include <string.h>
 
 #include "kb_study.h"
@@ -38,6 +39,10 @@ void kb_study_defaults(kb_study *s)
     strcpy(d->femur.units, "mm");
     strcpy(d->insert.units, "mm");
     strcpy(d->patella.units, "mm");
+    /* landmarks: not given (NAN), i.e. found by the geometry's rules */
+    double *lm = (double *)&d->landmarks;
+    for (size_t i = 0; i < sizeof d->landmarks / sizeof(double); i++)
+        lm[i] = NAN;
 
     kb_materials *m = &s->materials;
     m->pe_youngs_modulus_MPa = 600.0;

@@ -27,6 +27,8 @@ static const char *const side_names[] = {"", "right", "left", NULL};
 #define STR(path, member, names, nonempty, doc) \
     F(path, KB__STRING, member, KB__NONE, 0, KB__NONE, 0, names, nonempty, doc)
 #define VEC(path, member, doc) F(path, KB__VEC3, member, KB__NONE, 0, KB__NONE, 0, NULL, 0, doc)
+/* a landmark: NAN (the default) = not given, found by its rule */
+#define LMK(path, member, doc) F(path, KB__VEC3, member, KB__NONE, 0, KB__NONE, 0, NULL, -1, doc)
 #define ENUM(path, member, names, doc) \
     F(path, KB__ENUM, member, KB__NONE, 0, KB__NONE, 0, names, 0, doc)
 
@@ -39,7 +41,9 @@ static const char *const side_names[] = {"", "right", "left", NULL};
     VEC("design." #part ".translation_mm", design.part.translation_mm,                          \
         "pose x' = R x + t, t in mm"),                                                           \
     VEC("design." #part ".rotation_deg", design.part.rotation_deg,                              \
-        "R: rotations about x, then y, then z, deg")
+        "R: rotations about x, then y, then z, deg"),                                            \
+    F("design." #part ".articular_only", KB__BOOL, design.part.articular_only, KB__NONE, 0,     \
+      KB__NONE, 0, NULL, 0, "the file is only the open articular face (femur, insert)")
 
 const kb__field kb__study_fields[] = {
     STR("name", name, NULL, 1, "study name; outputs go to out/<name> by default"),
@@ -94,21 +98,21 @@ const kb__field kb__study_fields[] = {
     MESH(femur, "femoral component"),
     MESH(insert, "PE insert"),
     MESH(patella, "patellar button"),
-    VEC("design.landmarks.rotation_centre_mm", design.landmarks.rotation_centre_mm,
+    LMK("design.landmarks.rotation_centre_mm", design.landmarks.rotation_centre_mm,
         "C, femur frame, mm"),
-    VEC("design.landmarks.mcl_femur_mm", design.landmarks.mcl_femur_mm,
+    LMK("design.landmarks.mcl_femur_mm", design.landmarks.mcl_femur_mm,
         "medial epicondyle, femur frame, mm"),
-    VEC("design.landmarks.lcl_femur_mm", design.landmarks.lcl_femur_mm,
+    LMK("design.landmarks.lcl_femur_mm", design.landmarks.lcl_femur_mm,
         "lateral epicondyle, femur frame, mm"),
-    VEC("design.landmarks.mcl_tibia_mm", design.landmarks.mcl_tibia_mm,
+    LMK("design.landmarks.mcl_tibia_mm", design.landmarks.mcl_tibia_mm,
         "MCL tibial attachment, tibia frame, mm"),
-    VEC("design.landmarks.lcl_tibia_mm", design.landmarks.lcl_tibia_mm,
+    LMK("design.landmarks.lcl_tibia_mm", design.landmarks.lcl_tibia_mm,
         "LCL tibial attachment, tibia frame, mm"),
-    VEC("design.landmarks.tibial_tubercle_mm", design.landmarks.tibial_tubercle_mm,
+    LMK("design.landmarks.tibial_tubercle_mm", design.landmarks.tibial_tubercle_mm,
         "patellar tendon insertion, tibia frame, mm"),
-    VEC("design.landmarks.quadriceps_origin_mm", design.landmarks.quadriceps_origin_mm,
+    LMK("design.landmarks.quadriceps_origin_mm", design.landmarks.quadriceps_origin_mm,
         "quadriceps line of action origin, femur frame, mm"),
-    VEC("design.landmarks.patella_centre_mm", design.landmarks.patella_centre_mm,
+    LMK("design.landmarks.patella_centre_mm", design.landmarks.patella_centre_mm,
         "neutral button centre, femur frame, mm"),
 
     NUM("materials.pe_youngs_modulus_MPa", KB__DOUBLE, materials.pe_youngs_modulus_MPa, KB__EXCL,
@@ -204,7 +208,7 @@ const kb__section_doc kb__study_sections[] = {
     {"design", "Implant design: the parametric generic ultra-congruent design, or CAD meshes."},
     {"design.parametric", "Parametric design (used for every component without a mesh file)."},
     {"design.femur", "Imported components: file \"\" keeps the parametric one."},
-    {"design.landmarks", "Landmarks, required with a femur or insert mesh (ignored otherwise)."},
+    {"design.landmarks", "Landmarks: a given key overrides its rule (docs/geometry.md); absent = rule."},
     {"materials", "Insert material and contact."},
     {"soft_tissue", "Ligaments, tendon and quadriceps."},
     {"loads", "Load cycles (tibial forces and flexion angle)."},
@@ -265,6 +269,7 @@ static const cyaml_schema_field_t mesh_fields[] = {
     CYAML_FIELD_STRING("units", OPT, kb_mesh_component, units, 0),
     V3("translation_mm", kb_mesh_component, translation_mm),
     V3("rotation_deg", kb_mesh_component, rotation_deg),
+    CYAML_FIELD_BOOL("articular_only", OPT, kb_mesh_component, articular_only),
     CYAML_FIELD_END};
 
 static const cyaml_schema_field_t landmark_fields[] = {

@@ -37,7 +37,8 @@ typedef struct kb__field {
     kb__bound hi_kind;         /* upper bound: none, <= hi, < hi */
     double hi;
     const char *const *names;  /* NULL-terminated: enum names / allowed strings */
-    int nonempty;              /* strings: "" is not allowed */
+    int nonempty;              /* strings: "" is not allowed; vectors: -1 = optional, all
+                                  three NAN (the default) means "not given" */
     const char *doc;           /* meaning and unit, for comments and messages */
 } kb__field;
 

@@ -1,0 +1,26 @@
+# The Grand Challenge eTibia implant (subject JW, data/gc4/, licence in
+# data/gc4/COPYRIGHT.txt) as CAD meshes, with only the pose that takes its
+# GC frame (x posterior, y superior, z medial, metres) into kneebench's
+# frames (docs/geometry.md). No landmarks: every one is found from the
+# meshes by the rules of docs/geometry.md; `kneebench geometry` lists them
+# with their sources. Relative paths are resolved against this file's
+# directory (examples/). The loads are the built-in SYNTHETIC cycles.
+name: gc4-implant
+
+design:
+  name: gc4-etibia
+  femur:
+    file: ../data/gc4/Femoral_Component.stl
+    units: m
+    rotation_deg: [90, 0, -90]         # about x, then y, then z
+    translation_mm: [0, 4.0, 36.5]
+  insert:
+    file: ../data/gc4/Tibial_Insert.stl
+    units: m
+    rotation_deg: [90, 0, -90]
+    translation_mm: [0, 6.0, -6.0]
+  patella:
+    file: ../data/gc4/Patellar_Button.stl
+    units: m
+    rotation_deg: [90, 0, -90]
+    translation_mm: [0, 0, 0]
