@@ -183,6 +183,9 @@ typedef struct kb__edge_census {
     double open_lo[3], open_hi[3]; /* bounding box of all open-edge midpoints */
 } kb__edge_census;
 int kb__mesh_edge_census(const kb_mesh *m, kb__edge_census *c, kb_error *err);
+/* Splits every triangle into four at its edge midpoints (a closed mesh
+ * stays closed and oriented; the surface is unchanged). */
+int kb__mesh_subdivide(kb_mesh *m, kb_error *err);
 
 /* ---- triangle-mesh signed distance (imported femur) ---- */
 typedef struct kb__mesh_sdf kb__mesh_sdf;

@@ -51,6 +51,17 @@ static void imported_patella_cs(const void *ctx, const double c[3], double *thic
     *region = KB_REGION_PATELLA;
 }
 
+static double tri_area(const kb_mesh *m, size_t t)
+{
+    const double *a = m->vertices + 3 * m->triangles[3 * t];
+    const double *b = m->vertices + 3 * m->triangles[3 * t + 1];
+    const double *c = m->vertices + 3 * m->triangles[3 * t + 2];
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    return 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+}
+
 static int imported_surface(const kb_mesh *m, int axis, double sign, kb__cs_fn fn,
                             const double *ref, kb_contact_surface *cs, kb_error *err)
 {
@@ -85,6 +96,27 @@ static int build_components(const kb_study *st, kb_implant *imp, const kb__femur
     if (d->insert.file[0]) {
         KB_CALL(kb_mesh_import(&d->insert, &imp->insert, err));
         double zb = kb__insert_base_z(st, &imp->insert);
+        /* the elastic foundation needs the parametric design's articular
+         * density (the contact zone of a conforming insert is a few dozen
+         * triangles of a coarse CAD mesh): 1-to-4 splits until the top
+         * envelope's mean triangle area is at most 1 / density */
+        for (int round = 0; round < 3; round++) {
+            unsigned char *tp = kb_calloc(imp->insert.n_triangles + 1, 1);
+            KB_CHECK(err, tp, KB_EFAIL, "contact surface: out of memory");
+            int r0 = kb__insert_top_envelope(&imp->insert, tp, err);
+            double area = 0;
+            size_t n_top = 0;
+            for (size_t t = 0; r0 == KB_OK && t < imp->insert.n_triangles; t++)
+                if (tp[t]) {
+                    area += tri_area(&imp->insert, t);
+                    n_top++;
+                }
+            kb_free(tp);
+            KB_CALL(r0);
+            if (n_top == 0 || area / n_top <= 1.0 / imp->design.articular_density_per_mm2)
+                break;
+            KB_CALL(kb__mesh_subdivide(&imp->insert, err));
+        }
         unsigned char *top = kb_calloc(imp->insert.n_triangles + 1, 1);
         KB_CHECK(err, top, KB_EFAIL, "contact surface: out of memory");
         int rc = kb__insert_top_envelope(&imp->insert, top, err);

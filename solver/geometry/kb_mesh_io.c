@@ -231,17 +231,27 @@ static void pose_matrix(const kb_mesh_component *c, double R[9])
 }
 
 #define KB__WELD_TOL_MM 1e-3 /* vertices closer than 1 um are one (CAD export round-off) */
+#define KB__WELD_TOL_REL 1e-5 /* ... or than 1e-5 of the size, for a mesh too small in mm */
 
 /* Repairs what CAD exporters leave behind and reports it as one warning. */
 static int repair_mesh(const char *path, kb_mesh *m, kb_error *err)
 {
     kb__mesh_repair_report r;
-    KB_CALL(kb__mesh_repair(m, KB__WELD_TOL_MM, &r, err));
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (size_t v = 0; v < m->n_vertices; v++)
+        for (int a = 0; a < 3; a++) {
+            lo[a] = fmin(lo[a], m->vertices[3 * v + a]);
+            hi[a] = fmax(hi[a], m->vertices[3 * v + a]);
+        }
+    double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
+    double tol = fmin(KB__WELD_TOL_MM, KB__WELD_TOL_REL * diag);
+    KB_CALL(kb__mesh_repair(m, tol, &r, err));
     if (r.welded || r.degenerate || r.fin_pairs || r.duplicates)
         kb_log_warn("%s: repaired: welded %zu vertices closer than %g mm, removed %zu degenerate "
                     "triangles, %zu pairs of coincident opposite triangles (zero-volume sliver "
                     "fins) and %zu duplicate triangles; now %zu vertices, %zu triangles",
-                    path, r.welded, KB__WELD_TOL_MM, r.degenerate, r.fin_pairs, r.duplicates,
+                    path, r.welded, tol, r.degenerate, r.fin_pairs, r.duplicates,
                     m->n_vertices, m->n_triangles);
     return KB_OK;
 }

@@ -267,3 +267,72 @@ int kb__mesh_edge_census(const kb_mesh *m, kb__edge_census *c, kb_error *err)
     kb_free(e);
     return KB_OK;
 }
+
+/* edge key -> midpoint vertex id, sorted for bsearch */
+typedef struct edge_mid {
+    uint64_t key;
+    int32_t mid;
+} edge_mid;
+
+static int cmp_edge_mid(const void *a, const void *b)
+{
+    uint64_t x = ((const edge_mid *)a)->key, y = ((const edge_mid *)b)->key;
+    return x < y ? -1 : (x > y ? 1 : 0);
+}
+
+static uint64_t edge_key(int32_t a, int32_t b)
+{
+    uint32_t lo = (uint32_t)(a < b ? a : b), hi = (uint32_t)(a < b ? b : a);
+    return ((uint64_t)lo << 32) | hi;
+}
+
+int kb__mesh_subdivide(kb_mesh *m, kb_error *err)
+{
+    size_t nt = m->n_triangles, ne = 3 * nt;
+    edge_mid *e = kb_malloc(ne * sizeof *e + 1);
+    KB_CHECK(err, e, KB_EFAIL, "mesh subdivision: out of memory");
+    for (size_t t = 0; t < nt; t++)
+        for (int k = 0; k < 3; k++)
+            e[3 * t + k].key = edge_key(m->triangles[3 * t + k], m->triangles[3 * t + (k + 1) % 3]);
+    qsort(e, ne, sizeof *e, cmp_edge_mid);
+    size_t nu = 0;
+    for (size_t i = 0; i < ne; i++)
+        if (nu == 0 || e[i].key != e[nu - 1].key)
+            e[nu++] = e[i];
+    size_t nv = m->n_vertices + nu;
+    double *v = kb_realloc(m->vertices, 3 * nv * sizeof(double));
+    int32_t *tri = kb_malloc(12 * nt * sizeof(int32_t) + 1);
+    if (!v || !tri) {
+        if (v)
+            m->vertices = v;
+        kb_free(tri);
+        kb_free(e);
+        KB_FAIL(err, KB_EFAIL, "mesh subdivision: out of memory");
+    }
+    m->vertices = v;
+    for (size_t i = 0; i < nu; i++) {
+        uint32_t a = (uint32_t)(e[i].key >> 32), b = (uint32_t)e[i].key;
+        size_t id = m->n_vertices + i;
+        for (int q = 0; q < 3; q++)
+            v[3 * id + q] = 0.5 * (v[3 * a + q] + v[3 * b + q]);
+        e[i].mid = (int32_t)id;
+    }
+    for (size_t t = 0; t < nt; t++) {
+        int32_t c[3], mid[3];
+        for (int k = 0; k < 3; k++) {
+            c[k] = m->triangles[3 * t + k];
+            edge_mid q = {edge_key(m->triangles[3 * t + k], m->triangles[3 * t + (k + 1) % 3]), 0};
+            mid[k] = ((edge_mid *)bsearch(&q, e, nu, sizeof *e, cmp_edge_mid))->mid;
+        }
+        /* corners keep the orientation: (c0 m01 m20), (m01 c1 m12), (m20 m12 c2), (m01 m12 m20) */
+        int32_t out[12] = {c[0], mid[0], mid[2], mid[0], c[1], mid[1],
+                           mid[2], mid[1], c[2], mid[0], mid[1], mid[2]};
+        memcpy(tri + 12 * t, out, sizeof out);
+    }
+    kb_free(m->triangles);
+    m->triangles = tri;
+    m->n_triangles = 4 * nt;
+    m->n_vertices = nv;
+    kb_free(e);
+    return KB_OK;
+}

@@ -1048,6 +1048,32 @@ static void write_cycles(FILE *out, int indent, const kb__field *f, const kb_stu
     }
 }
 
+static int unset_vec(const kb_study *s, const kb__field *f)
+{
+    double v[3];
+    if (f->type != KB__VEC3 || f->nonempty >= 0)
+        return 0;
+    memcpy(v, (const char *)s + f->offset, sizeof v);
+    return isnan(v[0]) && isnan(v[1]) && isnan(v[2]);
+}
+
+/* 1 when every field under the mapping `section` is an optional vector
+ * that is not given (the writer then writes the mapping as {}). */
+static int all_unset(const kb_study *s, const char *section)
+{
+    size_t len = strlen(section);
+    int any = 0;
+    for (size_t i = 0; i < kb__study_field_count; i++) {
+        const kb__field *f = &kb__study_fields[i];
+        if (strncmp(f->path, section, len) || f->path[len] != '.')
+            continue;
+        if (!unset_vec(s, f))
+            return 0;
+        any = 1;
+    }
+    return any;
+}
+
 /* Writes s in the layout of the field table, opening mappings as the
  * dotted paths change. */
 static int write_study(const kb_study *s, FILE *out, int comments, kb_error *err)
@@ -1077,7 +1103,9 @@ static int write_study(const kb_study *s, FILE *out, int comments, kb_error *err
                 const char *doc = comments ? section_doc(section) : NULL;
                 if (doc)
                     fprintf(out, "%s%*s# %s\n", depth == 0 ? "\n" : "", (int)(2 * depth), "", doc);
-                fprintf(out, "%*s%.*s:\n", (int)(2 * depth), "", (int)n, parent + j);
+                /* a mapping of optional vectors none of which is given: {} */
+                fprintf(out, "%*s%.*s:%s\n", (int)(2 * depth), "", (int)n, parent + j,
+                        all_unset(s, section) ? " {}" : "");
             }
             depth++;
             j += n;
@@ -1085,13 +1113,9 @@ static int write_study(const kb_study *s, FILE *out, int comments, kb_error *err
                 j++;
         }
         snprintf(prev, sizeof prev, "%s", parent);
-        double v3[3];
-        if (f->type == KB__VEC3)
-            memcpy(v3, (const char *)s + f->offset, sizeof v3);
         if (f->type == KB__CYCLES)
             write_cycles(out, (int)(2 * depth), f, s, comments);
-        else if (f->type == KB__VEC3 && f->nonempty < 0 && isnan(v3[0]) && isnan(v3[1]) &&
-                 isnan(v3[2])) {
+        else if (unset_vec(s, f)) {
             if (comments) /* not given: found by its rule; show the key commented out */
                 fprintf(out, "%*s# %s: [x, y, z]%*s# %s; absent = the rule\n", (int)(2 * depth),
                         "", key, 8, "", f->doc);

@@ -411,7 +411,7 @@ static void test_import_checks(void **state)
     KB_ASSERT_OK(kb_mesh_export(&open, c.file, &err), &err);
     KB_ASSERT_STATUS(kb_mesh_import(&c, &in, &err), KB_EINPUT, &err);
     KB_ASSERT_CONTAINS(err.message, "open.stl");
-    KB_ASSERT_CONTAINS(err.message, "not closed");
+    KB_ASSERT_CONTAINS(err.message, "the mesh is open after repair: 3 open edges");
     /* a mesh in metres read as mm */
     kb_mesh small = g_imp->patella;
     small.vertices = kb_malloc(3 * small.n_vertices * sizeof(double));
@@ -454,10 +454,8 @@ static void test_imported_implant(void **state)
     kb_study st = g_study;
     snprintf(st.design.femur.file, sizeof st.design.femur.file, "%s/femur.stl", g_dir);
     snprintf(st.design.insert.file, sizeof st.design.insert.file, "%s/insert.stl", g_dir);
-    kb_landmarks_in *li = &st.design.landmarks;
+    snprintf(st.design.patella.file, sizeof st.design.patella.file, "%s/patella.stl", g_dir);
     const kb_landmarks *lm = &g_imp->landmarks;
-    memcpy(li->rotation_centre_mm, lm->rotation_centre, sizeof li->rotation_centre_mm);
-    memcpy(li->patella_centre_mm, lm->patella_origin, sizeof li->patella_centre_mm);
     long live = kb_alloc_live();
     kb_implant *imp = NULL;
     KB_ASSERT_OK(kb_implant_create(&st, &imp, &err), &err);
@@ -474,13 +472,171 @@ static void test_imported_implant(void **state)
             worst = fmax(worst, fabs(phi - exact));
     }
     KB_ASSERT_RANGE(worst, 0.0, 0.03);
-    KB_ASSERT_NEAR(imp->landmarks.dish_lowest_medial[0], -22, 1.0);
-    KB_ASSERT_NEAR(imp->landmarks.dish_lowest_medial[2], 0, 0.01);
-    KB_ASSERT_NEAR(imp->landmarks.condyle_lowest_lateral[2], 0, 0.01);
     assert_true(imp->insert_surface.n > 10000);
+    /* No landmarks given: the mesh rules find the parametric design's own
+     * values from its exported meshes (float STL round-off ~1e-5 mm, chord
+     * error of the 0.79 mm grid ~3e-3 mm) ... */
+    const kb_landmarks *im = &imp->landmarks;
+    for (int k = 0; k < KB_LANDMARK_COUNT; k++) {
+        const char *name = kb_landmark_table[k].name;
+        const double *a = (const double *)((const char *)im + kb_landmark_table[k].offset);
+        const double *b = (const double *)((const char *)lm + kb_landmark_table[k].offset);
+        assert_non_null(im->source[k]);
+        assert_string_not_equal(im->source[k], "given");
+        if (!strcmp(name, "mcl_femur") || !strcmp(name, "lcl_femur"))
+            continue;
+        for (int q = 0; q < 3; q++)
+            if (fabs(a[q] - b[q]) > 0.01) {
+                fprintf(stderr, "%s[%d]: rule %.5f, parametric %.5f (%s)\n", name, q, a[q], b[q], im->source[k]);
+                fail();
+            }
+    }
+    assert_string_equal(im->source[0], "distal-arc-fit");
+    assert_string_equal(im->source[16], "condyle-paraboloid-min");
+    /* ... except the epicondyles, which the mesh rule puts at the centre of
+     * the posterior condylar arc: C + (R_d - R_p)(0, -sin a, -cos a) */
+    const kb_parametric_design *d = &g_study.design.parametric;
+    double a = d->distal_arc_deg * KB__DEG, dr = d->distal_radius_mm - d->posterior_radius_mm;
+    double xe = d->condyle_spacing_mm / 2 + d->condyle_width_mm / 2 + 5.0;
+    KB_ASSERT_NEAR(im->mcl_femur[0], -xe, 0.01);
+    KB_ASSERT_NEAR(im->lcl_femur[0], xe, 0.01);
+    KB_ASSERT_NEAR(im->mcl_femur[1], -dr * sin(a), 0.01);
+    KB_ASSERT_NEAR(im->lcl_femur[2], d->distal_radius_mm - dr * cos(a), 0.01);
+    /* the imported button's thickness is the distance to its base plane */
+    double tmax = 0;
+    for (size_t k = 0; k < imp->patella_surface.n; k++)
+        tmax = fmax(tmax, imp->patella_surface.thickness[k]);
+    KB_ASSERT_NEAR(tmax, d->patella_thickness_mm, 0.05);
     kb_implant_destroy(&imp);
     assert_null(imp);
     assert_int_equal(kb_alloc_live(), live);
+}
+
+/* A mesh written as STL triangle records (float). */
+static void write_stl(const char *path, const kb_mesh *m, const int32_t *extra, size_t n_extra)
+{
+    FILE *f = fopen(path, "wb");
+    char header[80] = "kneebench test fixture";
+    fwrite(header, 1, 80, f);
+    uint32_t n = (uint32_t)(m->n_triangles + n_extra);
+    fwrite(&n, 4, 1, f);
+    for (size_t t = 0; t < n; t++) {
+        const int32_t *tri = t < m->n_triangles ? m->triangles + 3 * t : extra + 3 * (t - m->n_triangles);
+        float rec[12] = {0};
+        for (int q = 0; q < 3; q++)
+            for (int a = 0; a < 3; a++)
+                rec[3 + 3 * q + a] = (float)m->vertices[3 * tri[q] + a];
+        fwrite(rec, 4, 12, f);
+        uint16_t attr = 0;
+        fwrite(&attr, 2, 1, f);
+    }
+    fclose(f);
+}
+
+/* CAD defects: a zero-volume fin (a triangle and its reverse) and a
+ * near-duplicate vertex are repaired; a hole is refused with its count and
+ * location; the same open surface is accepted as articular_only. */
+static void test_mesh_repair(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    kb_mesh in = {0};
+    kb_mesh_component c = {0};
+    strcpy(c.units, "mm");
+    const kb_mesh *p = &g_imp->patella;
+    /* a fin: triangle 0 and its reverse appended (the GC4 femur's defect) */
+    const int32_t *t0 = p->triangles;
+    int32_t fin[6] = {t0[0], t0[1], t0[2], t0[0], t0[2], t0[1]};
+    snprintf(c.file, sizeof c.file, "%s/fin.stl", g_dir);
+    write_stl(c.file, p, fin, 2);
+    KB_ASSERT_OK(kb_mesh_import(&c, &in, &err), &err);
+    /* triangle 0 twice and once reversed: one opposite pair goes (a fin), one copy stays */
+    assert_int_equal(in.n_triangles, p->n_triangles);
+    assert_true(kb_mesh_is_closed_oriented(&in));
+    kb_mesh_free(&in);
+    /* the repair itself, on a copy with a vertex moved by 0.4 um (welded) */
+    kb_mesh m = {0};
+    m.n_vertices = p->n_vertices + 1;
+    m.n_triangles = p->n_triangles;
+    m.vertices = kb_malloc(3 * m.n_vertices * sizeof(double));
+    m.triangles = kb_malloc(3 * m.n_triangles * sizeof(int32_t));
+    memcpy(m.vertices, p->vertices, 3 * p->n_vertices * sizeof(double));
+    memcpy(m.triangles, p->triangles, 3 * p->n_triangles * sizeof(int32_t));
+    int32_t v0 = m.triangles[0];
+    for (int a = 0; a < 3; a++)
+        m.vertices[3 * p->n_vertices + a] = m.vertices[3 * v0 + a] + (a == 0 ? 4e-4 : 0);
+    m.triangles[0] = (int32_t)p->n_vertices; /* triangle 0 uses the near-duplicate */
+    assert_false(kb_mesh_is_closed_oriented(&m));
+    kb__mesh_repair_report r;
+    KB_ASSERT_OK(kb__mesh_repair(&m, 1e-3, &r, &err), &err);
+    assert_int_equal(r.welded, 1);
+    assert_int_equal(r.degenerate, 0);
+    assert_int_equal(m.n_vertices, p->n_vertices);
+    assert_true(kb_mesh_is_closed_oriented(&m));
+    kb_mesh_free(&m);
+    /* a hole: the patella without two triangles is refused with 6 open edges */
+    kb_mesh open = *p;
+    open.triangles += 6;
+    open.n_triangles -= 2;
+    snprintf(c.file, sizeof c.file, "%s/hole.stl", g_dir);
+    write_stl(c.file, &open, NULL, 0);
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_mesh_import(&c, &in, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "hole.stl: the mesh is open after repair:");
+    KB_ASSERT_CONTAINS(err.message, "open edges");
+    KB_ASSERT_CONTAINS(err.message, "articular_only: true");
+    kb__edge_census ec;
+    KB_ASSERT_OK(kb__mesh_edge_census(&open, &ec, &err), &err);
+    char count[32];
+    snprintf(count, sizeof count, " %zu open edges", ec.open);
+    KB_ASSERT_CONTAINS(err.message, count);
+    assert_true(ec.open >= 4 && ec.open <= 6);
+    /* the location names the hole: the first triangles are at the dome apex (0, -9, 0) */
+    KB_ASSERT_RANGE(ec.first_open[0][1], -9.01, -8.0);
+    kb_error_clear(&err);
+    c.articular_only = 1;
+    KB_ASSERT_OK(kb_mesh_import(&c, &in, &err), &err);
+    kb_mesh_free(&in);
+    /* inconsistent orientation stays refused */
+    kb_mesh flip = *p;
+    flip.triangles = kb_malloc(3 * p->n_triangles * sizeof(int32_t));
+    memcpy(flip.triangles, p->triangles, 3 * p->n_triangles * sizeof(int32_t));
+    int32_t tmp = flip.triangles[1];
+    flip.triangles[1] = flip.triangles[2];
+    flip.triangles[2] = tmp;
+    snprintf(c.file, sizeof c.file, "%s/flip.stl", g_dir);
+    write_stl(c.file, &flip, NULL, 0);
+    kb_free(flip.triangles);
+    c.articular_only = 0;
+    kb_error_clear(&err);
+    KB_ASSERT_STATUS(kb_mesh_import(&c, &in, &err), KB_EINPUT, &err);
+    KB_ASSERT_CONTAINS(err.message, "used twice in the same direction");
+}
+
+/* A given landmark overrides its rule (parametric design too) and says so. */
+static void test_given_landmarks(void **state)
+{
+    (void)state;
+    kb_study st = g_study;
+    double e[3] = {-37, -8, 23.5};
+    memcpy(st.design.landmarks.mcl_femur_mm, e, sizeof e);
+    double tub[3] = {0, 30, -40};
+    memcpy(st.design.landmarks.tibial_tubercle_mm, tub, sizeof tub);
+    kb_landmarks lm;
+    kb_error err = {0};
+    KB_ASSERT_OK(kb__parametric_landmarks(&st, &g_geom, &g_imp->patella, &lm, &err), &err);
+    assert_memory_equal(lm.mcl_femur, e, sizeof e);
+    assert_string_equal(lm.source[1], "given");
+    assert_string_equal(lm.source[2], "parametric");
+    KB_ASSERT_NEAR(lm.tubercle_medial[0], -6, 0);
+    KB_ASSERT_NEAR(lm.tubercle_lateral[1], 30, 0);
+    assert_string_equal(lm.source[5], "given");
+    /* the seat follows the given tubercle: the tendon is still 47 mm */
+    double pole[3] = {lm.patella_origin[0] + lm.pt_patella_medial[0], lm.patella_origin[1] + lm.pt_patella_medial[1],
+                      lm.patella_origin[2] + lm.pt_patella_medial[2]};
+    double d = sqrt(pow(pole[1] - 30, 2) + pow(pole[2] + 40, 2));
+    KB_ASSERT_NEAR(d, 47.0, 0.05);
+    assert_string_equal(lm.source[11], "q-angle");
 }
 
 int main(void)
@@ -499,6 +655,8 @@ int main(void)
         cmocka_unit_test(test_round_trip),
         cmocka_unit_test(test_import_checks),
         cmocka_unit_test(test_imported_implant),
+        cmocka_unit_test(test_mesh_repair),
+        cmocka_unit_test(test_given_landmarks),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -188,6 +188,8 @@ static void test_mesh_file(void **state)
     KB_ASSERT_NEAR(s.design.landmarks.rotation_centre_mm[2], 35.0, 0.0);
     KB_ASSERT_NEAR(s.design.landmarks.mcl_femur_mm[0], -40.0, 0.0);
     KB_ASSERT_NEAR(s.design.landmarks.lcl_femur_mm[0], 40.0, 0.0);
+    /* landmarks the file does not give stay NAN: found by their rules */
+    assert_true(isnan(s.design.landmarks.mcl_tibia_mm[0]) && isnan(s.design.landmarks.patella_centre_mm[2]));
     assert_int_equal(s.loads.n_cycles, 3);
 
     char tmp[64];
@@ -261,9 +263,9 @@ static const struct bad_case {
     {"bad-toplevel-sequence.yaml",
      ":1: found a sequence at the top level: expected a mapping of study keys (name, design, "
      "materials, soft_tissue, loads, solver, outputs)"},
-    {"bad-no-landmarks.yaml",
-     ":3: key 'design.landmarks': missing: required when design.femur.file is given (an imported "
-     "design cannot derive its own landmarks)"},
+    {"bad-articular-patella.yaml",
+     ":3: key 'design.patella.articular_only': value true: expected false (only the femur and the "
+     "insert may be open articular surfaces; the button's thickness needs its base)"},
     {"bad-odd-width.yaml",
      ":2: key 'outputs.video_width': value 1281: expected an even number of pixels (H.264 needs "
      "even frame sizes)"},

@@ -1,0 +1,3 @@
+design:
+  patella:
+    articular_only: true

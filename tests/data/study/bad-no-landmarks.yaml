@@ -1,3 +1,0 @@
-design:
-  femur:
-    file: f.stl
