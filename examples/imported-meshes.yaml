@@ -18,7 +18,8 @@ design:
     file: meshes/patella.stl
     units: mm
     translation_mm: [0, 38, 25]
-  # Landmarks are required with a femur or insert mesh (frames: docs/study.md).
+  # Landmarks are optional: each one given here overrides the rule that finds it
+  # from the meshes (docs/geometry.md, "Landmarks from meshes"; frames: docs/study.md).
   landmarks:
     rotation_centre_mm: [0, 0, 35]       # C, femur frame
     mcl_femur_mm: [-38, 0, 35]           # medial epicondyle, femur frame

@@ -57,3 +57,7 @@ set_tests_properties(test_default_job PROPERTIES TIMEOUT 900)
 # a deformable study end to end (FE insert + rigid baseline, vonmises view, comparison report)
 add_test(NAME test_deformable_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_deformable_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_deformable_cli PROPERTIES TIMEOUT 900)
+# imported designs end to end (LONG, ~1-3 min): the parametric design read back from STL, OBJ
+# and PLY without landmarks and a mixed design agree with the parametric run within 2 %
+add_test(NAME test_imported_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_imported_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_imported_cli PROPERTIES TIMEOUT 900)
