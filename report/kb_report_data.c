@@ -12,6 +12,7 @@
 #include <yaml.h>
 
 #include "kb_log.h"
+#include "kb_csv.h"
 #include "kb_report_internal.h"
 #include "kb_util.h"
 
@@ -24,8 +25,6 @@ static char *dup_string(const char *s)
     return p;
 }
 
-static double vnorm(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
-
 static int is_file(const char *path)
 {
     struct stat st;
@@ -34,51 +33,12 @@ static int is_file(const char *path)
 
 /* ------------------------------------------------------------ metrics */
 
-void kb__moment_stats(const double *sim, const double *ref, int n, int stride, double *rmse,
-                      double *nrmse_pct, double *r)
-{
-    *rmse = *nrmse_pct = *r = NAN;
-    if (n < 2)
-        return;
-    double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, sdd = 0;
-    double ymin = ref[0], ymax = ref[0];
-    for (int i = 0; i < n; i++) {
-        double x = sim[(size_t)i * stride], y = ref[(size_t)i * stride];
-        sx += x;
-        sy += y;
-        sxx += x * x;
-        syy += y * y;
-        sxy += x * y;
-        sdd += (x - y) * (x - y);
-        ymin = fmin(ymin, y);
-        ymax = fmax(ymax, y);
-    }
-    double mx = sx / n, my = sy / n;
-    double vx = sxx / n - mx * mx, vy = syy / n - my * my, cov = sxy / n - mx * my;
-    *rmse = sqrt(sdd / n);
-    if (ymax - ymin > 0)
-        *nrmse_pct = 100.0 * *rmse / (ymax - ymin);
-    if (vx > 0 && vy > 0)
-        *r = cov / sqrt(vx * vy);
-}
-
-void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m)
+/* The report's run statistics and the cycle metrics (kb_metrics.h); whether
+ * the run has a patella comes from the state's provenance. */
+void kb__metrics_compute(const kb_step_state *rows, int n, int with_patella, kb__metrics *m)
 {
     memset(m, 0, sizeof *m);
-    double nan = NAN;
-    m->peak_pf_flexion = m->peak_tf_flexion = m->medial_share_at_peak_tf = nan;
-    m->max_ap_mm = m->max_ap_flexion = m->max_ap_medial_mm = m->max_ap_lateral_mm = nan;
-    m->max_tib_rot_deg = m->max_tib_rot_flexion = nan;
-    m->max_flexion = m->min_flexion = m->ml_cross_flexion = nan;
-    m->peak_spin_deg = m->peak_tilt_deg = m->peak_shift_mm = nan;
-    m->max_residual = m->mean_iterations = nan;
-    for (int k = 0; k < 3; k++)
-        m->rmse[k] = m->nrmse[k] = m->r[k] = nan;
-    m->i_max_flexion = -1;
-
-    /* converged rows only: the moments, peaks and kinematics of what converged */
-    double *sim = kb_malloc((size_t)(n > 0 ? n : 1) * 6 * sizeof *sim);
-    int used = 0;
+    m->min_flexion = m->max_residual = m->mean_iterations = NAN;
     double iters = 0.0;
     for (int i = 0; i < n; i++) {
         const kb_step_state *s = &rows[i];
@@ -92,40 +52,7 @@ void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m)
         iters += s->iterations;
         if (s->reason <= 0)
             continue;
-        if (sim) {
-            memcpy(sim + 6 * used, s->M, 3 * sizeof(double));
-            memcpy(sim + 6 * used + 3, s->Mref, 3 * sizeof(double));
-        }
-        used++;
-        double pf = vnorm(s->F_pf), tf = vnorm(s->F_tf);
-        if (pf > m->peak_pf_N) {
-            m->peak_pf_N = pf;
-            m->peak_pf_flexion = s->flexion_deg;
-        }
-        if (tf > m->peak_tf_N) {
-            double fm = vnorm(s->F_tf_medial), fl = vnorm(s->F_tf_lateral);
-            m->peak_tf_N = tf;
-            m->peak_tf_flexion = s->flexion_deg;
-            m->medial_share_at_peak_tf = fm + fl > 0 ? 100.0 * fm / (fm + fl) : nan;
-        }
-        double ap = fmax(s->ap_medial_mm, s->ap_lateral_mm);
-        if (!(m->max_ap_mm >= ap)) {
-            m->max_ap_mm = ap;
-            m->max_ap_flexion = s->flexion_deg;
-        }
-        if (!(m->max_ap_medial_mm >= s->ap_medial_mm))
-            m->max_ap_medial_mm = s->ap_medial_mm;
-        if (!(m->max_ap_lateral_mm >= s->ap_lateral_mm))
-            m->max_ap_lateral_mm = s->ap_lateral_mm;
-        double tib = -s->femoral_rotation_deg;
-        if (!(fabs(m->max_tib_rot_deg) >= fabs(tib))) {
-            m->max_tib_rot_deg = tib;
-            m->max_tib_rot_flexion = s->flexion_deg;
-        }
-        if (!(m->max_flexion >= s->flexion_deg)) {
-            m->max_flexion = s->flexion_deg;
-            m->i_max_flexion = i;
-        }
+        m->n++;
         if (!(m->min_flexion <= s->flexion_deg))
             m->min_flexion = s->flexion_deg;
         for (int k = 0; k < 3; k++) {
@@ -137,85 +64,20 @@ void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m)
         m->max_mcl_N = fmax(m->max_mcl_N, s->F_mcl);
         m->max_lcl_N = fmax(m->max_lcl_N, s->F_lcl);
     }
-    m->n = used;
     if (n > 0)
         m->mean_iterations = iters / n;
-    if (sim)
-        for (int k = 0; k < 3; k++)
-            kb__moment_stats(sim + k, sim + 3 + k, used, 6, &m->rmse[k], &m->nrmse[k], &m->r[k]);
-    kb_free(sim);
-
-    /* the way up (flexion increasing): rows 0 .. i_max_flexion */
-    int prev = -1;
-    for (int i = 0; i <= m->i_max_flexion; i++) {
-        const kb_step_state *s = &rows[i];
-        if (s->reason <= 0)
-            continue;
-        if (!(m->peak_spin_deg >= fabs(s->patella_spin_deg)))
-            m->peak_spin_deg = fabs(s->patella_spin_deg);
-        if (!(m->peak_tilt_deg >= fabs(s->patella_tilt_deg)))
-            m->peak_tilt_deg = fabs(s->patella_tilt_deg);
-        if (!(m->peak_shift_mm >= fabs(s->patella_shift_mm)))
-            m->peak_shift_mm = fabs(s->patella_shift_mm);
-        if (prev >= 0 && isnan(m->ml_cross_flexion)) {
-            const kb_step_state *a = &rows[prev];
-            double da = vnorm(a->F_tf_medial) - vnorm(a->F_tf_lateral);
-            double db = vnorm(s->F_tf_medial) - vnorm(s->F_tf_lateral);
-            if (da > 0 && db <= 0) {
-                double t = da / (da - db);
-                m->ml_cross_flexion = a->flexion_deg + t * (s->flexion_deg - a->flexion_deg);
-            }
-        }
-        prev = i;
-    }
+    kb_metrics_compute(rows, n, with_patella, &m->k);
 }
 
 /* ------------------------------------------------------------ CSV */
 
-/* Splits one CSV line into at most max fields (double-quoted fields with ""
- * escapes allowed), in place. Returns the field count, or -1 for a bad quote. */
-static int csv_split(char *line, char **fields, int max)
+/* The fields of the current record of r in fld[0 .. max-1] ("" past the
+ * last); returns the record's field count. */
+static int fields_of(const kb_csv_reader *r, const char **fld, int max)
 {
-    int n = 0;
-    char *p = line;
-    size_t L = strlen(line);
-    while (L > 0 && (line[L - 1] == '\n' || line[L - 1] == '\r'))
-        line[--L] = '\0';
-    for (;;) {
-        if (n == max)
-            return n + 1;
-        if (*p == '"') {
-            char *w = ++p, *start = p;
-            for (;;) {
-                if (*p == '\0')
-                    return -1;
-                if (*p == '"' && p[1] == '"') {
-                    *w++ = '"';
-                    p += 2;
-                } else if (*p == '"') {
-                    p++;
-                    break;
-                } else {
-                    *w++ = *p++;
-                }
-            }
-            *w = '\0';
-            fields[n++] = start;
-            if (*p == ',') {
-                p++;
-                continue;
-            }
-            if (*p == '\0')
-                return n;
-            return -1;
-        }
-        fields[n++] = p;
-        char *c = strchr(p, ',');
-        if (!c)
-            return n;
-        *c = '\0';
-        p = c + 1;
-    }
+    for (int k = 0; k < max; k++)
+        fld[k] = kb_csv_field(r, k);
+    return kb_csv_n_fields(r);
 }
 
 static int parse_int01(const char *s, int *v)
@@ -231,16 +93,15 @@ int kb__verify_read(const char *path, kb__verify_row **rows_out, int *n_out, kb_
 {
     *rows_out = NULL;
     *n_out = 0;
-    FILE *f = fopen(path, "r");
-    KB_CHECK(err, f != NULL, KB_EINPUT, "%s: cannot open: %s", path, strerror(errno));
-    char line[1024];
-    int lineno = 0, rc = KB_OK, n = 0, cap = 0;
+    kb_csv_reader *r = NULL;
+    KB_CALL(kb_csv_open(path, NULL, &r, err));
+    int lineno = 0, rc = KB_OK, n = 0, cap = 0, kind, records = 0;
     kb__verify_row *rows = NULL;
-    while (fgets(line, sizeof line, f)) {
-        lineno++;
-        char *fld[6];
-        int nf = csv_split(line, fld, 5);
-        if (lineno == 1) {
+    while ((rc = kb_csv_next(r, &kind, err)) == KB_OK && kind == KB_CSV_ROW) {
+        lineno = (int)kb_csv_line(r);
+        const char *fld[6];
+        int nf = fields_of(r, fld, 6);
+        if (++records == 1) {
             if (nf != 5 || strcmp(fld[0], "check") || strcmp(fld[1], "measured") ||
                 strcmp(fld[2], "tolerance") || strcmp(fld[3], "judged") || strcmp(fld[4], "passed")) {
                 rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
@@ -274,9 +135,9 @@ int kb__verify_read(const char *path, kb__verify_row **rows_out, int *n_out, kb_
         }
         rows[n++] = row;
     }
-    if (rc == KB_OK && lineno == 0)
+    if (rc == KB_OK && records == 0)
         rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "%s: empty file (expected a header)", path);
-    fclose(f);
+    kb_csv_close(&r);
     if (rc) {
         kb_free(rows);
         return rc;
@@ -310,15 +171,14 @@ static int safe_word(const char *s)
 
 static int read_manifest(kb__run *run, const char *path, kb_error *err)
 {
-    FILE *f = fopen(path, "r");
-    KB_CHECK(err, f != NULL, KB_EINPUT, "%s: cannot open: %s", path, strerror(errno));
-    char line[2048];
-    int lineno = 0, rc = KB_OK, cap = 0;
-    while (fgets(line, sizeof line, f)) {
-        lineno++;
-        char *fld[7];
-        int nf = csv_split(line, fld, 6);
-        if (lineno == 1) {
+    kb_csv_reader *r = NULL;
+    KB_CALL(kb_csv_open(path, NULL, &r, err));
+    int lineno = 0, rc = KB_OK, cap = 0, kind, records = 0;
+    while ((rc = kb_csv_next(r, &kind, err)) == KB_OK && kind == KB_CSV_ROW) {
+        lineno = (int)kb_csv_line(r);
+        const char *fld[7];
+        int nf = fields_of(r, fld, 7);
+        if (++records == 1) {
             if (nf != 6 || strcmp(fld[0], "kind") || strcmp(fld[1], "view") || strcmp(fld[2], "tag") ||
                 strcmp(fld[3], "step") || strcmp(fld[4], "flexion_deg") || strcmp(fld[5], "path")) {
                 rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
@@ -409,9 +269,9 @@ static int read_manifest(kb__run *run, const char *path, kb_error *err)
         }
         run->media[run->n_media++] = md;
     }
-    if (rc == KB_OK && lineno == 0)
+    if (rc == KB_OK && records == 0)
         rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "%s: empty file (expected a header)", path);
-    fclose(f);
+    kb_csv_close(&r);
     return rc;
 }
 
@@ -498,7 +358,7 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err)
         s->insert_von_mises_MPa = NULL;
         s->insert_eqps = NULL;
     }
-    kb__metrics_compute(run->steps, run->rows, &run->m);
+    kb__metrics_compute(run->steps, run->rows, run->with_patella, &run->m);
 
     char path[KB_REPORT_PATH_MAX + 64];
     snprintf(path, sizeof path, "%s/INCOMPLETE", dir);

@@ -8,8 +8,10 @@
 #include <stdint.h>
 #include <stdio.h>
 
-#include "kb_cv.h"
+#include <cairo.h>
+
 #include "kb_report.h"
+#include "kb_metrics.h"
 #include "kb_state.h"
 
 /* ------------------------------------------------------------ buffer */
@@ -153,8 +155,8 @@ typedef struct kb__panel {
     const kb__bars *bars;       /* non-NULL: a grouped bar chart (series give the legend) */
 } kb__panel;
 
-/* A figure: panels in a grid of cols columns, drawn at 2x and downsampled to
- * width x height pixels. banner (may be NULL) is printed in red in the top
+/* A figure: panels in a grid of cols columns in a width x height pixel box
+ * (16..16384 each way). banner (may be NULL) is printed in red in the top
  * right corner (the SYNTHETIC mark). */
 typedef struct kb__figure {
     const kb__panel *panels;
@@ -163,24 +165,47 @@ typedef struct kb__figure {
     const char *banner;
 } kb__figure;
 
-/* Drawing resources shared by all figures (one font). */
+/* Drawing resources shared by all figures (one font face). */
 typedef struct kb__plotter {
-    kb_cv_font *font;
+    cairo_font_face_t *face;
 } kb__plotter;
 
-/* Loads the font (NULL = DejaVu Sans); KB_EINPUT if it is missing. */
+/* Loads the TrueType font at font_path (NULL = DejaVu Sans); KB_EINPUT if it
+ * is missing or not a TrueType file. */
 int kb__plotter_open(kb__plotter *p, const char *font_path, kb_error *err);
 /* Releases the font; safe on a zeroed or closed plotter. */
 void kb__plotter_close(kb__plotter *p);
 
-/* Draws the figure into a new image (caller destroys). */
-int kb__plot_draw(kb__plotter *p, const kb__figure *f, kb_cv_image **out, kb_error *err);
+/* Draws the figure onto cr as vectors (paths, glyph outlines), in the
+ * figure's pixel box at cr's origin: (0, 0) top left, (width, height) bottom
+ * right. cr's state is restored. KB_EINPUT for no panels, more than
+ * KB__PLOT_MAX_PANELS, a size out of range or panels too small for their
+ * axes; KB_EFAIL when cairo fails. */
+int kb__plot_draw(kb__plotter *p, const kb__figure *f, cairo_t *cr, kb_error *err);
 
-/* Draws the figure and writes it as PNG to path. */
+/* Records the figure as a cairo recording surface of extents width x height
+ * (the caller destroys it with cairo_surface_destroy). Replayed into a PDF
+ * context it stays vector paths. */
+int kb__plot_record(kb__plotter *p, const kb__figure *f, cairo_surface_t **out, kb_error *err);
+
+/* Draws the figure into the file at path, the format from its extension:
+ * .svg (vectors, CSS px), .pdf (vectors, one page) or .png (raster at one
+ * pixel per unit). KB_EINPUT for another extension or the errors of
+ * kb__plot_draw, KB_EFAIL when writing fails. Equal figures give equal bytes. */
 int kb__plot_write(kb__plotter *p, const kb__figure *f, const char *path, kb_error *err);
 
+/* An sRGB colour, 0..255 per channel. */
+typedef struct kb__rgb {
+    uint8_t r, g, b;
+} kb__rgb;
+
 /* The palette (colour-blind safe, Okabe-Ito order). */
-kb_rgb kb__palette(int i);
+kb__rgb kb__palette(int i);
+
+/* A cairo font face for exactly the TrueType file at path (no fontconfig
+ * substitution); KB_EINPUT when it is missing or not TrueType. The caller
+ * destroys it with cairo_font_face_destroy. */
+int kb__font_face_open(const char *path, cairo_font_face_t **out, kb_error *err);
 
 /* ------------------------------------------------------------ data model */
 
@@ -195,20 +220,14 @@ typedef struct kb__media {
     char mime[16];                        /* video/mp4, video/webm, image/png */
 } kb__media;
 
-/* What a run's rows say, computed once when the run is added. Flexion
- * values are deg, forces N, lengths mm. NaN = not available. */
+/* What a run's rows say, computed once when the run is added: the cycle
+ * metrics (kb_metrics.h, the one definition shared with the run summary and
+ * the sweep) and the report's own run statistics. Flexion values are deg,
+ * forces N. NaN = not available. */
 typedef struct kb__metrics {
     int n;                                  /* converged rows used */
-    double rmse[3], nrmse[3], r[3];         /* moments sim vs reference, Nm, %, 1 */
-    double peak_pf_N, peak_pf_flexion;
-    double peak_tf_N, peak_tf_flexion, medial_share_at_peak_tf; /* share in % */
-    double max_ap_mm, max_ap_flexion;       /* max of medial and lateral AP */
-    double max_ap_medial_mm, max_ap_lateral_mm;
-    double max_tib_rot_deg, max_tib_rot_flexion;  /* signed, largest |.| */
-    double max_flexion, min_flexion;
-    int i_max_flexion;                      /* row of the maximum flexion */
-    double ml_cross_flexion;                /* first medial = lateral on the way up */
-    double peak_spin_deg, peak_tilt_deg, peak_shift_mm;  /* |.| peaks, way up */
+    kb_metrics k;                           /* the cycle metrics */
+    double min_flexion;
     double mean_iterations;
     int max_iterations;
     double max_residual;
@@ -216,6 +235,10 @@ typedef struct kb__metrics {
     double max_area[3], max_pmax[3];
     double max_tendon_N, max_quadriceps_N, max_mcl_N, max_lcl_N;
 } kb__metrics;
+
+/* Value and flexion of cycle metric KB_METRIC_<id> of a kb__metrics *m. */
+#define KB__MV(m, id) ((m)->k.value[KB_METRIC_##id])
+#define KB__MF(m, id) ((m)->k.flexion_deg[KB_METRIC_##id])
 
 typedef struct kb__run {
     char dir[KB_REPORT_PATH_MAX];
@@ -245,14 +268,9 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err);
 /* Releases a run; accepts NULL and sets *run to NULL. */
 void kb__run_free(kb__run **run);
 
-/* Computes the metrics of rows 0..n of a run (used by kb__run_load and tests). */
-void kb__metrics_compute(const kb_step_state *rows, int n, kb__metrics *m);
-
-/* Moment statistics of n pairs (population formulas, as the solver's
- * summary): RMSE, RMSE as % of the reference range, Pearson r. NaN when
- * undefined (n < 2, zero range or variance). */
-void kb__moment_stats(const double *sim, const double *ref, int n, int stride, double *rmse,
-                      double *nrmse_pct, double *r);
+/* Computes the metrics of rows 0..n-1 of a run (used by kb__run_load and
+ * tests); with_patella 0 leaves the PF and patellar metrics NaN. */
+void kb__metrics_compute(const kb_step_state *rows, int n, int with_patella, kb__metrics *m);
 
 /* One row of the verification table. */
 typedef struct kb__verify_row {
@@ -371,12 +389,17 @@ struct kb_report {
     kb__compare *compare[KB_REPORT_MAX_RUNS];   /* per run; NULL = nothing to compare */
 };
 
-/* One figure as written for a run: assets-relative path and caption. */
+/* One figure as written for a run: assets-relative path, caption, size (px)
+ * and the recording the PDF draws (owned here: kb__plot_file_clear). */
 typedef struct kb__plot_file {
     char rel[256];
     char caption[256];
     int width, height;
+    cairo_surface_t *vector;   /* the recorded figure (the PDF draws it); NULL = only the file */
 } kb__plot_file;
+
+/* Destroys pf->vector (safe when NULL) and sets it to NULL. */
+void kb__plot_file_clear(kb__plot_file *pf);
 
 #define KB__MAX_PLOTS 8
 
@@ -433,6 +456,9 @@ void kb__pdfw_table(kb__pdfw *p, int ncols, const double *width, const char *con
 /* An image file scaled to the text width, with a caption (aspect h/w used when
  * the file is not a PNG). */
 void kb__pdfw_figure(kb__pdfw *p, const char *path, double aspect_fallback, const char *caption);
+/* A recorded plot (pf->vector, drawn as vectors; without one, the file at
+ * pf->rel as an image) scaled to the text width, with a caption. */
+void kb__pdfw_plot(kb__pdfw *p, const kb__plot_file *pf, const char *caption);
 void kb__pdfw_page_break(kb__pdfw *p);
 
 /* The study template built in from templates/study.html. */
@@ -469,6 +495,9 @@ int kb__run_key_values(const kb__run *run, kb__kv *kv, int cap);
 void kb__run_reasons(const kb__run *run, char *buf, size_t size);
 /* "SYNTHETIC stand-in" or "measured". */
 const char *kb__load_kind(const kb__run *run);
+/* What the simulated moments are compared with, said plainly for the cell
+ * next to the RMSE / r numbers: the synthetic files' moments are invented. */
+const char *kb__moment_reference(const kb__run *run);
 /* "model with patella" / "no-patella model". */
 const char *kb__model_kind(const kb__run *run);
 /* The command that solves this run again. */

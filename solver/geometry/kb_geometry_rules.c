@@ -529,8 +529,10 @@ int kb__mesh_landmarks(const kb_study *st, kb_implant *imp, kb_error *err)
     } else {
         set3(lm->rotation_centre, 0, 0, Rd);
         double xe = xc + pd->condyle_width_mm / 2 + KB__EPICONDYLE_OUT_MM;
-        set3(lm->mcl_femur, -xe, 0, Rd);
-        set3(lm->lcl_femur, xe, 0, Rd);
+        /* the parametric epicondyles: the posterior arc centre, as the mesh rule */
+        double a = pd->distal_arc_deg * KB__DEG, dr = Rd - pd->posterior_radius_mm;
+        set3(lm->mcl_femur, -xe, -dr * sin(a), Rd - dr * cos(a));
+        set3(lm->lcl_femur, xe, -dr * sin(a), Rd - dr * cos(a));
         set3(lm->condyle_lowest_medial, -xc, 0, 0);
         set3(lm->condyle_lowest_lateral, xc, 0, 0);
         src[L_C] = src[L_MCLF] = src[L_LCLF] = src[L_CM] = src[L_CL] = "parametric";

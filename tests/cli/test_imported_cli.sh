@@ -4,9 +4,7 @@
 # landmarks gives the parametric run's peak PF, medial/lateral TF, patellar
 # tendon and quadriceps forces within 2 % on the knee bend; so does a mixed
 # design (CAD femur and insert, parametric button), whose tendon points in P
-# are the button rule's, not (0, 0, 0). The only mesh rule that differs from
-# the parametric design's own landmark is the epicondyle (posterior condylar
-# arc centre, docs/geometry.md), so the reference run gives those two points.
+# are the button rule's, not (0, 0, 0).
 # Also: `geometry` lists every landmark with its source, and the bad-mesh
 # messages through the CLI.
 # Usage: test_imported_cli.sh KNEEBENCH SOURCE_DIR
@@ -25,13 +23,8 @@ done
 check "landmarks.csv has a source column" "head -1 $work/g_stl/landmarks.csv | grep -q ',source$'"
 check "parametric landmarks say parametric" "grep -q '^rotation_centre,F,.*,parametric$' $work/g_stl/landmarks.csv"
 
-# epicondyles at the centre of the posterior arc: C + (Rd - Rp)(0, -sin 35, -cos 35)
 cat > "$work/ref.yaml" <<YAML
 name: ref
-design:
-  landmarks:
-    mcl_femur_mm: [-37, -8.030076, 23.532116]
-    lcl_femur_mm: [37, -8.030076, 23.532116]
 loads:
   steps: $steps
 YAML

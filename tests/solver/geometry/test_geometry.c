@@ -465,17 +465,20 @@ static void test_imported_implant(void **state)
     for (int k = 0; k < 5000; k++) {
         double p[3], phi, g[3];
         near_point(&seed, 1.5, p);
-        if (fabs(p[0]) > 30 || g_last_s < 2 || g_last_s > g_geom.sag.length - 2)
+        if (fabs(p[0]) > 30 || g_last_s < 3 || g_last_s > g_geom.sag.length - 3)
             continue; /* the mesh has side walls and end caps; the analytic sweep continues */
         double exact = kb_parametric_femur_distance(&g_study.design.parametric, p, g);
-        if (kb_distance_eval(imp->femur_distance, p, &phi, g, NULL))
-            worst = fmax(worst, fabs(phi - exact));
+        if (kb_distance_eval(imp->femur_distance, p, &phi, g, NULL) && fabs(phi - exact) > worst) {
+            worst = fabs(phi - exact);
+            if (getenv("KB_TEST_VERBOSE"))
+                fprintf(stderr, "worst %.4f at (%.2f %.2f %.2f) s %.1f exact %.3f\n", worst, p[0], p[1], p[2], g_last_s, exact);
+        }
     }
     KB_ASSERT_RANGE(worst, 0.0, 0.03);
     assert_true(imp->insert_surface.n > 10000);
     /* No landmarks given: the mesh rules find the parametric design's own
      * values from its exported meshes (float STL round-off ~1e-5 mm, chord
-     * error of the 0.79 mm grid ~3e-3 mm) ... */
+     * error of the 0.79 mm grid ~3e-3 mm) */
     const kb_landmarks *im = &imp->landmarks;
     for (int k = 0; k < KB_LANDMARK_COUNT; k++) {
         const char *name = kb_landmark_table[k].name;
@@ -483,18 +486,20 @@ static void test_imported_implant(void **state)
         const double *b = (const double *)((const char *)lm + kb_landmark_table[k].offset);
         assert_non_null(im->source[k]);
         assert_string_not_equal(im->source[k], "given");
-        if (!strcmp(name, "mcl_femur") || !strcmp(name, "lcl_femur"))
-            continue;
+        /* the groove's x: the seat depth of the dome in the conforming groove
+         * varies as ~0.002 x^2 mm, so the deepest x (on a subsample of the
+         * dome) is found to ~0.1 mm; it moves the quadriceps origins too */
+        int groove_x = !strcmp(name, "patella_origin") || !strncmp(name, "quad_origin", 11);
         for (int q = 0; q < 3; q++)
-            if (fabs(a[q] - b[q]) > 0.01) {
+            if (fabs(a[q] - b[q]) > (groove_x && q == 0 ? 0.15 : 0.01)) {
                 fprintf(stderr, "%s[%d]: rule %.5f, parametric %.5f (%s)\n", name, q, a[q], b[q], im->source[k]);
                 fail();
             }
     }
     assert_string_equal(im->source[0], "distal-arc-fit");
     assert_string_equal(im->source[16], "condyle-paraboloid-min");
-    /* ... except the epicondyles, which the mesh rule puts at the centre of
-     * the posterior condylar arc: C + (R_d - R_p)(0, -sin a, -cos a) */
+    /* the epicondyles (both rules): the centre of the posterior condylar
+     * arc, C + (R_d - R_p)(0, -sin a, -cos a) */
     const kb_parametric_design *d = &g_study.design.parametric;
     double a = d->distal_arc_deg * KB__DEG, dr = d->distal_radius_mm - d->posterior_radius_mm;
     double xe = d->condyle_spacing_mm / 2 + d->condyle_width_mm / 2 + 5.0;

@@ -1,3 +1,0 @@
-design:
-  patella:
-    articular_only: true
