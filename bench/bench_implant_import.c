@@ -23,6 +23,12 @@ static double cpu_now(void)
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : (x > y ? 1 : 0);
+}
+
 static double urand(unsigned long long *s)
 {
     *s = *s * 6364136223846793005ULL + 1442695040888963407ULL;
@@ -135,6 +141,7 @@ int main(int argc, char **argv)
         unsigned long long seed = 777;
         double max_e = 0, sum2 = 0;
         long n_in = 0;
+        double *errs = kb_malloc((size_t)n_err * sizeof(double) + 1);
         for (long k = 0; k < n_err; k++) {
             double p[3], g[3], phi;
             near_point(m, cum, &seed, 2.0, p);
@@ -144,14 +151,17 @@ int main(int argc, char **argv)
             double e = fabs(phi - exact);
             max_e = fmax(max_e, e);
             sum2 += e * e;
-            n_in++;
+            errs[n_in++] = e;
         }
+        qsort(errs, (size_t)n_in, sizeof(double), cmp_double);
         if (spacing[s] > 0)
             printf("  field at h = %.2f mm (build %.2f s wall): ", spacing[s], tb);
         else
             printf("  the implant's field: ");
-        printf("error vs the exact mesh distance within 2 mm of the articular surface (%ld points): max %.2e mm, RMS %.2e mm\n",
-               n_in, max_e, sqrt(sum2 / (n_in ? n_in : 1)));
+        printf("error vs the exact mesh distance within 2 mm of the articular surface (%ld points): max %.2e mm, RMS %.2e mm; median %.2e, 99th percentile %.2e, 99.9th %.2e mm\n",
+               n_in, max_e, sqrt(sum2 / (n_in ? n_in : 1)), n_in ? errs[n_in / 2] : 0,
+               n_in ? errs[(long)(0.99 * n_in)] : 0, n_in ? errs[(long)(0.999 * n_in)] : 0);
+        kb_free(errs);
         kb__distance_destroy(&own);
     }
     kb_free(cum);

@@ -69,3 +69,6 @@ set_tests_properties(test_deformable_cli PROPERTIES TIMEOUT 900)
 # and PLY without landmarks and a mixed design agree with the parametric run within 2 %
 add_test(NAME test_imported_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_imported_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_imported_cli PROPERTIES TIMEOUT 900)
+# the GC4 implant with only its pose (LONG, ~1-3 min): repair, mesh rules, the knee bend 601/601
+add_test(NAME test_gc4_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_gc4_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_gc4_cli PROPERTIES TIMEOUT 900)

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The GC4 implant with only its pose (examples/gc4-implant.yaml) end to end
+# (a LONG test, ~1-3 min on 2 cores): the femur's two sliver fins are repaired
+# with a warning, every landmark comes from a mesh rule, and the knee bend
+# (built-in SYNTHETIC loads) converges at every step. The other two cycles
+# and the iteration counts: bench/bench_gc4_cycles.sh.
+# Usage: test_gc4_cli.sh KNEEBENCH SOURCE_DIR
+set -u
+kb="$1"; src="$2"
+work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+pass=0; fail=0
+check() { # name, condition (command string)
+  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
+}
+"$kb" geometry "$src/examples/gc4-implant.yaml" --out "$work/g" > "$work/o" 2> "$work/e"
+check "geometry builds the GC4 implant" "[ $? -eq 0 ]"
+check "the femur's sliver fins are repaired with a warning" "grep -q 'Femoral_Component.stl: repaired: .* 2 pairs of coincident opposite triangles' $work/e"
+check "no landmark is given, none is parametric" "! grep -q ',given$' $work/g/landmarks.csv && ! grep -q ',parametric$' $work/g/landmarks.csv && [ \$(wc -l < $work/g/landmarks.csv) -eq 19 ]"
+check "rotation centre from the distal arc fit, 20-40 mm above the condyles" "awk -F, '\$1 == \"rotation_centre\" { exit !(\$5 > 20 && \$5 < 40 && \$6 == \"distal-arc-fit\") }' $work/g/landmarks.csv"
+check "dish bottoms and condyle lowest points coincide within 0.1 mm" "awk -F, '\$1 ~ /lowest_medial/ { x[\$1] = \$3; z[\$1] = \$5 } END { exit !((x[\"dish_lowest_medial\"] - x[\"condyle_lowest_medial\"])^2 < 0.01 && (z[\"dish_lowest_medial\"] - z[\"condyle_lowest_medial\"])^2 < 0.01) }' $work/g/landmarks.csv"
+"$kb" run "$src/examples/gc4-implant.yaml" --cycle kneebend --out "$work/run" --no-render -q > "$work/o" 2> "$work/e"
+check "the knee bend converges (exit 0)" "[ $? -eq 0 ]"
+check "601/601 steps" "grep -q 'kneebend *601/601' $work/o"
+grep kneebend "$work/o"
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
