@@ -4,22 +4,49 @@
 # the legacy XDMF reader and both Xdmf3 readers, the time steps against
 # timeseries.csv, the insert pressure against timeseries.csv and state.h5, the
 # deformable insert's hexahedral volume, and the picture of the insert.
-# Skipped (exit 77, CTest SKIP_RETURN_CODE) when ParaView's pvbatch or xvfb-run
-# is not installed: ParaView is not part of scripts/setup.sh (too big for CI).
+# Skipped (exit 77, CTest SKIP_RETURN_CODE) when ParaView's pvbatch or Xvfb is
+# not installed: ParaView is not part of scripts/setup.sh (too big for CI).
 # Both runs are 40-step knee bends (the deformable one on a coarse FE mesh):
 # about 2-4 minutes on a loaded 2-core machine.
 # Usage: test_paraview.sh KNEEBENCH SOURCE_DIR
 set -u
 kb="$1"; src="$2"
-for tool in pvbatch xvfb-run; do
+for tool in pvbatch Xvfb; do
     if ! command -v "$tool" > /dev/null 2>&1; then
         echo "SKIP: $tool is not installed (apt-get install paraview xvfb); the ParaView check did not run"
         exit 77
     fi
 done
-# the work files (and the X authority file) in the build tree, not /tmp: stale-temporary cleanups
-# elsewhere on a shared machine have removed xvfb-run's /tmp files mid-run
-work=$(mktemp -d "$PWD/paraview-test.XXXXXX"); trap 'rm -rf "$work"' EXIT
+# the work files in the build tree (the test's working directory)
+work=$(mktemp -d "$PWD/paraview-test.XXXXXX")
+xpid=""
+trap 'stop_display; rm -rf "$work"' EXIT
+# Debian's ParaView is built for X only: pvbatch needs a display, --force-offscreen aborts. The test
+# runs its own Xvfb per case, started after the case's kneebench run, on a free display number, and
+# stops it by its pid (on this shared machine pvbatch lost xvfb-run displays and displays started
+# before the run).
+start_display() {
+    local n k
+    for n in $(seq $((100 + RANDOM % 800)) 999); do
+        [ -e "/tmp/.X$n-lock" ] && continue
+        Xvfb ":$n" -screen 0 1280x1024x24 -nolisten tcp > "$work/xvfb.log" 2>&1 &
+        xpid=$!
+        for k in $(seq 40); do # ready when its socket exists (up to 20 s on a loaded machine)
+            [ -S "/tmp/.X11-unix/X$n" ] && break
+            kill -0 "$xpid" 2> /dev/null || break
+            sleep 0.5
+        done
+        sleep 1 # the socket comes a little before the server accepts clients
+        if [ -S "/tmp/.X11-unix/X$n" ] && kill -0 "$xpid" 2> /dev/null; then
+            export DISPLAY=":$n"
+            return 0
+        fi
+        kill "$xpid" 2> /dev/null
+        xpid=""
+    done
+    return 1
+}
+stop_display() { [ -n "$xpid" ] && kill "$xpid" 2> /dev/null; xpid=""; }
 fail=0
 run_case() { # name, expect-volume flag, study lines...
     local name="$1" flag="$2"; shift 2
@@ -28,17 +55,23 @@ run_case() { # name, expect-volume flag, study lines...
     if ! "$kb" run "$work/$name.yaml" --out "$work/$name" --no-render -q > "$work/$name.log" 2>&1; then
         echo "FAIL: $name: kneebench run failed:"; tail -20 "$work/$name.log"; fail=1; return
     fi
-    # Debian's ParaView is built for X only: pvbatch needs a display (xvfb-run), --force-offscreen aborts
-    # a random first display number: other users of the machine may run Xvfb too; a lost X
-    # connection (the display, not a check) is retried once
-    local try rc
+    # a display per case, started after the run; a lost X connection (the display, not a check)
+    # is retried once on a new display
+    local try rc=1
     for try in 1 2; do
-        xvfb-run -a -n $((100 + RANDOM % 800)) -f "$work/Xauthority" pvbatch "$src/scripts/paraview_open.py" \
-            "$work/$name/kneebend" $flag > "$work/$name.pv" 2>&1
+        start_display || { echo "FAIL: no Xvfb display could be started"; cat "$work/xvfb.log"; break; }
+        pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag > "$work/$name.pv" 2>&1
         rc=$?
+        stop_display
         grep -q "bad X server connection" "$work/$name.pv" || break
-        echo "note: $name: pvbatch lost its X display (try $try)"
+        echo "note: $name: pvbatch could not open its X display (try $try)"
     done
+    if [ $rc -ne 0 ] && grep -q "bad X server connection" "$work/$name.pv"; then
+        # the display, not a check, failed twice: run the checks without the picture
+        echo "note: $name: the picture is NOT checked (no usable X display); the reader checks run without it"
+        pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag --no-png > "$work/$name.pv" 2>&1
+        rc=$?
+    fi
     if [ $rc -eq 0 ]; then
         grep -E '^(ok|skipped):' "$work/$name.pv"
         echo "PASS: $name: ParaView reads the run as described"
