@@ -19,7 +19,8 @@ static const char help_main[] =
     "Actions:\n"
     "  synth    write the built-in SYNTHETIC stand-in cycles as kneebench CSV\n"
     "  check    read a load file (.csv, .akf/.txt, .xlsx) and print a summary\n"
-    "  convert  convert an OrthoLoad AKF or xlsx file (or a CSV) to kneebench CSV\n\n"
+    "  convert  convert an OrthoLoad AKF or xlsx file (or a CSV) to kneebench CSV, or a\n"
+    "           Grand Challenge eTibia trial into MEASURED repetitions (--format etibia)\n\n"
     "Run 'kneebench loads ACTION --help' for the options of one action.\n\n"
     "The built-in cycles are SYNTHETIC stand-ins shaped after published peaks, not measured\n"
     "data, and must not be used as validation. docs/loads.md describes the formats.\n";
@@ -77,7 +78,19 @@ static const char help_convert[] =
     "Examples:\n"
     "  kneebench loads convert K1L_KneeBend.xlsx --out loads/kneebend.csv\n"
     "  kneebench loads convert K1L_KneeBend_trial.akf --flexion flex.csv --out loads/kneebend.csv\n"
-    "Then point the study at it: loads: cycles: [{cycle: kneebend, file: loads/kneebend.csv}]\n";
+    "Then point the study at it: loads: cycles: [{cycle: kneebend, file: loads/kneebend.csv}]\n\n"
+    "Grand Challenge eTibia trials (measured in vivo, data/gc4/):\n"
+    "  kneebench loads convert FILE --format etibia --cycle CYCLE --out DIR\n"
+    "                          [--flexion-calibration A,B] [--force]\n"
+    "reads a raw knee-forces file (header Time(sec),PM,AM,AL,PL,GON,GRF; load cells in lbf;\n"
+    "CR, LF or CRLF line endings), computes the total axial force and its medial/lateral split\n"
+    "with the eTibia coefficients, flexion = A GON + B (default 40.18,-210.8, the GC4 fit),\n"
+    "finds the repetitions and writes each as DIR/CYCLE-K.csv (K = 1, 2, ...): MEASURED, at\n"
+    "the subject's body weight (654.3 N), with the measured medial and lateral forces as\n"
+    "reference columns. CYCLE: kneebend (a squat: one file per knee bend), sitdown or standup\n"
+    "(the two halves of each chair rise). DIR must not hold CYCLE-*.csv files unless --force.\n"
+    "  kneebench loads convert data/gc4/jw_2legsquat1_knee_forces.csv --format etibia \\\n"
+    "      --cycle kneebend --out loads/gc4\n";
 
 static int parse_size(const char *cmd, const char *opt, const char *s, size_t *out, kb_error *err)
 {
@@ -151,6 +164,8 @@ static int cmd_synth(int argc, char **argv, kb_error *err)
 typedef struct read_args {
     const char *in, *out;
     kb_load_options opt;
+    const char *format, *cycle, *calibration;  /* convert --format etibia */
+    int force;
 } read_args;
 
 static int parse_read_args(const char *cmd, const char *help, int want_out, int argc, char **argv,
@@ -162,6 +177,10 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
         {"body-weight", required_argument, NULL, 'b'},
         {"flexion", required_argument, NULL, 'f'},
         {"sheet", required_argument, NULL, 'S'},
+        {"format", required_argument, NULL, 'F'},
+        {"cycle", required_argument, NULL, 'c'},
+        {"flexion-calibration", required_argument, NULL, 'C'},
+        {"force", no_argument, NULL, 'x'},
         KB_CLI_COMMON_LONGOPTS,
         {NULL, 0, NULL, 0},
     };
@@ -169,7 +188,7 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
     *helped = 0;
     int opt;
     optind = 1;
-    while ((opt = getopt_long(argc, argv, "o:s:b:f:S:" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) !=
+    while ((opt = getopt_long(argc, argv, "o:s:b:f:S:F:c:C:" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) !=
            -1) {
         int common = kb_cli_common_option(opt);
         if (common == KB_CLI_HELP) {
@@ -201,6 +220,19 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
             break;
         case 'f': a->opt.flexion_path = optarg; break;
         case 'S': a->opt.sheet = optarg; break;
+        case 'F':
+        case 'c':
+        case 'C':
+        case 'x':
+            if (!want_out)
+                return kb_cli_usage_error(err, cmd, "--%s is an option of 'loads convert' only",
+                                          opt == 'F' ? "format" : opt == 'c' ? "cycle"
+                                                      : opt == 'C' ? "flexion-calibration" : "force");
+            if (opt == 'F') a->format = optarg;
+            if (opt == 'c') a->cycle = optarg;
+            if (opt == 'C') a->calibration = optarg;
+            if (opt == 'x') a->force = 1;
+            break;
         default: return kb_cli_usage_error(err, cmd, "unknown option");
         }
     }
@@ -261,6 +293,83 @@ static int cmd_check(int argc, char **argv, kb_error *err)
     return KB_OK;
 }
 
+/* `loads convert FILE --format etibia --cycle CYCLE --out DIR`. */
+static int convert_etibia(const read_args *a, kb_error *err)
+{
+    const char *cmd = "loads convert";
+    if (a->opt.side || a->opt.body_weight_N > 0 || a->opt.flexion_path || a->opt.sheet)
+        return kb_cli_usage_error(err, cmd,
+                                  "--side, --body-weight, --flexion and --sheet do not apply to "
+                                  "--format etibia (a right knee at the subject's own body weight)");
+    if (!a->cycle)
+        return kb_cli_usage_error(err, cmd, "--format etibia needs --cycle kneebend, sitdown or standup");
+    kb_cycle_kind kind;
+    if (kb_cycle_from_name(a->cycle, &kind, NULL) != KB_OK ||
+        (kind != KB_CYCLE_KNEEBEND && kind != KB_CYCLE_SITDOWN && kind != KB_CYCLE_STANDUP))
+        return kb_cli_usage_error(err, cmd,
+                                  "--cycle '%s': expected kneebend (a squat), sitdown or standup "
+                                  "(a chair rise)",
+                                  a->cycle);
+    double gain = 0.0, offset = 0.0;
+    if (a->calibration) {
+        char *end = NULL;
+        gain = strtod(a->calibration, &end);
+        if (end && *end == ',')
+            offset = strtod(end + 1, &end);
+        else
+            end = NULL;
+        if (!end || *end || !isfinite(gain) || !isfinite(offset) || gain == 0.0)
+            return kb_cli_usage_error(err, cmd,
+                                      "--flexion-calibration '%s': expected A,B (flexion = A GON "
+                                      "+ B deg, A non-zero), e.g. 40.18,-210.8",
+                                      a->calibration);
+    }
+    kb_etibia_trial t;
+    KB_CALL(kb_etibia_read(a->in, gain, offset, &t, err));
+    kb_etibia_rep reps[64];
+    int n = 0, rc = kb_etibia_repetitions(&t, kind, reps, 64, &n, err);
+    char path[KB_PATH_MAX + 64];
+    /* Refuse before writing anything: no file of an earlier conversion is
+     * replaced without --force. */
+    if (rc == KB_OK)
+        rc = kb_mkdir_p(a->out, err);
+    for (int k = 1; rc == KB_OK && !a->force && k <= n + 64; k++) {
+        snprintf(path, sizeof path, "%s/%s-%d.csv", a->out, a->cycle, k);
+        if (kb_path_exists(path))
+            rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                              "%s exists (an earlier conversion): pass --force to replace it", path);
+    }
+    for (int k = 1; rc == KB_OK && k <= n; k++) {
+        kb_load_cycle c;
+        rc = kb_etibia_cycle(&t, &reps[k - 1], kind, k, n, &c, err);
+        if (rc != KB_OK)
+            break;
+        snprintf(path, sizeof path, "%s/%s-%d.csv", a->out, a->cycle, k);
+        rc = kb_load_cycle_write_csv(&c, path, err);
+        if (rc == KB_OK) {
+            double peak = 0.0;
+            size_t ip = 0;
+            for (size_t i = 0; i < c.n; i++)
+                if (-c.force_N[3 * i + 2] > peak)
+                    peak = -c.force_N[3 * i + 2], ip = i;
+            printf("%s: repetition %d of %d, t = %.2f..%.2f s, %zu samples, flexion peak %.1f deg, "
+                   "peak axial %.0f N = %.2f BW (%.0f %% medial), MEASURED\n",
+                   path, k, n, c.time_s[0], c.time_s[c.n - 1], c.n,
+                   t.flexion_deg[reps[k - 1].extreme], peak, peak / c.body_weight_N,
+                   100.0 * c.ref_medial_N[ip] / peak);
+        }
+        kb_load_cycle_free(&c);
+    }
+    /* With --force, files of an earlier conversion with more repetitions go. */
+    for (int k = n + 1; rc == KB_OK && a->force && k <= n + 64; k++) {
+        snprintf(path, sizeof path, "%s/%s-%d.csv", a->out, a->cycle, k);
+        if (kb_path_exists(path))
+            remove(path);
+    }
+    kb_etibia_free(&t);
+    return rc;
+}
+
 static int cmd_convert(int argc, char **argv, kb_error *err)
 {
     read_args a;
@@ -268,6 +377,16 @@ static int cmd_convert(int argc, char **argv, kb_error *err)
     KB_CALL(parse_read_args("loads convert", help_convert, 1, argc, argv, &a, &helped, err));
     if (helped)
         return KB_OK;
+    if (a.format && strcmp(a.format, "etibia") != 0)
+        return kb_cli_usage_error(err, "loads convert",
+                                  "--format '%s': expected etibia (other formats are chosen by "
+                                  "the file extension)",
+                                  a.format);
+    if (a.format)
+        return convert_etibia(&a, err);
+    if (a.cycle || a.calibration || a.force)
+        return kb_cli_usage_error(err, "loads convert",
+                                  "--cycle, --flexion-calibration and --force go with --format etibia");
     kb_load_cycle c;
     KB_CALL(kb_load_cycle_read(a.in, &a.opt, &c, err));
     int rc = kb_load_cycle_write_csv(&c, a.out, err);

@@ -68,6 +68,11 @@ typedef struct kb_run_info {
     const char *load_source;     /* load file name or "built-in synthetic" */
     uint64_t load_hash;
     int synthetic;               /* 1 = synthetic stand-in loads */
+    /* measured loads (attributes absent in older files read as 0 / ""): */
+    int measured;                /* 1 = loads MEASURED in vivo */
+    const char *load_provenance; /* the load file's provenance (may be NULL on write) */
+    const char *unmeasured;      /* channels not measured, "Fx_N Fy_N Mx_Nm Mz_Nm" ("" = none) */
+    const char *fill_note;       /* how they were filled */
     int with_patella;            /* 0 = no-patella model */
     double body_weight_N;
     int n_steps;                 /* steps planned (rows = n_steps + 1 incl. step 0) */
@@ -119,6 +124,11 @@ typedef struct kb_step_state {
     double area_mm2[3];                      /* medial, lateral, patellofemoral */
     double p_max_MPa[3], p_mean_MPa[3];
     double cop_mm[3][3];                     /* centres of pressure (medial, lateral in T; pf in T) */
+    /* measured in vivo (a MEASURED load file's reference columns), NaN when
+     * the loads carry none: the axial compartment forces (N, compression
+     * positive) and the frontal-plane moment that follows from them (Nm,
+     * the load file's My when it is derived from the measured split) */
+    double F_tf_medial_measured_N, F_tf_lateral_measured_N, My_measured_Nm;
     /* fields, n_insert_faces and n_patella_faces long (MPa); may be NULL on write for zeros */
     const float *insert_pressure_MPa;
     const float *patella_pressure_MPa;

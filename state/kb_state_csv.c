@@ -86,6 +86,10 @@ static const column columns[] = {
     CE("u_patella_y_mm", unknowns, 6), CE("u_patella_z_mm", unknowns, 7),
     CE("u_patella_rot_1_deg", unknowns, 8), CE("u_patella_rot_2_deg", unknowns, 9),
     CE("u_patella_rot_3_deg", unknowns, 10), CE("u_quadriceps_N", unknowns, 11),
+    /* measured in vivo: nan without a MEASURED load file */
+    CD("F_tf_medial_measured_N", F_tf_medial_measured_N),
+    CD("F_tf_lateral_measured_N", F_tf_lateral_measured_N),
+    CD("My_measured_Nm", My_measured_Nm),
 };
 
 #define N_COLUMNS (sizeof columns / sizeof columns[0])

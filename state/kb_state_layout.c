@@ -55,6 +55,10 @@ const kb__state_quantity kb__state_quantities[] = {
     V(p_mean_MPa, 3, "MPa"),
     /* rows: medial, lateral, patellofemoral; columns x, y, z */
     {"cop_mm", offsetof(kb_step_state, cop_mm), KB__Q_DOUBLE, 3, {3, 3}, "mm"},
+    /* measured in vivo (NaN without a MEASURED load file) */
+    D(F_tf_medial_measured_N, "N"),
+    D(F_tf_lateral_measured_N, "N"),
+    D(My_measured_Nm, "Nm"),
 };
 
 const int kb__state_n_quantities =

@@ -11,7 +11,7 @@
 #include "kb_util.h"
 
 enum { STR_VERSION, STR_REVISION, STR_STUDY, STR_STUDY_TEXT, STR_CYCLE, STR_LOAD_SOURCE,
-       STR_LOAD_HASH, STR_COUNT };
+       STR_LOAD_HASH, STR_LOAD_PROVENANCE, STR_UNMEASURED, STR_FILL_NOTE, STR_COUNT };
 
 struct kb_state_reader {
     char path[KB__STATE_PATH_MAX + 16];
@@ -74,10 +74,13 @@ static int open_file(kb_state_reader *r, kb_error *err)
 static int read_provenance(kb_state_reader *r, kb_error *err)
 {
     static const char *const names[STR_COUNT] = {"program_version", "git_revision", "study_name",
-                                                 NULL, "cycle_name", "load_source", "load_hash"};
+                                                 NULL, "cycle_name", "load_source", "load_hash",
+                                                 "load_provenance", "unmeasured", "fill_note"};
     hid_t f = r->file;
     for (int k = 0; k < STR_COUNT; k++)
-        if (names[k])
+        if (k >= STR_LOAD_PROVENANCE && H5Aexists(f, names[k]) <= 0) /* older files */
+            r->strings[k] = kb_calloc(1, 1);
+        else if (names[k])
             KB_CALL(kb__h5_read_attr_string(f, r->path, names[k], &r->strings[k], err));
     KB_CALL(kb__h5_read_string_dataset(f, r->path, "/provenance/study.yaml",
                                        &r->strings[STR_STUDY_TEXT], err));
@@ -95,6 +98,12 @@ static int read_provenance(kb_state_reader *r, kb_error *err)
     in->cycle_name = r->strings[STR_CYCLE];
     in->load_source = r->strings[STR_LOAD_SOURCE];
     KB_CALL(kb__h5_read_attr_int(f, r->path, "synthetic", &in->synthetic, err));
+    in->measured = 0;
+    if (H5Aexists(f, "measured") > 0)
+        KB_CALL(kb__h5_read_attr_int(f, r->path, "measured", &in->measured, err));
+    in->load_provenance = r->strings[STR_LOAD_PROVENANCE];
+    in->unmeasured = r->strings[STR_UNMEASURED];
+    in->fill_note = r->strings[STR_FILL_NOTE];
     KB_CALL(kb__h5_read_attr_int(f, r->path, "with_patella", &in->with_patella, err));
     KB_CALL(kb__h5_read_attr_double(f, r->path, "body_weight_N", &in->body_weight_N, err));
     KB_CALL(kb__h5_read_attr_int(f, r->path, "n_steps", &in->n_steps, err));

@@ -112,6 +112,10 @@ static int write_provenance(kb_state_writer *w, const kb_run_info *info, kb_erro
     rc |= kb__h5_write_attr_string(f, "load_source", info->load_source);
     rc |= kb__h5_write_attr_string(f, "load_hash", hash);
     rc |= kb__h5_write_attr_int(f, "synthetic", info->synthetic);
+    rc |= kb__h5_write_attr_int(f, "measured", info->measured);
+    rc |= kb__h5_write_attr_string(f, "load_provenance", info->load_provenance ? info->load_provenance : "");
+    rc |= kb__h5_write_attr_string(f, "unmeasured", info->unmeasured ? info->unmeasured : "");
+    rc |= kb__h5_write_attr_string(f, "fill_note", info->fill_note ? info->fill_note : "");
     rc |= kb__h5_write_attr_int(f, "with_patella", info->with_patella);
     rc |= kb__h5_write_attr_double(f, "body_weight_N", info->body_weight_N);
     rc |= kb__h5_write_attr_int(f, "n_steps", info->n_steps);

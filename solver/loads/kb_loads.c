@@ -83,6 +83,8 @@ void kb__load_raw_free(kb__load_raw *raw)
     kb_free(raw->force);
     kb_free(raw->moment);
     kb_free(raw->line);
+    kb_free(raw->ref);
+    raw->ref = NULL;
     raw->time = raw->pct = raw->flexion_deg = raw->force = raw->moment = NULL;
     raw->line = NULL;
     raw->n = raw->cap = 0;
@@ -107,7 +109,8 @@ int kb__load_raw_push(kb__load_raw *raw, long line, double time, double pct, dou
                  grow((void **)&raw->flexion_deg, sizeof(double), cap) &&
                  grow((void **)&raw->force, 3 * sizeof(double), cap) &&
                  grow((void **)&raw->moment, 3 * sizeof(double), cap) &&
-                 grow((void **)&raw->line, sizeof(long), cap);
+                 grow((void **)&raw->line, sizeof(long), cap) &&
+                 grow((void **)&raw->ref, 2 * sizeof(double), cap);
         KB_CHECK(err, ok, KB_EFAIL, "%s: out of memory reading samples", raw->path);
         raw->cap = cap;
     }
@@ -116,6 +119,7 @@ int kb__load_raw_push(kb__load_raw *raw, long line, double time, double pct, dou
     raw->pct[i] = pct;
     raw->flexion_deg[i] = flexion_deg;
     raw->line[i] = line;
+    raw->ref[2 * i] = raw->ref[2 * i + 1] = NAN;
     for (int k = 0; k < 3; k++) {
         raw->force[3 * i + k] = force ? force[k] : 0.0;
         raw->moment[3 * i + k] = moment ? moment[k] : 0.0;
@@ -198,8 +202,11 @@ int kb__load_raw_finish(kb__load_raw *raw, const kb_load_options *opt, kb_load_c
              "%s: side '%s': expected 'left' or 'right'", raw->path, side);
     int mirror = !strcmp(side, "left");
 
-    double target = opt->body_weight_N > 0 ? opt->body_weight_N : KB__DEFAULT_BODY_WEIGHT_N;
     double source = raw->source_body_weight_N;
+    /* A measured subject runs at its own load level unless told otherwise. */
+    double target = opt->body_weight_N > 0           ? opt->body_weight_N
+                    : raw->measured && source > 0    ? source
+                                                     : KB__DEFAULT_BODY_WEIGHT_N;
     /* Absolute values are scaled by target/source when the file states its
      * body weight; %BW values only need the target. */
     double ratio = source > 0 ? target / source : 1.0;
@@ -211,6 +218,23 @@ int kb__load_raw_finish(kb__load_raw *raw, const kb_load_options *opt, kb_load_c
                                                           : ratio;
 
     KB_CALL(kb__load_cycle_alloc(out, raw->n, err));
+    if (raw->has_ref) {
+        out->ref_medial_N = kb_calloc(raw->n, sizeof(double));
+        out->ref_lateral_N = kb_calloc(raw->n, sizeof(double));
+        if (!out->ref_medial_N || !out->ref_lateral_N) {
+            kb_load_cycle_free(out);
+            KB_FAIL(err, KB_EFAIL, "out of memory for the reference columns");
+        }
+    }
+    /* N values (the reference columns are N) scale by target/source. */
+    for (size_t i = 0; i < raw->n && raw->has_ref; i++) {
+        double med = raw->ref[2 * i] * ratio, lat = raw->ref[2 * i + 1] * ratio;
+        out->ref_medial_N[i] = med; /* anatomical sides: mirroring keeps them */
+        out->ref_lateral_N[i] = lat;
+    }
+    out->measured = raw->measured;
+    out->unmeasured = raw->unmeasured;
+    snprintf(out->fill_note, sizeof out->fill_note, "%s", raw->fill_note);
     double t0 = raw->time[0], t1 = raw->time[raw->n - 1];
     /* A cycle_pct column next to time_s is kept as written (a CSV written
      * by kneebench reads back unchanged), else % follows from the time. */
@@ -272,6 +296,35 @@ int kb__load_raw_finish(kb__load_raw *raw, const kb_load_options *opt, kb_load_c
 }
 
 /* ------------------------------------------------------------ public API */
+
+static const char *const channel_names[6] = {"Fx_N", "Fy_N", "Fz_N", "Mx_Nm", "My_Nm", "Mz_Nm"};
+
+const char *kb_load_channel_names(unsigned mask, char *buf, size_t size)
+{
+    size_t len = 0;
+    buf[0] = '\0';
+    for (int k = 0; k < 6; k++)
+        if (mask & (1u << k) && len < size)
+            len += (size_t)snprintf(buf + len, size - len, "%s%s", len ? " " : "", channel_names[k]);
+    return buf;
+}
+
+unsigned kb__load_channel_mask(const char *names)
+{
+    unsigned mask = 0;
+    for (int k = 0; k < 6; k++) {
+        const char *p = names;
+        size_t n = strlen(channel_names[k]);
+        while ((p = strstr(p, channel_names[k])) != NULL) {
+            int start = p == names || p[-1] == ' ' || p[-1] == ',';
+            int end = p[n] == '\0' || p[n] == ' ' || p[n] == ',';
+            if (start && end)
+                mask |= 1u << k;
+            p += n;
+        }
+    }
+    return mask;
+}
 
 static int has_extension(const char *path, const char *ext)
 {
@@ -341,8 +394,19 @@ int kb_load_cycle_resample(const kb_load_cycle *in, size_t n, kb_load_cycle *out
     r.synthetic = in->synthetic;
     r.source_hash = in->source_hash;
     r.body_weight_N = in->body_weight_N;
+    r.measured = in->measured;
+    r.unmeasured = in->unmeasured;
+    memcpy(r.fill_note, in->fill_note, sizeof r.fill_note);
+    if (in->ref_medial_N && in->ref_lateral_N) {
+        r.ref_medial_N = kb_calloc(n, sizeof(double));
+        r.ref_lateral_N = kb_calloc(n, sizeof(double));
+        if (!r.ref_medial_N || !r.ref_lateral_N) {
+            kb_load_cycle_free(&r);
+            KB_FAIL(err, KB_EFAIL, "out of memory resampling %s", in->name);
+        }
+    }
     double t0 = in->time_s[0], t1 = in->time_s[in->n - 1];
-    size_t seg[8] = {0};
+    size_t seg[10] = {0};
     for (size_t i = 0; i < n; i++) {
         double u = (double)i / (double)(n - 1);
         double t = i + 1 == n ? t1 : t0 + u * (t1 - t0);
@@ -353,6 +417,10 @@ int kb_load_cycle_resample(const kb_load_cycle *in, size_t n, kb_load_cycle *out
             r.force_N[3 * i + k] = lerp_at(in->time_s, in->force_N + k, 3, in->n, &seg[1 + k], t);
             r.moment_Nm[3 * i + k] =
                 lerp_at(in->time_s, in->moment_Nm + k, 3, in->n, &seg[4 + k], t);
+        }
+        if (r.ref_medial_N) {
+            r.ref_medial_N[i] = lerp_at(in->time_s, in->ref_medial_N, 1, in->n, &seg[7], t);
+            r.ref_lateral_N[i] = lerp_at(in->time_s, in->ref_lateral_N, 1, in->n, &seg[8], t);
         }
     }
     if (out == in)
@@ -398,6 +466,8 @@ void kb_load_cycle_free(kb_load_cycle *c)
     kb_free(c->flexion_deg);
     kb_free(c->force_N);
     kb_free(c->moment_Nm);
+    kb_free(c->ref_medial_N);
+    kb_free(c->ref_lateral_N);
     memset(c, 0, sizeof *c);
 }
 
@@ -429,6 +499,14 @@ static int write_csv_stream(const kb_load_cycle *c, FILE *f)
         fprintf(f, "# %s.\n", KB_SYNTHETIC_NOTICE);
         fprintf(f, "# Not for validation: results made from these loads are not a validation of any design.\n");
     }
+    if (c->measured) {
+        char names[128];
+        fprintf(f, "# MEASURED in vivo (the provenance lines say where from)\n");
+        fprintf(f, "# not_measured: %s\n",
+                kb_load_channel_names(c->unmeasured, names, sizeof names));
+        if (c->fill_note[0])
+            fprintf(f, "# filled: %s\n", c->fill_note);
+    }
     fprintf(f, "# cycle: %s\n", c->name);
     fprintf(f, "# source: %s\n", c->source);
     write_comment_lines(f, "provenance", c->provenance);
@@ -441,12 +519,20 @@ static int write_csv_stream(const kb_load_cycle *c, FILE *f)
     fprintf(f, "# moments: about the origin, M = r x F of the forces on the tray (My = z*Fx - x*Fz: "
                "compression carried medially, x < 0, gives My < 0); positive Mz: the femur "
                "rotates inwards\n");
-    fprintf(f, "time_s,cycle_pct,flexion_deg,Fx_N,Fy_N,Fz_N,Mx_Nm,My_Nm,Mz_Nm\n");
+    int ref = c->ref_medial_N && c->ref_lateral_N;
+    if (ref)
+        fprintf(f, "# reference columns (not loads): F_medial_measured_N, F_lateral_measured_N: "
+                   "the measured axial compartment forces, compression positive\n");
+    fprintf(f, "time_s,cycle_pct,flexion_deg,Fx_N,Fy_N,Fz_N,Mx_Nm,My_Nm,Mz_Nm%s\n",
+            ref ? ",F_medial_measured_N,F_lateral_measured_N" : "");
     for (size_t i = 0; i < c->n; i++) {
         const double *F = c->force_N + 3 * i, *M = c->moment_Nm + 3 * i;
-        fprintf(f, "%.5f,%.4f,%.4f,%.3f,%.3f,%.3f,%.4f,%.4f,%.4f\n", c->time_s[i], c->cycle_pct[i],
+        fprintf(f, "%.5f,%.4f,%.4f,%.3f,%.3f,%.3f,%.4f,%.4f,%.4f", c->time_s[i], c->cycle_pct[i],
                 c->flexion_deg[i], F[0] + 0.0, F[1] + 0.0, F[2] + 0.0, M[0] + 0.0, M[1] + 0.0,
                 M[2] + 0.0);
+        if (ref)
+            fprintf(f, ",%.3f,%.3f", c->ref_medial_N[i] + 0.0, c->ref_lateral_N[i] + 0.0);
+        fputc('\n', f);
     }
     return ferror(f) ? KB_EFAIL : KB_OK;
 }

@@ -11,7 +11,13 @@
  * the tibia) is the negative of force_N: use kb_load_cycle_tibial_load.
  *
  * The cycle owns its arrays; kb_load_cycle_free releases them. `synthetic`
- * is 1 for the built-in stand-in, and later stages print that.
+ * is 1 for the built-in stand-in, and later stages print that. `measured`
+ * is 1 for data measured in vivo (a file whose header says MEASURED, e.g. a
+ * converted Grand Challenge eTibia trial); `unmeasured` then names the
+ * channels (KB_CHANNEL_* bits) that the measurement did not give and that
+ * were filled (how: `fill_note`), and ref_medial_N / ref_lateral_N (n each,
+ * NULL when the file has none) are the measured medial and lateral axial
+ * compartment forces (N, compression positive) to compare the model with.
  */
 #ifndef KB_LOADS_H
 #define KB_LOADS_H
@@ -38,11 +44,29 @@ typedef struct kb_load_cycle {
     double *flexion_deg;
     double *force_N;                 /* n x 3 */
     double *moment_Nm;               /* n x 3 */
+    /* measured data (all zero / NULL for synthetic and plain files) */
+    int measured;                    /* 1 = MEASURED in vivo */
+    unsigned unmeasured;             /* KB_CHANNEL_* bits not measured (filled) */
+    char fill_note[512];             /* how the unmeasured channels are filled */
+    double *ref_medial_N;            /* n, measured medial compartment force, or NULL */
+    double *ref_lateral_N;           /* n, measured lateral compartment force, or NULL */
 } kb_load_cycle;
+
+/* Channels of a load cycle, for kb_load_cycle.unmeasured. */
+enum {
+    KB_CHANNEL_FX = 1u << 0, KB_CHANNEL_FY = 1u << 1, KB_CHANNEL_FZ = 1u << 2,
+    KB_CHANNEL_MX = 1u << 3, KB_CHANNEL_MY = 1u << 4, KB_CHANNEL_MZ = 1u << 5
+};
+
+/* "Fx_N Fy_N Mx_Nm Mz_Nm": the column names of the channels in mask, written
+ * into buf (returns buf; "" for an empty mask). */
+const char *kb_load_channel_names(unsigned mask, char *buf, size_t size);
 
 /* Options for reading a measured file. Zero means default. */
 typedef struct kb_load_options {
-    double body_weight_N;            /* scale forces to this body weight; 0 = 981 N (100 kg) */
+    double body_weight_N;            /* scale forces to this body weight; 0 = 981 N (100 kg),
+                                        or for a MEASURED file the subject's own (its
+                                        body_weight_N line): a subject runs at its load level */
     const char *side;                /* "right", "left" or NULL/"" = from the file or its name */
     const char *sheet;               /* xlsx sheet; NULL = "Dat_HIGH100" */
     const char *flexion_path;        /* AKF only: CSV with time_s,flexion_deg */
@@ -76,5 +100,64 @@ void kb_load_cycle_tibial_load(const kb_load_cycle *c, size_t i, double FB[3]);
 
 /* Releases the arrays and zeroes the struct. Accepts NULL. */
 void kb_load_cycle_free(kb_load_cycle *c);
+
+/* ------------------------------------------------------------ Grand Challenge eTibia
+ * Raw knee-forces files of the Grand Challenge competition (data/gc4/README.md):
+ * header `Time(sec),PM,AM,AL,PL,GON,GRF`, CR, LF or CRLF line endings, the
+ * four load cells PM AM AL PL in lbf, the goniometer GON in volts. */
+#define KB_LBF_N 4.4482216
+#define KB_ETIBIA_FLEXION_GAIN 40.18          /* deg per volt, GC4 fit */
+#define KB_ETIBIA_FLEXION_OFFSET_DEG (-210.8) /* deg, GC4 fit */
+#define KB_ETIBIA_BODY_WEIGHT_N 654.3         /* subject JW */
+#define KB_ETIBIA_HALF_CONDYLAR_MM 22.0       /* compartment centres at x = -+22 mm */
+
+/* One trial: n samples, sample i from line line[i] of the file. */
+typedef struct kb_etibia_trial {
+    char path[KB_PATH_MAX];
+    uint64_t hash;                   /* kb_hash64 of the file bytes */
+    double flexion_gain, flexion_offset_deg;  /* flexion = gain GON + offset */
+    size_t n;
+    long *line;
+    double *time_s, *gon_V, *flexion_deg;
+    double *cells_lbf;               /* n x 4: PM, AM, AL, PL as read */
+    double *total_N;                 /* sum of the four cells, N */
+    double *medial_N, *lateral_N;    /* eTibia split (kb_etibia_split), N */
+} kb_etibia_trial;
+
+/* One repetition: samples first..last (inclusive) of the trial, and the
+ * flexion extreme that defines it (the bend's maximum, or for sit down /
+ * stand up the standing minimum). */
+typedef struct kb_etibia_rep {
+    size_t first, last, extreme;
+} kb_etibia_rep;
+
+/* The GC4 calibration: medial and lateral axial forces (any unit, that of
+ * the cells) of the four cells PM, AM, AL, PL. */
+void kb_etibia_split(const double cells[4], double *medial, double *lateral);
+
+/* Reads a raw file. gain = 0 takes the GC4 flexion fit (40.18 GON - 210.8).
+ * Fails with KB_EINPUT naming file and line: wrong header, a row that is not
+ * 7 finite numbers, time not increasing, fewer than 11 samples, a flexion
+ * outside -10..160 deg (the model's range; a wrong calibration?). */
+int kb_etibia_read(const char *path, double gain, double offset_deg, kb_etibia_trial *out,
+                   kb_error *err);
+
+/* Finds the repetitions of kind in the trial (docs/loads.md): kneebend = one
+ * knee bend each, between the flexion minima around its maximum; sitdown /
+ * standup = the halves of a chair rise, split at the standing minimum and
+ * the seated maxima. At most cap; KB_EINPUT when none is found or kind is
+ * not kneebend, sitdown or standup. */
+int kb_etibia_repetitions(const kb_etibia_trial *t, kb_cycle_kind kind, kb_etibia_rep *reps,
+                          int cap, int *n, kb_error *err);
+
+/* Builds repetition k (1-based, of n_reps) as a MEASURED load cycle at the
+ * subject's body weight: Fz = -total, My = d (lateral - medial) with d =
+ * 22 mm, Fx = Fy = Mx = Mz = 0 (not measured), the measured split as the
+ * reference columns. */
+int kb_etibia_cycle(const kb_etibia_trial *t, const kb_etibia_rep *rep, kb_cycle_kind kind, int k,
+                    int n_reps, kb_load_cycle *out, kb_error *err);
+
+/* Releases the arrays and zeroes the struct. Accepts NULL. */
+void kb_etibia_free(kb_etibia_trial *t);
 
 #endif

@@ -38,6 +38,7 @@ typedef struct layout {
     int decimal_comma;
     int n_fields;
     char names[512]; /* all header names, for messages */
+    column ref[2];   /* F_medial_measured_N, F_lateral_measured_N (index -1 = absent) */
 } layout;
 
 /* Splits line (modified in place) at delim into at most MAX_FIELDS fields. */
@@ -151,6 +152,7 @@ static int parse_header(const kb__load_raw *raw, long line, char *text, layout *
 {
     for (int k = 0; k < Q_COUNT; k++)
         lay->q[k].index = -1;
+    lay->ref[0].index = lay->ref[1].index = -1;
     lay->delimiter = strchr(text, ',') ? ',' : strchr(text, ';') ? ';' : strchr(text, '\t') ? '\t' : ',';
     lay->decimal_comma = lay->delimiter != ',';
     char *fields[MAX_FIELDS];
@@ -161,6 +163,14 @@ static int parse_header(const kb__load_raw *raw, long line, char *text, layout *
         trim(&name);
         size_t len = strlen(lay->names);
         snprintf(lay->names + len, sizeof lay->names - len, "%s%s", i ? ", " : "", name);
+        /* the measured reference columns of a MEASURED file (not loads) */
+        static const char *const ref_names[2] = {"F_medial_measured_N", "F_lateral_measured_N"};
+        for (int k = 0; k < 2; k++)
+            if (!strcmp(name, ref_names[k])) {
+                lay->ref[k].index = i;
+                lay->ref[k].scale = 1.0;
+                snprintf(lay->ref[k].name, sizeof lay->ref[k].name, "%s", name);
+            }
         KB_CALL(classify(raw, line, i, name, lay, err));
     }
     return KB_OK;
@@ -260,6 +270,8 @@ static void parse_comment(kb__load_raw *raw, const char *line, char *other, size
         p++;
     if (strstr(p, "SYNTHETIC"))
         raw->synthetic = 1;
+    if (!strncmp(p, "MEASURED", 8))
+        raw->measured = 1;
     char lower[256];
     kb__lower(p, lower, sizeof lower);
     const char *colon = strchr(p, ':');
@@ -278,6 +290,10 @@ static void parse_comment(kb__load_raw *raw, const char *line, char *other, size
             strcpy(raw->side, "left");
         else if (!strncmp(v, "right", 5))
             strcpy(raw->side, "right");
+    } else if (!strncmp(lower, "not_measured:", 13)) {
+        raw->unmeasured = kb__load_channel_mask(value);
+    } else if (!strncmp(lower, "filled:", 7)) {
+        snprintf(raw->fill_note, sizeof raw->fill_note, "%s", value);
     } else if (!strncmp(lower, "cycle:", 6)) {
         snprintf(raw->name, sizeof raw->name, "%s", value);
     } else if (!strncmp(lower, "provenance:", 11)) {
@@ -326,6 +342,7 @@ static int parse_csv(char *text, kb__load_raw *raw, int forces, kb_error *err)
             raw->header_line = lineno;
             have_header = 1;
             KB_CALL(check_header(raw, lineno, &lay, forces, err));
+            raw->has_ref = forces && lay.ref[0].index >= 0 && lay.ref[1].index >= 0;
             continue;
         }
         char *fields[MAX_FIELDS];
@@ -342,6 +359,9 @@ static int parse_csv(char *text, kb__load_raw *raw, int forces, kb_error *err)
                 KB_CALL(field_value(raw, lineno, &lay, &lay.q[Q_MX + k], fields, nf, &M[k], err));
         }
         KB_CALL(kb__load_raw_push(raw, lineno, t, pct, flex, F, M, err));
+        for (int k = 0; k < 2 && raw->has_ref; k++)
+            KB_CALL(field_value(raw, lineno, &lay, &lay.ref[k], fields, nf,
+                                &raw->ref[2 * (raw->n - 1) + k], err));
     }
     KB_CHECK(err, have_header, KB_EINPUT,
              "%s:%ld: no header row (expected e.g. time_s,flexion_deg,Fx_N,Fy_N,Fz_N,Mx_Nm,My_Nm,Mz_Nm)",

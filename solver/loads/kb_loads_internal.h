@@ -34,6 +34,11 @@ typedef struct kb__load_raw {
     double *force;                 /* n x 3, file units */
     double *moment;                /* n x 3, file units (zeros when has_moments is 0) */
     long *line;                    /* line or row of each sample (1-based) */
+    double *ref;                   /* n x 2: F_medial_measured_N, F_lateral_measured_N (NAN = none) */
+    int has_ref;                   /* the file has both reference columns */
+    int measured;                  /* the header says MEASURED */
+    unsigned unmeasured;           /* "# not_measured:" channels (KB_CHANNEL_* bits) */
+    char fill_note[512];           /* "# filled:" */
     long header_line;              /* line or row of the column names */
     int time_is_pct;
     int has_moments;
@@ -89,6 +94,9 @@ int kb__load_flexion_file(const char *flexion_path, kb__load_raw *raw, kb_error 
 int kb__load_read_csv(const char *path, const kb_load_options *opt, kb__load_raw *raw, kb_error *err);
 int kb__load_read_akf(const char *path, const kb_load_options *opt, kb__load_raw *raw, kb_error *err);
 int kb__load_read_xlsx(const char *path, const kb_load_options *opt, kb__load_raw *raw, kb_error *err);
+
+/* The KB_CHANNEL_* bits of the column names (Fx_N ... Mz_Nm) listed in names. */
+unsigned kb__load_channel_mask(const char *names);
 
 /* Allocates the arrays of a cycle with n samples (zeroed). */
 int kb__load_cycle_alloc(kb_load_cycle *c, size_t n, kb_error *err);

@@ -98,6 +98,11 @@ void kb_model_step_state(kb_model *m, int i, const kb_step_stats *st, kb_step_st
         s->Mref[k] = cy->moment_Nm[3 * i + k];
         s->M[k] = sum->M_insert[k] / 1000.0;
     }
+    /* the measurement to compare with (MEASURED load files) */
+    int ref = cy->ref_medial_N && cy->ref_lateral_N;
+    s->F_tf_medial_measured_N = ref ? cy->ref_medial_N[i] : NAN;
+    s->F_tf_lateral_measured_N = ref ? cy->ref_lateral_N[i] : NAN;
+    s->My_measured_Nm = ref && !(cy->unmeasured & KB_CHANNEL_MY) ? cy->moment_Nm[3 * i + 1] : NAN;
     s->F_patellar_tendon = sum->F_pt[0] + sum->F_pt[1];
     s->F_quadriceps = m->with_patella ? p->quadriceps_N : 0.0;
     s->F_mcl = sum->F_mcl;

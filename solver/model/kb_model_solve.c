@@ -110,6 +110,10 @@ int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err)
 {
     KB_CHECK(err, cycle && cycle->n >= 2, KB_EINPUT, "load cycle has fewer than 2 samples");
     m->cycle = cycle;
+    /* F^G follows the weight the cycle is solved at: loads.ground_reaction_N
+     * is that of the standardized 100 kg (981 N) subject (docs/loads.md). */
+    if (cycle->body_weight_N > 0)
+        m->ground_N = m->study->loads.ground_reaction_N * cycle->body_weight_N / 981.0;
     const kb_landmarks *lm = &m->implant->landmarks;
     /* Collateral slack lengths at full extension (neutral pose), carrying
      * F_z^B - F^G of the sample closest to full extension, 55/45. */

@@ -134,7 +134,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     memset(s, 0, sizeof *s);
     s->failed_step = -1;
     const char *name = kb_cycle_name(spec->kind);
-    snprintf(s->cycle, sizeof s->cycle, "%s", name);
+    snprintf(s->cycle, sizeof s->cycle, "%s", spec->label[0] ? spec->label : name);
     double t0 = kb_now();
     int rc = KB_OK;
     kb_load_cycle cycle = {0};
@@ -142,10 +142,13 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     kb_state_writer *writer = NULL;
     kb_outdir od = {0};
     char *text = NULL;
+    char unmeasured[128] = "";
     const int steps = study->loads.steps;
 
     KB_CALL_GOTO(rc, done, kb_load_cycle_from_spec(spec, steps, &cycle, err));
     s->synthetic = cycle.synthetic;
+    s->measured = cycle.measured;
+    s->unmeasured = cycle.unmeasured;
     s->body_weight_N = cycle.body_weight_N > 0 ? cycle.body_weight_N : 981.0;
     s->with_patella = kb_cycle_has_patella(spec->kind) && imp->patella_surface.n > 0;
     KB_CALL_GOTO(rc, done, kb_model_create(study, imp, s->with_patella, &model, err));
@@ -153,7 +156,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
 
     if (opt->write_state) {
         char final[4096];
-        snprintf(final, sizeof final, "%s/%s", opt->out_dir, name);
+        snprintf(final, sizeof final, "%s/%s", opt->out_dir, spec->label[0] ? spec->label : name);
         if (strlen(final) >= sizeof s->dir)
             KB_CALL_GOTO(rc, done, kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "output path too long: %s", final));
         memcpy(s->dir, final, strlen(final) + 1);
@@ -168,6 +171,11 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         info.load_source = cycle.source;
         info.load_hash = cycle.source_hash;
         info.synthetic = cycle.synthetic;
+        info.measured = cycle.measured;
+        info.load_provenance = cycle.provenance;
+        kb_load_channel_names(cycle.unmeasured, unmeasured, sizeof unmeasured);
+        info.unmeasured = unmeasured;
+        info.fill_note = cycle.fill_note;
         info.with_patella = s->with_patella;
         info.body_weight_N = s->body_weight_N;
         info.n_steps = (int)cycle.n - 1;
@@ -235,6 +243,10 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     s->mean_iterations = s->converged ? iters / s->converged : 0.0;
     kb_model_get_counters(model, &s->counters);
     stats_finish(&ms, s);
+    /* a moment that was not measured is not compared (its file column is a fill) */
+    for (int k = 0; k < 3; k++)
+        if (s->unmeasured & (KB_CHANNEL_MX << k))
+            s->moment_rmse_Nm[k] = s->moment_nrmse_pct[k] = s->moment_r[k] = NAN;
     s->wall_s = kb_now() - t0;
     if (writer) {
         KB_CALL_GOTO(rc, done, kb_state_writer_finish(writer, s->complete, s->wall_s, err));
@@ -270,8 +282,11 @@ void kb_run_print_summary(const kb_cycle_summary *s, int n)
         snprintf(conv, sizeof conv, "%d/%d", c->converged, c->steps);
         snprintf(bw, sizeof bw, "%.2f BW", c->peak_pf_N / c->body_weight_N);
         for (int k = 0; k < 3; k++)
-            snprintf(mom[k], sizeof mom[k], "%.2f/%.0f/%.2f", c->moment_rmse_Nm[k],
-                     c->moment_nrmse_pct[k], c->moment_r[k]);
+            if (c->unmeasured & (KB_CHANNEL_MX << k))
+                snprintf(mom[k], sizeof mom[k], "not measured");
+            else
+                snprintf(mom[k], sizeof mom[k], "%.2f/%.0f/%.2f", c->moment_rmse_Nm[k],
+                         c->moment_nrmse_pct[k], c->moment_r[k]);
         printf("%-11s %6s %9.0f %9s %7.0f%% %9.1f %7.1f%s %8.2f %7.1f  %-22s %-22s %-22s\n", c->cycle,
                conv, c->peak_pf_N, c->with_patella ? bw : "-", 100.0 * c->medial_share_at_peak_tf,
                fmax(c->max_ap_medial_mm, c->max_ap_lateral_mm), c->max_tibial_rotation_deg, "d",
@@ -283,4 +298,11 @@ void kb_run_print_summary(const kb_cycle_summary *s, int n)
     if (synth)
         printf("\nWARNING: these loads are a " KB_SYNTHETIC_NOTICE ".\n"
                "The moment comparison above is NOT a validation.\n");
+    int measured = 0;
+    for (int i = 0; i < n; i++)
+        measured |= s[i].measured;
+    if (measured)
+        printf("\nMEASURED in vivo loads (provenance in each load file and state.h5). Moments marked\n"
+               "'not measured' were filled in the load file and are not compared; the measured\n"
+               "medial/lateral forces are compared in 'kneebench report' (validation section).\n");
 }

@@ -20,6 +20,8 @@ typedef struct kb_cycle_summary {
     char cycle[KB_NAME_MAX];
     char dir[KB_PATH_MAX];
     int synthetic;
+    int measured;                 /* loads MEASURED in vivo */
+    unsigned unmeasured;          /* KB_CHANNEL_* bits not measured: their moment stats are NaN */
     int with_patella;
     int steps;                    /* steps attempted (rows incl. step 0) */
     int converged;                /* rows that converged */

@@ -919,6 +919,20 @@ static int validate_where(const kb_study *s, const where *w, kb_error *err)
             snprintf(path, sizeof path, "loads.cycles[%d].%s", c, kb__cycle_fields[k].path);
             KB_CALL(validate_field(&kb__cycle_fields[k], (const char *)&l->cycles[c], path, w, err));
         }
+        /* Each cycle writes <out>/<label or cycle name>: they must differ. */
+        const char *dir = l->cycles[c].label[0] ? l->cycles[c].label : kb_cycle_name(l->cycles[c].kind);
+        char path[KEY_PATH_MAX], loc[KB_PATH_MAX + 32];
+        snprintf(path, sizeof path, "loads.cycles[%d].label", c);
+        where_text(w, path, loc, sizeof loc);
+        KB_CHECK(err, !strchr(dir, '/') && strcmp(dir, ".") && strcmp(dir, ".."), KB_EINPUT,
+                 "%skey '%s': value \"%s\": expected a directory name (no '/')", loc, path, dir);
+        for (int o = 0; o < c; o++) {
+            const char *od = l->cycles[o].label[0] ? l->cycles[o].label : kb_cycle_name(l->cycles[o].kind);
+            KB_CHECK(err, strcmp(dir, od) != 0, KB_EINPUT,
+                     "%skey '%s': value \"%s\": loads.cycles[%d] writes the same output directory; "
+                     "expected a label unique in the study (e.g. %s-%d)",
+                     loc, path, dir, o, kb_cycle_name(l->cycles[c].kind), c + 1);
+        }
     }
     return KB_OK;
 }

@@ -122,6 +122,8 @@ typedef struct kb_cycle_spec {
     char flexion_file[KB_PATH_MAX];  /* for AKF files, which carry no flexion */
     char side[8];                    /* "", "right" or "left" (left is mirrored) */
     double body_weight_N;            /* for %BW files; 0 = the file's, else 981 */
+    char label[KB_NAME_MAX];         /* output directory name; "" = the cycle name (two
+                                        cycles of one kind, e.g. repetitions, need labels) */
 } kb_cycle_spec;
 
 typedef struct kb_loads {

@@ -197,6 +197,8 @@ const kb__field kb__cycle_fields[] = {
       "\"\" = as recorded; left is mirrored"),
     C("body_weight_N", KB__DOUBLE, body_weight_N, KB__INCL, 0, NULL, 0,
       "for %BW files, N; 0 = the file's, else 981"),
+    C("label", KB__STRING, label, KB__NONE, 0, NULL, 0,
+      "output directory <out>/<label>; \"\" = the cycle name (repetitions of one cycle need labels)"),
 };
 const size_t kb__cycle_field_count = sizeof kb__cycle_fields / sizeof kb__cycle_fields[0];
 
@@ -315,6 +317,7 @@ static const cyaml_schema_field_t cycle_fields[] = {
     CYAML_FIELD_STRING("flexion_file", OPT, kb_cycle_spec, flexion_file, 0),
     CYAML_FIELD_STRING("side", OPT, kb_cycle_spec, side, 0),
     DBL("body_weight_N", kb_cycle_spec, body_weight_N),
+    CYAML_FIELD_STRING("label", OPT, kb_cycle_spec, label, 0),
     CYAML_FIELD_END};
 
 static const cyaml_schema_value_t cycle_entry = {
