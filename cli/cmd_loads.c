@@ -324,50 +324,8 @@ static int convert_etibia(const read_args *a, kb_error *err)
                                       "+ B deg, A non-zero), e.g. 40.18,-210.8",
                                       a->calibration);
     }
-    kb_etibia_trial t;
-    KB_CALL(kb_etibia_read(a->in, gain, offset, &t, err));
-    kb_etibia_rep reps[64];
-    int n = 0, rc = kb_etibia_repetitions(&t, kind, reps, 64, &n, err);
-    char path[KB_PATH_MAX + 64];
-    /* Refuse before writing anything: no file of an earlier conversion is
-     * replaced without --force. */
-    if (rc == KB_OK)
-        rc = kb_mkdir_p(a->out, err);
-    for (int k = 1; rc == KB_OK && !a->force && k <= n + 64; k++) {
-        snprintf(path, sizeof path, "%s/%s-%d.csv", a->out, a->cycle, k);
-        if (kb_path_exists(path))
-            rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
-                              "%s exists (an earlier conversion): pass --force to replace it", path);
-    }
-    for (int k = 1; rc == KB_OK && k <= n; k++) {
-        kb_load_cycle c;
-        rc = kb_etibia_cycle(&t, &reps[k - 1], kind, k, n, &c, err);
-        if (rc != KB_OK)
-            break;
-        snprintf(path, sizeof path, "%s/%s-%d.csv", a->out, a->cycle, k);
-        rc = kb_load_cycle_write_csv(&c, path, err);
-        if (rc == KB_OK) {
-            double peak = 0.0;
-            size_t ip = 0;
-            for (size_t i = 0; i < c.n; i++)
-                if (-c.force_N[3 * i + 2] > peak)
-                    peak = -c.force_N[3 * i + 2], ip = i;
-            printf("%s: repetition %d of %d, t = %.2f..%.2f s, %zu samples, flexion peak %.1f deg, "
-                   "peak axial %.0f N = %.2f BW (%.0f %% medial), MEASURED\n",
-                   path, k, n, c.time_s[0], c.time_s[c.n - 1], c.n,
-                   t.flexion_deg[reps[k - 1].extreme], peak, peak / c.body_weight_N,
-                   100.0 * c.ref_medial_N[ip] / peak);
-        }
-        kb_load_cycle_free(&c);
-    }
-    /* With --force, files of an earlier conversion with more repetitions go. */
-    for (int k = n + 1; rc == KB_OK && a->force && k <= n + 64; k++) {
-        snprintf(path, sizeof path, "%s/%s-%d.csv", a->out, a->cycle, k);
-        if (kb_path_exists(path))
-            remove(path);
-    }
-    kb_etibia_free(&t);
-    return rc;
+    int n = 0;
+    return kb_etibia_convert(a->in, kind, gain, offset, a->out, a->force, &n, err);
 }
 
 static int cmd_convert(int argc, char **argv, kb_error *err)

@@ -28,6 +28,7 @@ add_library(kb_report STATIC
   kb_report_doc.c
   kb_report_figures.c
   kb_report_html.c
+  kb_report_validation.c
   kb_report_pdf.c
   kb_report_plot.c
   kb_report_study.c

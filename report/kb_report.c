@@ -323,6 +323,8 @@ static int doc_build(const kb_report *r, kb__doc **out, kb_error *err)
         d->any_incomplete |= st[0] != '\0';
         d->any_synthetic |= r->runs[i]->synthetic;
         d->all_synthetic &= r->runs[i]->synthetic;
+        d->any_measured |= r->runs[i]->measured;
+        d->has_validation = d->any_measured;
         const kb__compare *c = r->compare[i];
         if (c) {
             d->has_rigid = 1;
@@ -442,6 +444,7 @@ int kb_report_write(kb_report *r, const char *out_dir, kb_report_result *res, kb
 
     double t1 = kb_now();
     KB_CALL_GOTO(rc, done, kb__figures_write(d, assets, err));
+    KB_CALL_GOTO(rc, done, kb__validation_csv(r, assets, err));
     for (int i = 0; i < r->n_runs; i++) {
         res->n_plots += d->n_plots[i] + d->has_compare_plot[i];
         if (r->compare[i] && r->compare[i]->status == KB__CMP_OK)

@@ -457,6 +457,10 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err)
     run->load_source = dup_string(in->load_source);
     run->load_hash = in->load_hash;
     run->synthetic = in->synthetic;
+    run->measured = in->measured;
+    run->load_provenance = dup_string(in->load_provenance ? in->load_provenance : "");
+    snprintf(run->unmeasured, sizeof run->unmeasured, "%s", in->unmeasured ? in->unmeasured : "");
+    snprintf(run->fill_note, sizeof run->fill_note, "%s", in->fill_note ? in->fill_note : "");
     run->with_patella = in->with_patella;
     run->n_steps = in->n_steps;
     run->body_weight_N = in->body_weight_N;
@@ -464,7 +468,7 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err)
     run->complete = kb_state_reader_complete(rd);
     run->wall_time_s = kb_state_reader_wall_time(rd);
     if (!run->program_version || !run->git_revision || !run->study_name || !run->study_text ||
-        !run->cycle || !run->load_source) {
+        !run->cycle || !run->load_source || !run->load_provenance) {
         rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "report: out of memory");
         goto done;
     }
@@ -499,6 +503,10 @@ int kb__run_load(const char *dir, kb__run **out, kb_error *err)
         s->insert_eqps = NULL;
     }
     kb__metrics_compute(run->steps, run->rows, &run->m);
+    /* a moment the load file does not measure is not compared with its fill */
+    for (int k = 0; k < 3; k++)
+        if (kb__moment_unmeasured(run, k))
+            run->m.rmse[k] = run->m.nrmse[k] = run->m.r[k] = NAN;
 
     char path[KB_REPORT_PATH_MAX + 64];
     snprintf(path, sizeof path, "%s/INCOMPLETE", dir);
@@ -537,6 +545,7 @@ void kb__run_free(kb__run **run)
     kb_free(r->study_text);
     kb_free(r->cycle);
     kb_free(r->load_source);
+    kb_free(r->load_provenance);
     kb_free(r->steps);
     kb_free(r->media);
     kb_free(r);

@@ -32,6 +32,7 @@ const char *kb__section_title(const kb__doc *d, int section)
     case KB__SEC_RESULTS: return "Results per cycle";
     case KB__SEC_METRICS: return kb__metrics_title(d);
     case KB__SEC_RIGID: return "Rigid vs deformable insert";
+    case KB__SEC_VALIDATION: return "Validation against measured in-vivo forces";
     case KB__SEC_VERIFY: return "Verification";
     case KB__SEC_SOLVER: return "Solver statistics and wall times";
     case KB__SEC_REPRO: return "Reproducibility";
@@ -43,6 +44,8 @@ int kb__section_number(const kb__doc *d, int section)
 {
     int n = section + 1;
     if (section > KB__SEC_RIGID && !d->has_rigid)
+        n--;
+    if (section > KB__SEC_VALIDATION && !d->has_validation)
         n--;
     return n;
 }

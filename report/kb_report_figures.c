@@ -105,6 +105,10 @@ static int run_figures(fig_ctx *c, kb_error *err)
         mp[k].series[0] = line(col[Q_PCT], col[Q_MX + k], n, 0, 0, "simulated");
         mp[k].series[1] = line(col[Q_PCT], col[Q_RX + k], n, 7, 1, ref_label);
         mp[k].n_series = 2;
+        if (kb__moment_unmeasured(run, k)) { /* its file column is a fill, not a reference */
+            mp[k].n_series = 1;
+            snprintf(notes[k], sizeof notes[k], "reference not measured: not compared");
+        }
     }
     snprintf(cap, sizeof cap,
              "Tibial moments at the origin of T, simulated against the load file's reference "
@@ -341,6 +345,8 @@ int kb__figures_write(kb__doc *d, const char *assets_dir, kb_error *err)
         if (rc == KB_OK && d->r->compare[i] && d->r->compare[i]->status == KB__CMP_OK)
             rc = compare_figure(&c, err);
     }
+    if (rc == KB_OK && d->has_validation)
+        rc = kb__validation_figures(d, &pl, assets_dir, err);
     kb__plotter_close(&pl);
     return rc;
 }

@@ -112,11 +112,11 @@ static void fill_run(const kb__doc *d, int ri, kb__tpl *c, int *figure_no)
             return;
         kb__tpl_set(it, "axis", axis[k]);
         kb__fmt(buf, sizeof buf, m->rmse[k], 2, "Nm");
-        kb__tpl_set(it, "rmse", buf);
+        kb__tpl_set(it, "rmse", kb__moment_unmeasured(run, k) ? "not measured" : buf);
         kb__fmt(buf, sizeof buf, m->nrmse[k], 1, "%");
-        kb__tpl_set(it, "nrmse", buf);
+        kb__tpl_set(it, "nrmse", kb__moment_unmeasured(run, k) ? "not measured" : buf);
         kb__fmt(buf, sizeof buf, m->r[k], 3, NULL);
-        kb__tpl_set(it, "r", buf);
+        kb__tpl_set(it, "r", kb__moment_unmeasured(run, k) ? "not measured" : buf);
     }
 
     kb__fmt(buf, sizeof buf, m->mean_iterations, 1, NULL);
@@ -200,7 +200,8 @@ static int build_context(const kb__doc *d, kb__tpl *root)
     kb__tpl_set(root, "kb_git", kb_git_revision());
     kb__tpl_set(root, "css", "assets/report.css");
     static const char *const sec_names[KB__SEC_COUNT] = {
-        "summary", "model", "loads", "results", "metrics", "rigid", "verify", "solver", "repro"};
+        "summary", "model", "loads", "results", "metrics", "rigid", "validation", "verify", "solver",
+        "repro"};
     for (int s = 0; s < KB__SEC_COUNT; s++) {
         char name[32];
         snprintf(name, sizeof name, "sec_%s", sec_names[s]);
@@ -302,6 +303,7 @@ static int build_context(const kb__doc *d, kb__tpl *root)
 
     kb__tpl_set(root, "metrics_intro", kb__metrics_intro(d));
     fill_compare(d, root, &figure_no);
+    kb__validation_html(d, root, &figure_no);
 
     kb__tpl_flag(root, "verify_run", r->verify_present);
     kb__tpl_set(root, "verify_missing", kb__verify_missing);

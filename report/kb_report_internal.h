@@ -223,6 +223,10 @@ typedef struct kb__run {
     char *program_version, *git_revision, *study_name, *study_text, *cycle, *load_source;
     uint64_t load_hash, study_hash;
     int synthetic, with_patella, n_steps, rows, complete, has_incomplete_file;
+    int measured;                /* loads MEASURED in vivo */
+    char *load_provenance;       /* the load file's provenance ("" if none) */
+    char unmeasured[128];        /* channels not measured, "Fx_N Fy_N Mx_Nm Mz_Nm" */
+    char fill_note[512];         /* how the load file filled them */
     double body_weight_N, wall_time_s;
     char incomplete_note[512];
     kb_step_state *steps;        /* rows entries, field pointers NULL */
@@ -351,6 +355,58 @@ void kb__compare_extent(const kb__compare *c, char *buf, size_t size);
 const char *kb__compare_intro(void);
 extern const char kb__compare_synthetic_note[];
 
+/* ------------------------------------------------------------ validation (measured loads) */
+
+/* 1 when moment axis k (0 x, 1 y, 2 z) of the run's load file was not
+ * measured (its column is a fill): it is shown as "not measured", never
+ * compared. */
+int kb__moment_unmeasured(const kb__run *run, int k);
+
+/* Predicted against measured axial compartment forces over converged rows
+ * with a measurement (F_tf_*_measured_N finite). Predicted = the axial
+ * component of the contact force on the insert, -F_tf_medial[2] and
+ * -F_tf_lateral[2] (N, compression positive). [0] medial, [1] lateral.
+ * RMSE (N) and Pearson r (population formulas) over the rows; peak error =
+ * largest predicted minus largest measured force (N, signed); medial share
+ * (%) of predicted and of measured at the row of the largest measured total
+ * (medial + lateral). The frontal-plane moment: predicted M_y against
+ * My_measured_Nm (RMSE Nm, r), NaN when the run has none. NaN = undefined. */
+typedef struct kb__val_stats {
+    int n;                                   /* rows compared */
+    double rmse_N[2], r[2], peak_pred_N[2], peak_meas_N[2], peak_err_N[2];
+    double share_pred_pct, share_meas_pct;   /* medial share at the measured peak */
+    double peak_total_N, peak_flexion_deg;   /* measured peak total and its flexion */
+    double my_rmse_Nm, my_r;
+} kb__val_stats;
+
+/* Statistics of the rows of n_runs runs pooled (one run: that run alone). */
+void kb__validation_stats(const kb__run *const *runs, int n_runs, kb__val_stats *s);
+
+/* The measured runs of the report grouped by cycle (the repetitions of one
+ * trial), in order of first appearance: group g holds runs[members[g][k]]. */
+#define KB__VAL_MAX_GROUPS 6
+typedef struct kb__val_groups {
+    int n;
+    char cycle[KB__VAL_MAX_GROUPS][48];
+    int n_members[KB__VAL_MAX_GROUPS];
+    int members[KB__VAL_MAX_GROUPS][KB_REPORT_MAX_RUNS];
+} kb__val_groups;
+void kb__validation_groups(const kb_report *r, kb__val_groups *g);
+
+/* One printed row of the validation table (a repetition or a pooled group). */
+typedef struct kb__val_row {
+    char what[96], n[16], rmse[2][48], peak[2][64], r[2][16], share[48], total[64], my[48];
+} kb__val_row;
+/* Formats s (bw_N: the subject's body weight for the BW figures). */
+void kb__validation_row(const char *what, const kb__val_stats *s, double bw_N, kb__val_row *row);
+
+/* Writes dir/validation.csv (one row per measured run and one pooled row
+ * per group; numbers in N, Nm, %, 1). Nothing when no run is measured. */
+int kb__validation_csv(const kb_report *r, const char *dir, kb_error *err);
+
+/* The section's introduction and its wording of the unmeasured channels. */
+const char *kb__validation_intro(void);
+
 /* The report handle. */
 struct kb_report {
     char template_dir[KB_REPORT_PATH_MAX];
@@ -397,7 +453,25 @@ typedef struct kb__doc {
     int rigid_synthetic;           /* a compared run or its baseline has synthetic loads */
     kb__plot_file compare_plot[KB_REPORT_MAX_RUNS];   /* overlay of the moment curves */
     int has_compare_plot[KB_REPORT_MAX_RUNS];
+    /* validation against measured loads (kb_report_validation.c) */
+    int has_validation, any_measured;
+    kb__val_groups val_groups;
+    kb__plot_file val_plot[KB__VAL_MAX_GROUPS];       /* pooled predicted vs measured */
+    kb__plot_file val_run_plot[KB_REPORT_MAX_RUNS];   /* per repetition */
+    int has_val_run_plot[KB_REPORT_MAX_RUNS];
 } kb__doc;
+
+/* The validation figures (per measured run and per group) into assets/;
+ * called by kb__figures_write. */
+int kb__validation_figures(kb__doc *d, kb__plotter *pl, const char *assets_dir, kb_error *err);
+/* The validation section of the HTML (values and sections of the template). */
+void kb__validation_html(const kb__doc *d, kb__tpl *root, int *figure_no);
+/* The validation section of the PDF and the MEASURED banner of its first page. */
+typedef struct kb__pdfw kb__pdfw;
+void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *figure_no);
+void kb__validation_pdf_banner(kb__pdfw *p, const kb__doc *d);
+/* "MEASURED LOADS: ..." for the first page (runs and provenance), "" if none measured. */
+void kb__measured_banner(const kb__doc *d, char *buf, size_t size);
 
 /* Draws every plot of every run into dir/assets/<run id>/. */
 int kb__figures_write(kb__doc *d, const char *assets_dir, kb_error *err);
@@ -445,7 +519,8 @@ const char *kb__metrics_title(const kb__doc *d);
 /* Section titles, in order (HTML and PDF). KB__SEC_RIGID is shown only when
  * d->has_rigid; kb__section_number numbers the sections that are shown. */
 enum { KB__SEC_SUMMARY, KB__SEC_MODEL, KB__SEC_LOADS, KB__SEC_RESULTS, KB__SEC_METRICS,
-       KB__SEC_RIGID, KB__SEC_VERIFY, KB__SEC_SOLVER, KB__SEC_REPRO, KB__SEC_COUNT };
+       KB__SEC_RIGID, KB__SEC_VALIDATION, KB__SEC_VERIFY, KB__SEC_SOLVER, KB__SEC_REPRO,
+       KB__SEC_COUNT };
 const char *kb__section_title(const kb__doc *d, int section);
 int kb__section_number(const kb__doc *d, int section);
 /* "187 of 601 steps converged (steps 0..186); stopped: <note>" or "" when complete. */

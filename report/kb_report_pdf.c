@@ -546,6 +546,7 @@ static void title_block(pdf *p)
                 bl += (size_t)snprintf(b + bl, sizeof b - bl, " %s", r->runs[i]->cycle);
         banner(p, b, RED, 10);
     }
+    kb__validation_pdf_banner(p, d);
     if (d->any_incomplete) {
         char b[2048];
         size_t bl = (size_t)snprintf(b, sizeof b, "INCOMPLETE RUN(S): the report shows what converged.");
@@ -742,6 +743,9 @@ static void sec_metrics(pdf *p)
             kb__fmt(cb[n][0], 48, run->m.rmse[k], 2, "Nm");
             kb__fmt(cb[n][1], 48, run->m.nrmse[k], 1, "%");
             kb__fmt(cb[n][2], 48, run->m.r[k], 3, NULL);
+            if (kb__moment_unmeasured(run, k))
+                for (int c = 0; c < 3; c++)
+                    snprintf(cb[n][c], 48, "not measured");
             snprintf(cb[n][3], 48, "%d", run->m.n);
             const char *row[7] = {run->cycle, axis[k], cb[n][0], cb[n][1], cb[n][2], cb[n][3],
                                   run->synthetic ? "SYNTHETIC stand-in (not a validation)" : "measured"};
@@ -937,6 +941,7 @@ static void document(pdf *p)
     }
     if (!p->rc) sec_metrics(p);
     if (!p->rc && p->d->has_rigid) sec_rigid(p, &figure_no);
+    if (!p->rc && p->d->has_validation) kb__validation_pdf(p, p->d, p->dir, &figure_no);
     if (!p->rc) sec_verify(p);
     if (!p->rc) sec_solver(p);
     if (!p->rc) sec_repro(p);

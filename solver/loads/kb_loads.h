@@ -160,4 +160,16 @@ int kb_etibia_cycle(const kb_etibia_trial *t, const kb_etibia_rep *rep, kb_cycle
 /* Releases the arrays and zeroes the struct. Accepts NULL. */
 void kb_etibia_free(kb_etibia_trial *t);
 
+/* Most repetitions of one trial. */
+#define KB_ETIBIA_MAX_REPS 64
+
+/* Reads the trial at path and writes every repetition of kind as
+ * out_dir/<cycle>-K.csv (K = 1, 2, ...; kb_load_cycle_write_csv, each file
+ * atomic), logging one line per file. out_dir is created if needed. Without
+ * force, any existing out_dir/<cycle>-K.csv fails with KB_EINPUT before
+ * anything is written; with force, they are replaced and higher-numbered
+ * ones of an earlier conversion removed. *n_written: files written. */
+int kb_etibia_convert(const char *path, kb_cycle_kind kind, double gain, double offset_deg,
+                      const char *out_dir, int force, int *n_written, kb_error *err);
+
 #endif

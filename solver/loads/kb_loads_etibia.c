@@ -12,6 +12,7 @@
 
 #include "kb_loads.h"
 #include "kb_loads_internal.h"
+#include "kb_log.h"
 #include "kb_util.h"
 
 #define N_COLUMNS 7
@@ -373,4 +374,59 @@ int kb_etibia_cycle(const kb_etibia_trial *t, const kb_etibia_rep *rep, kb_cycle
              base_name(t->path), k, n_reps, t->line[rep->first], t->line[rep->last], t0, t1,
              KB_LBF_N, t->flexion_gain, t->flexion_offset_deg);
     return KB_OK;
+}
+
+/* ------------------------------------------------------------ conversion */
+
+int kb_etibia_convert(const char *path, kb_cycle_kind kind, double gain, double offset_deg,
+                      const char *out_dir, int force, int *n_written, kb_error *err)
+{
+    *n_written = 0;
+    const char *cycle = kb_cycle_name(kind);
+    kb_etibia_trial t;
+    KB_CALL(kb_etibia_read(path, gain, offset_deg, &t, err));
+    kb_etibia_rep reps[KB_ETIBIA_MAX_REPS];
+    int n = 0, rc = kb_etibia_repetitions(&t, kind, reps, KB_ETIBIA_MAX_REPS, &n, err);
+    char file[KB_PATH_MAX + 64];
+    /* Refuse before writing anything: no file of an earlier conversion is
+     * replaced without force. */
+    if (rc == KB_OK)
+        rc = kb_mkdir_p(out_dir, err);
+    for (int k = 1; rc == KB_OK && !force && k <= KB_ETIBIA_MAX_REPS; k++) {
+        snprintf(file, sizeof file, "%s/%s-%d.csv", out_dir, cycle, k);
+        if (kb_path_exists(file))
+            rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                              "%s exists (an earlier conversion): pass --force to replace it", file);
+    }
+    for (int k = 1; rc == KB_OK && k <= n; k++) {
+        kb_load_cycle c;
+        rc = kb_etibia_cycle(&t, &reps[k - 1], kind, k, n, &c, err);
+        if (rc != KB_OK)
+            break;
+        snprintf(file, sizeof file, "%s/%s-%d.csv", out_dir, cycle, k);
+        rc = kb_load_cycle_write_csv(&c, file, err);
+        if (rc == KB_OK) {
+            double peak = 0.0;
+            size_t ip = 0;
+            for (size_t i = 0; i < c.n; i++)
+                if (-c.force_N[3 * i + 2] > peak)
+                    peak = -c.force_N[3 * i + 2], ip = i;
+            kb_log_info("%s: repetition %d of %d, t = %.2f..%.2f s, %zu samples, %s %.1f deg, "
+                        "peak axial %.0f N = %.2f BW (%.0f %% medial), MEASURED",
+                        file, k, n, c.time_s[0], c.time_s[c.n - 1], c.n,
+                        kind == KB_CYCLE_KNEEBEND ? "peak flexion" : "standing minimum",
+                        t.flexion_deg[reps[k - 1].extreme], peak, peak / c.body_weight_N,
+                        100.0 * c.ref_medial_N[ip] / peak);
+            (*n_written)++;
+        }
+        kb_load_cycle_free(&c);
+    }
+    /* With force, files of an earlier conversion with more repetitions go. */
+    for (int k = n + 1; rc == KB_OK && force && k <= KB_ETIBIA_MAX_REPS; k++) {
+        snprintf(file, sizeof file, "%s/%s-%d.csv", out_dir, cycle, k);
+        if (kb_path_exists(file))
+            remove(file);
+    }
+    kb_etibia_free(&t);
+    return rc;
 }
