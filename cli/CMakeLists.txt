@@ -10,6 +10,7 @@ add_executable(kneebench
   cmd_render.c
   cmd_report.c
   cmd_sweep.c
+  cmd_validate.c
 )
 target_include_directories(kneebench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kneebench PRIVATE

@@ -184,11 +184,27 @@ int kb_cmd_run(int argc, char **argv, kb_error *err)
     int rc = kb__run_study(&study, cycle, out, force, sums, &n, err);
     if (n > 0)
         kb_run_print_summary(sums, n);
-    /* --- render every cycle directory written (render/, issue 4) --- */
-    for (int i = 0; i < n && !no_render && study.outputs.render; i++) {
-        kb_render_desc rd = {.width = study.outputs.video_width, .height = study.outputs.video_height,
-                             .fps = study.outputs.video_fps,
-                             .pressure_scale_MPa = study.outputs.pressure_scale_MPa};
+    if (!no_render && study.outputs.render) {
+        kb_error rerr = {0};
+        int r = kb__render_runs(&study, sums, n, &rerr);
+        if (r != KB_OK && rc == KB_OK) {
+            rc = r;
+            *err = rerr;
+        } else if (r != KB_OK) {
+            kb_log_error("%s", rerr.message);
+        }
+    }
+    return rc;
+}
+
+int kb__render_runs(const kb_study *study, const kb_cycle_summary *sums, int n, kb_error *err)
+{
+    int rc = KB_OK;
+    /* --- render every cycle directory written (render/) --- */
+    for (int i = 0; i < n; i++) {
+        kb_render_desc rd = {.width = study->outputs.video_width, .height = study->outputs.video_height,
+                             .fps = study->outputs.video_fps,
+                             .pressure_scale_MPa = study->outputs.pressure_scale_MPa};
         kb_render_summary rs;
         kb_error rerr = {0};
         int r = kb_render_run(sums[i].dir, &rd, &rs, &rerr);

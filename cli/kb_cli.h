@@ -51,6 +51,7 @@ int kb_cmd_render(int argc, char **argv, kb_error *err);
 int kb_cmd_report(int argc, char **argv, kb_error *err);
 int kb_cmd_sweep(int argc, char **argv, kb_error *err);
 int kb_cmd_default(int argc, char **argv, kb_error *err);
+int kb_cmd_validate(int argc, char **argv, kb_error *err);
 
 /* Solves the cycles of a study (cycle: NULL = the study's, "all", or one
  * name) into out (NULL = study outputs.dir or out/<name>); fills up to
@@ -59,5 +60,10 @@ struct kb_cycle_summary;
 struct kb_study;
 int kb__run_study(const struct kb_study *study, const char *cycle, const char *out, int force,
                   struct kb_cycle_summary *sums, int *n_sums, kb_error *err);
+
+/* Renders the n cycle directories of sums (render/ in each) with the study's
+ * outputs settings; the first failure is returned, later ones logged. */
+int kb__render_runs(const struct kb_study *study, const struct kb_cycle_summary *sums, int n,
+                    kb_error *err);
 
 #endif

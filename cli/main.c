@@ -25,6 +25,7 @@ static const command commands[] = {
     {"render", kb_cmd_render, "render a run's state: pressure maps, patella tracking, H.264 videos, key frames"},
     {"report", kb_cmd_report, "write the validation report of a run or a job: report.html, assets/, report.pdf"},
     {"sweep", kb_cmd_sweep, "run a parameter study (grid or Latin hypercube) in parallel: summary.csv and the study report"},
+    {"validate", kb_cmd_validate, "run the MEASURED Grand Challenge trials end to end and print the validation table"},
     {NULL, NULL, NULL},
 };
 

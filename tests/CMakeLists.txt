@@ -26,6 +26,7 @@ kb_add_test(test_study SOURCES solver/study/test_study.c LIBS kb_study)
 # --- loads ---
 pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)
 kb_add_test(test_loads SOURCES solver/loads/test_loads.c LIBS kb_loads PkgConfig::XLSXWRITER)
+kb_add_test(test_loads_etibia SOURCES solver/loads/test_loads_etibia.c LIBS kb_loads)
 
 # --- geometry ---
 kb_add_test(test_geometry SOURCES solver/geometry/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
