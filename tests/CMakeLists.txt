@@ -58,3 +58,7 @@ set_tests_properties(test_default_job PROPERTIES TIMEOUT 900)
 # a deformable study end to end (FE insert + rigid baseline, vonmises view, comparison report)
 add_test(NAME test_deformable_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_deformable_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_deformable_cli PROPERTIES TIMEOUT 900)
+# MEASURED loads end to end: loads convert --format etibia, validate on one full
+# GC4 squat repetition (600 steps, ~30-60 s), numbers checked independently (python3)
+add_test(NAME test_validate_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_validate_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_validate_cli PROPERTIES TIMEOUT 600)
