@@ -377,6 +377,8 @@ typedef struct kb__val_stats {
     double share_pred_pct, share_meas_pct;   /* medial share at the measured peak */
     double peak_total_N, peak_flexion_deg;   /* measured peak total and its flexion */
     double my_rmse_Nm, my_r;
+    double rmse_equal_N;                     /* RMSE of the naive equal split (total / 2) against
+                                                the measured medial force: what a model must beat */
 } kb__val_stats;
 
 /* Statistics of the rows of n_runs runs pooled (one run: that run alone). */
@@ -396,6 +398,7 @@ void kb__validation_groups(const kb_report *r, kb__val_groups *g);
 /* One printed row of the validation table (a repetition or a pooled group). */
 typedef struct kb__val_row {
     char what[96], n[16], rmse[2][48], peak[2][64], r[2][16], share[48], total[64], my[48];
+    char equal[48];
 } kb__val_row;
 /* Formats s (bw_N: the subject's body weight for the BW figures). */
 void kb__validation_row(const char *what, const kb__val_stats *s, double bw_N, kb__val_row *row);

@@ -38,7 +38,10 @@ const char *kb__validation_intro(void)
            "file's reference columns (the eTibia calibration). RMSE and Pearson r over the "
            "converged steps; peak error = predicted minus measured peak force; medial share at "
            "the step of the largest measured total force. Pooled = all repetitions of a cycle "
-           "together. The shear forces and the flexion-extension and axial moments were not "
+           "together. The model is given the measured total force, so the medial and lateral "
+           "errors are equal and opposite and r mostly reflects the total's shape: the column "
+           "'equal split' is the RMSE of the naive prediction total / 2, which the model must "
+           "beat to say anything about the split. The shear forces and the flexion-extension and axial moments were not "
            "measured: the loads carry them as fills and they are not compared.";
 }
 
@@ -53,7 +56,7 @@ void kb__validation_stats(const kb__run *const *runs, int n_runs, kb__val_stats 
 {
     memset(s, 0, sizeof *s);
     double sx[2] = {0}, sy[2] = {0}, sxx[2] = {0}, syy[2] = {0}, sxy[2] = {0}, sdd[2] = {0};
-    double mx = 0, my = 0, mxx = 0, myy = 0, mxy = 0, mdd = 0;
+    double mx = 0, my = 0, mxx = 0, myy = 0, mxy = 0, mdd = 0, edd = 0;
     int nm = 0;
     for (int k = 0; k < 2; k++)
         s->peak_pred_N[k] = s->peak_meas_N[k] = -INFINITY;
@@ -76,6 +79,7 @@ void kb__validation_stats(const kb__run *const *runs, int n_runs, kb__val_stats 
                 s->peak_meas_N[k] = fmax(s->peak_meas_N[k], meas[k]);
             }
             double total = meas[0] + meas[1];
+            edd += (0.5 * total - meas[0]) * (0.5 * total - meas[0]);
             if (total > s->peak_total_N) {
                 s->peak_total_N = total;
                 s->peak_flexion_deg = st->flexion_deg;
@@ -94,10 +98,11 @@ void kb__validation_stats(const kb__run *const *runs, int n_runs, kb__val_stats 
     double n = s->n;
     for (int k = 0; k < 2; k++) {
         if (s->n < 2) {
-            s->rmse_N[k] = s->r[k] = s->peak_err_N[k] = NAN;
+            s->rmse_N[k] = s->r[k] = s->peak_err_N[k] = s->rmse_equal_N = NAN;
             continue;
         }
         s->rmse_N[k] = sqrt(sdd[k] / n);
+        s->rmse_equal_N = sqrt(edd / n);
         double vx = sxx[k] / n - (sx[k] / n) * (sx[k] / n);
         double vy = syy[k] / n - (sy[k] / n) * (sy[k] / n);
         double cov = sxy[k] / n - (sx[k] / n) * (sy[k] / n);
@@ -167,6 +172,11 @@ void kb__validation_row(const char *what, const kb__val_stats *s, double bw_N, k
                  s->peak_total_N / bw_N, s->peak_flexion_deg);
     else
         snprintf(row->total, sizeof row->total, "n/a");
+    if (isfinite(s->rmse_equal_N))
+        snprintf(row->equal, sizeof row->equal, "%.0f N (%.2f BW)", s->rmse_equal_N,
+                 s->rmse_equal_N / bw_N);
+    else
+        snprintf(row->equal, sizeof row->equal, "n/a");
     if (isfinite(s->my_rmse_Nm))
         snprintf(row->my, sizeof row->my, "%.1f Nm, r %.2f", s->my_rmse_Nm, s->my_r);
     else
@@ -192,7 +202,7 @@ int kb__validation_csv(const kb_report *r, const char *dir, kb_error *err)
                      "group,run,rows,body_weight_N,rmse_medial_N,rmse_lateral_N,"
                      "peak_error_medial_N,peak_error_lateral_N,r_medial,r_lateral,"
                      "medial_share_predicted_pct,medial_share_measured_pct,peak_total_measured_N,"
-                     "peak_flexion_deg,my_rmse_Nm,my_r\n");
+                     "peak_flexion_deg,my_rmse_Nm,my_r,rmse_equal_split_N\n");
     for (int k = 0; k < g.n; k++) {
         const kb__run *members[KB_REPORT_MAX_RUNS];
         for (int j = 0; j <= g.n_members[k]; j++) {
@@ -208,11 +218,11 @@ int kb__validation_csv(const kb_report *r, const char *dir, kb_error *err)
                 name = "pooled";
             }
             kb__buf_printf(&b, "%s,%s,%d,%.1f,%.3f,%.3f,%.3f,%.3f,%.4f,%.4f,%.2f,%.2f,%.1f,%.1f,"
-                               "%.3f,%.4f\n",
+                               "%.3f,%.4f,%.3f\n",
                            g.cycle[k], name, s.n, group_bw(r, &g, k), s.rmse_N[0], s.rmse_N[1],
                            s.peak_err_N[0], s.peak_err_N[1], s.r[0], s.r[1], s.share_pred_pct,
                            s.share_meas_pct, s.peak_total_N, s.peak_flexion_deg, s.my_rmse_Nm,
-                           s.my_r);
+                           s.my_r, s.rmse_equal_N);
         }
     }
     int rc = KB_OK;
@@ -385,6 +395,7 @@ static void set_row(kb__tpl *it, const kb__val_row *row)
     kb__tpl_set(it, "share", row->share);
     kb__tpl_set(it, "total", row->total);
     kb__tpl_set(it, "my", row->my);
+    kb__tpl_set(it, "equal", row->equal);
 }
 
 static void add_plot(kb__tpl *it, const kb__plot_file *p, int *figure_no)
@@ -492,13 +503,13 @@ void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *fig
                  kb__moment_unmeasured(first, 1) ? "not measured" : "derived from the measured split",
                  kb__moment_unmeasured(first, 2) ? "not measured" : "measured");
         kb__pdfw_para(p, line, 7.5, 1);
-        enum { NC = 10 };
-        static const double width[NC] = {52, 28, 62, 62, 58, 58, 30, 30, 50, 70};
+        enum { NC = 11 };
+        static const double width[NC] = {52, 26, 58, 58, 56, 56, 28, 28, 48, 66, 56};
         static const char *const header[NC] = {"run", "steps", "RMSE medial", "RMSE lateral",
                                                "peak error medial", "peak error lateral",
                                                "r med.", "r lat.", "medial share pred./meas.",
-                                               "measured peak total"};
-        static const int right[NC] = {0, 1, 1, 1, 1, 1, 1, 1, 1, 1};
+                                               "measured peak total", "RMSE of an equal split"};
+        static const int right[NC] = {0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1};
         kb__val_row rows[KB_REPORT_MAX_RUNS + 1];
         const char *cells[(KB_REPORT_MAX_RUNS + 1) * NC];
         const kb__run *members[KB_REPORT_MAX_RUNS];
@@ -517,7 +528,7 @@ void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *fig
             kb__validation_row(what, &s, bw, &rows[j]);
             const char *row[NC] = {rows[j].what,    rows[j].n,       rows[j].rmse[0], rows[j].rmse[1],
                                    rows[j].peak[0], rows[j].peak[1], rows[j].r[0],    rows[j].r[1],
-                                   rows[j].share,   rows[j].total};
+                                   rows[j].share,   rows[j].total,   rows[j].equal};
             memcpy(cells + NC * j, row, sizeof row);
         }
         kb__pdfw_table(p, NC, width, header, right, 6.8, cells, m + 1);
