@@ -36,3 +36,6 @@ add_test(NAME test_report_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/report/test_report_cli.sh $<TARGET_FILE:kneebench>
                  ${KB_REPORT_SITE}/job ${CMAKE_BINARY_DIR}/tests/report/cli-out)
 set_tests_properties(test_report_cli PROPERTIES FIXTURES_REQUIRED report_site TIMEOUT 120)
+
+# the validation statistics of measured runs on hand-made rows with known answers
+kb_add_test(test_report_validation SOURCES report/test_report_validation.c LIBS kb_report)
