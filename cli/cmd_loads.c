@@ -265,8 +265,16 @@ static void print_summary(const kb_load_cycle *c)
     }
     printf("file:          %s\n", c->source);
     printf("cycle:         %s\n", c->name);
-    printf("data:          %s\n", c->synthetic ? KB_SYNTHETIC_NOTICE " (not a validation)"
-                                               : "not marked synthetic (measured or user data)");
+    char unmeasured[128];
+    if (c->measured)
+        printf("data:          MEASURED in vivo; not measured (filled): %s\n",
+               kb_load_channel_names(c->unmeasured, unmeasured, sizeof unmeasured));
+    else
+        printf("data:          %s\n", c->synthetic ? KB_SYNTHETIC_NOTICE " (not a validation)"
+                                                   : "not marked synthetic (measured or user data)");
+    if (c->ref_medial_N)
+        printf("reference:     measured medial/lateral forces (F_medial_measured_N, "
+               "F_lateral_measured_N)\n");
     printf("samples:       %zu\n", c->n);
     printf("duration:      %.3f s\n", c->n ? c->time_s[c->n - 1] - c->time_s[0] : 0.0);
     printf("flexion:       %.1f .. %.1f deg\n", fmin, fmax);
