@@ -495,9 +495,9 @@ void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *fig
                  kb__section_number(d, KB__SEC_VALIDATION), k + 1, g->cycle[k], bw);
         kb__pdfw_heading(p, 2, h);
         const kb__run *first = r->runs[g->members[k][0]];
-        snprintf(line, sizeof line, "MEASURED: %s", first->load_provenance ? first->load_provenance : "");
+        snprintf(line, sizeof line, "Provenance: %s", first->load_provenance ? first->load_provenance : "");
         kb__pdfw_para(p, line, 7.5, 1);
-        snprintf(line, sizeof line, "Not measured: %s. Moments: Mx %s, My %s, Mz %s.",
+        snprintf(line, sizeof line, "Channels: %s. Moments: Mx %s, My %s, Mz %s.",
                  first->fill_note,
                  kb__moment_unmeasured(first, 0) ? "not measured" : "measured",
                  kb__moment_unmeasured(first, 1) ? "not measured" : "derived from the measured split",
