@@ -503,14 +503,16 @@ void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *fig
                  kb__moment_unmeasured(first, 1) ? "not measured" : "derived from the measured split",
                  kb__moment_unmeasured(first, 2) ? "not measured" : "measured");
         kb__pdfw_para(p, line, 7.5, 1);
-        enum { NC = 11 };
-        static const double width[NC] = {52, 26, 58, 58, 56, 56, 28, 28, 48, 66, 56};
-        static const char *const header[NC] = {"run", "steps", "RMSE medial", "RMSE lateral",
-                                               "peak error medial", "peak error lateral",
-                                               "r med.", "r lat.", "medial share pred./meas.",
-                                               "measured peak total", "RMSE of an equal split"};
-        static const int right[NC] = {0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1};
+        /* at most 8 columns in the PDF: pairs share a cell (medial / lateral) */
+        enum { NC = 8 };
+        static const double width[NC] = {58, 30, 92, 62, 80, 52, 62, 80};
+        static const char *const header[NC] = {"run", "steps", "RMSE medial / lateral",
+                                               "RMSE of an equal split", "peak error medial / lateral",
+                                               "r medial / lateral", "medial share pred. / meas.",
+                                               "measured peak total"};
+        static const int right[NC] = {0, 1, 1, 1, 1, 1, 1, 1};
         kb__val_row rows[KB_REPORT_MAX_RUNS + 1];
+        char pair[KB_REPORT_MAX_RUNS + 1][3][112];
         const char *cells[(KB_REPORT_MAX_RUNS + 1) * NC];
         const kb__run *members[KB_REPORT_MAX_RUNS];
         int m = g->n_members[k];
@@ -526,9 +528,11 @@ void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *fig
                 snprintf(what, sizeof what, "pooled (%d)", m);
             }
             kb__validation_row(what, &s, bw, &rows[j]);
-            const char *row[NC] = {rows[j].what,    rows[j].n,       rows[j].rmse[0], rows[j].rmse[1],
-                                   rows[j].peak[0], rows[j].peak[1], rows[j].r[0],    rows[j].r[1],
-                                   rows[j].share,   rows[j].total,   rows[j].equal};
+            snprintf(pair[j][0], sizeof pair[j][0], "%s / %s", rows[j].rmse[0], rows[j].rmse[1]);
+            snprintf(pair[j][1], sizeof pair[j][1], "%s / %s", rows[j].peak[0], rows[j].peak[1]);
+            snprintf(pair[j][2], sizeof pair[j][2], "%s / %s", rows[j].r[0], rows[j].r[1]);
+            const char *row[NC] = {rows[j].what, rows[j].n,     pair[j][0],    rows[j].equal,
+                                   pair[j][1],   pair[j][2],    rows[j].share, rows[j].total};
             memcpy(cells + NC * j, row, sizeof row);
         }
         kb__pdfw_table(p, NC, width, header, right, 6.8, cells, m + 1);
