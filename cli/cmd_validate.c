@@ -66,9 +66,9 @@ static int print_table(const char *trial_dir, const char *trial_name, kb_error *
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == '#' || !strncmp(line, "group,", 6))
             continue;
-        char *f[16];
+        char *f[24];
         int n = 0;
-        for (char *p = line; n < 16;) {
+        for (char *p = line; n < 24;) {
             f[n++] = p;
             char *c = strchr(p, ',');
             if (!c)
