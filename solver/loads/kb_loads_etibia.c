@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "kb_csv.h"
 #include "kb_loads.h"
 #include "kb_loads_internal.h"
 #include "kb_log.h"
@@ -80,74 +81,47 @@ static int trial_grow(kb_etibia_trial *t, size_t cap, kb_error *err)
     return KB_OK;
 }
 
-/* Next line of text (CR, LF or CRLF ends a line); NUL-terminates it in place. */
-static char *next_line(char **cursor)
-{
-    char *s = *cursor;
-    if (!s || !*s)
-        return NULL;
-    char *e = s + strcspn(s, "\r\n");
-    if (*e == '\r' && e[1] == '\n') {
-        *e = '\0';
-        *cursor = e + 2;
-    } else if (*e) {
-        *e = '\0';
-        *cursor = e + 1;
-    } else {
-        *cursor = e;
-    }
-    return s;
-}
-
-static int parse_trial(char *text, kb_etibia_trial *t, kb_error *err)
+/* Parses the rows of the file (through core/kb_csv: one CSV reader for all
+ * of kneebench) into t. */
+static int parse_trial(kb_csv_reader *r, kb_etibia_trial *t, kb_error *err)
 {
     static const char *const names[N_COLUMNS] = {"Time(sec)", "PM", "AM", "AL", "PL", "GON", "GRF"};
-    char *cursor = text, *line;
-    long lineno = 0;
     size_t cap = 0;
-    int have_header = 0;
-    while ((line = next_line(&cursor)) != NULL) {
-        lineno++;
-        char *s = line;
-        while (*s == ' ' || *s == '\t')
-            s++;
-        if (!*s)
-            continue;
+    int have_header = 0, kind = 0;
+    long lineno = 0;
+    for (;;) {
+        KB_CALL(kb_csv_next(r, &kind, err));
+        if (kind == KB_CSV_END)
+            break;
+        lineno = kb_csv_line(r);
+        int nf = kb_csv_n_fields(r);
+        if (nf == 1 && !kb_csv_field(r, 0)[0])
+            continue; /* a blank line */
         if (!have_header) {
             char norm[256];
             size_t m = 0;
-            for (const char *p = s; *p && m + 1 < sizeof norm; p++)
-                if (*p != ' ' && *p != '\t' && *p != '"')
-                    norm[m++] = *p;
+            for (int k = 0; k < nf; k++) {
+                if (k && m + 1 < sizeof norm)
+                    norm[m++] = ',';
+                for (const char *p = kb_csv_field(r, k); *p && m + 1 < sizeof norm; p++)
+                    if (*p != ' ' && *p != '\t')
+                        norm[m++] = *p;
+            }
             norm[m] = '\0';
             KB_CHECK(err, !strcmp(norm, header_expected), KB_EINPUT,
                      "%s:%ld: header row '%.120s': expected '%s' (a Grand Challenge knee-forces "
                      "file: time, the eTibia load cells PM AM AL PL in lbf, goniometer GON in V, GRF)",
-                     t->path, lineno, s, header_expected);
+                     t->path, lineno, norm, header_expected);
             have_header = 1;
             continue;
         }
+        KB_CHECK(err, nf == N_COLUMNS, KB_EINPUT, "%s:%ld: %d fields, expected %d (%s)", t->path,
+                 lineno, nf, N_COLUMNS, header_expected);
         double v[N_COLUMNS];
-        int nf = 0;
-        char *p = s;
-        for (;;) {
-            char *comma = strchr(p, ',');
-            if (comma)
-                *comma = '\0';
-            KB_CHECK(err, nf < N_COLUMNS, KB_EINPUT,
-                     "%s:%ld: more than %d fields (the header has %d: %s)", t->path, lineno,
-                     N_COLUMNS, N_COLUMNS, header_expected);
-            KB_CHECK(err, kb__parse_number(p, 0, &v[nf]), KB_EINPUT,
+        for (int k = 0; k < N_COLUMNS; k++)
+            KB_CHECK(err, kb_csv_parse_double(kb_csv_field(r, k), 0, &v[k]), KB_EINPUT,
                      "%s:%ld: column %d '%s': value '%s' is not a finite number", t->path, lineno,
-                     nf + 1, names[nf], p);
-            nf++;
-            if (!comma)
-                break;
-            p = comma + 1;
-        }
-        KB_CHECK(err, nf == N_COLUMNS, KB_EINPUT,
-                 "%s:%ld: %d fields, expected %d (%s)", t->path, lineno, nf, N_COLUMNS,
-                 header_expected);
+                     k + 1, names[k], kb_csv_field(r, k));
         if (t->n == cap) {
             cap = cap ? 2 * cap : 2048;
             KB_CALL(trial_grow(t, cap, err));
@@ -200,8 +174,18 @@ int kb_etibia_read(const char *path, double gain, double offset_deg, kb_etibia_t
     size_t len = 0;
     KB_CALL(kb_read_file(path, &text, &len, err));
     out->hash = kb_hash64(text, len, KB_HASH64_SEED);
-    int rc = parse_trial(text, out, err);
+    /* The Grand Challenge files end their lines with a lone CR (classic Mac
+     * OS), which the CSV module does not take: a lone CR becomes LF (one line
+     * end for one, so line numbers stay those of the file). */
+    for (size_t i = 0; i < len; i++)
+        if (text[i] == '\r' && (i + 1 == len || text[i + 1] != '\n'))
+            text[i] = '\n';
+    kb_csv_reader *r = NULL;
+    int rc = kb_csv_open_text(path, text, len, &(kb_csv_options){.delimiter = ','}, &r, err);
     kb_free(text);
+    if (rc == KB_OK)
+        rc = parse_trial(r, out, err);
+    kb_csv_close(&r);
     if (rc != KB_OK)
         kb_etibia_free(out);
     return rc;
