@@ -17,7 +17,8 @@
 
 static const char help[] =
     "Usage: kneebench validate [--out DIR] [--trial squat|chairrise|all] [--steps N]\n"
-    "                          [--no-render] [--force] [--data DIR] [--examples DIR]\n\n"
+    "                          [--no-render] [--force] [--data DIR] [--examples DIR]\n"
+    "                          [--design STUDY.yaml]\n\n"
     "Validates the model against MEASURED in-vivo loads: the Grand Challenge eTibia subject\n"
     "JW (data/gc4/). For each trial it converts the raw knee-forces file into one load file\n"
     "per repetition (DIR/<trial>/loads/, 'kneebench loads convert --format etibia'), solves\n"
@@ -33,7 +34,10 @@ static const char help[] =
     "      --no-render     do not render videos and key frames\n"
     "  -f, --force         replace an earlier DIR/<trial>\n"
     "      --data DIR      the Grand Challenge files (default data/gc4)\n"
-    "      --examples DIR  the example studies (default examples)\n\n"
+    "      --examples DIR  the example studies (default examples)\n"
+    "      --design FILE   take the implant (the design block) from this study instead of\n"
+    "                      the examples', e.g. examples/gc4-implant.yaml (the subject's own\n"
+    "                      implant meshes); the report and table then name that design\n\n"
     "Run it from the source tree (the defaults are relative to it). docs/validation.md shows\n"
     "and discusses the table.\n";
 
@@ -100,8 +104,8 @@ static int print_table(const char *trial_dir, const char *trial_name, kb_error *
     return KB_OK;
 }
 
-static int run_trial(const trial *t, const char *data, const char *examples, const char *out,
-                     int steps, int render, int force, kb_error *err)
+static int run_trial(const trial *t, const char *data, const char *examples, const char *design,
+                     const char *out, int steps, int render, int force, kb_error *err)
 {
     char dir[KB_PATH_MAX], loads[KB_PATH_MAX + 16], raw[KB_PATH_MAX + 64], yaml[KB_PATH_MAX + 64];
     snprintf(dir, sizeof dir, "%s/gc4-%s", out, t->name);
@@ -114,6 +118,12 @@ static int run_trial(const trial *t, const char *data, const char *examples, con
     KB_CALL(kb_study_load(yaml, &study, err));
     if (steps > 0)
         study.loads.steps = steps;
+    if (design) {
+        kb_study other;
+        KB_CALL(kb_study_load(design, &other, err));
+        study.design = other.design;
+        kb_log_info("%s: implant '%s' from %s", t->name, study.design.name, design);
+    }
     /* 1. convert */
     for (int k = 0; k < t->n_kinds; k++) {
         int n = 0;
@@ -166,10 +176,12 @@ int kb_cmd_validate(int argc, char **argv, kb_error *err)
         {"force", no_argument, NULL, 'f'},
         {"data", required_argument, NULL, 'D'},
         {"examples", required_argument, NULL, 'E'},
+        {"design", required_argument, NULL, 'G'},
         KB_CLI_COMMON_LONGOPTS,
         {NULL, 0, NULL, 0},
     };
     const char *out = "out/validate", *which = "all", *data = "data/gc4", *examples = "examples";
+    const char *design = NULL;
     int steps = 0, render = 1, force = 0, opt;
     optind = 1;
     while ((opt = getopt_long(argc, argv, "o:t:n:f" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) != -1) {
@@ -194,6 +206,7 @@ int kb_cmd_validate(int argc, char **argv, kb_error *err)
         case 'f': force = 1; break;
         case 'D': data = optarg; break;
         case 'E': examples = optarg; break;
+        case 'G': design = optarg; break;
         default: return kb_cli_usage_error(err, "validate", "unknown option");
         }
     }
@@ -208,6 +221,6 @@ int kb_cmd_validate(int argc, char **argv, kb_error *err)
     KB_CALL(kb_mkdir_p(out, err));
     for (int i = 0; i < N_TRIALS; i++)
         if (!strcmp(which, "all") || !strcmp(which, trials[i].name))
-            KB_CALL(run_trial(&trials[i], data, examples, out, steps, render, force, err));
+            KB_CALL(run_trial(&trials[i], data, examples, design, out, steps, render, force, err));
     return KB_OK;
 }
