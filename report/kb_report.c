@@ -11,6 +11,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "kb_cycles.h"
 #include "kb_log.h"
 #include "kb_report_internal.h"
 #include "kb_util.h"
@@ -179,14 +180,11 @@ int kb_report_set_verify(kb_report *r, const char *verify_csv, kb_error *err)
 
 /* ------------------------------------------------------------ jobs */
 
+/* The cycle table's order (core/kb_cycles.h); other names after it. */
 static int cycle_rank(const char *name)
 {
-    static const char *const order[] = {"kneebend", "sitdown", "standup", "walking", "stairsup",
-                                        "stairsdown"};
-    for (int i = 0; i < 6; i++)
-        if (!strcmp(name, order[i]))
-            return i;
-    return 6;
+    int i = kb_cycle_index(name);
+    return i >= 0 ? i : KB_CYCLE_COUNT;
 }
 
 static int compare_runs(const void *a, const void *b)
@@ -298,6 +296,15 @@ static int copy_media(const kb_report *r, const char *tmp, kb_error *err, int *c
 
 static void doc_free(kb__doc *d)
 {
+    for (int i = 0; i < KB_REPORT_MAX_RUNS; i++) {
+        for (int k = 0; k < KB__MAX_PLOTS; k++)
+            kb__plot_file_clear(&d->plots[i][k]);
+        kb__plot_file_clear(&d->compare_plot[i]);
+        kb__plot_file_clear(&d->val_run_plot[i]);
+    }
+    for (int i = 0; i < KB__VAL_MAX_GROUPS; i++) {
+        kb__plot_file_clear(&d->val_plot[i]);
+    }
     kb_free(d->targets);
     for (int i = 0; i < KB_REPORT_MAX_RUNS; i++)
         if (d->study_of[i] == i)

@@ -268,7 +268,8 @@ static int draw(kb__plotter *pl, kb__plot_file *pf, const char *assets_dir, cons
     snprintf(pf->rel, sizeof pf->rel, "assets/%s", file);
     snprintf(path, sizeof path, "%s/%s", assets_dir, file);
     kb__figure f = {panels, n, n, pf->width, pf->height, NULL};
-    return kb__plot_write(pl, &f, path, err);
+    KB_CALL(kb__plot_record(pl, &f, &pf->vector, err)); /* the PDF draws the recording */
+    return kb__plot_write(pl, &f, path, err);           /* the HTML shows the SVG */
 }
 
 int kb__validation_figures(kb__doc *d, kb__plotter *pl, const char *assets_dir, kb_error *err)
@@ -334,7 +335,7 @@ int kb__validation_figures(kb__doc *d, kb__plotter *pl, const char *assets_dir, 
                      "%s: predicted (solid) and MEASURED (dashed) medial and lateral axial forces "
                      "over the cycle.",
                      run->id);
-            snprintf(file, sizeof file, "%s/validation.png", run->id);
+            snprintf(file, sizeof file, "%s/validation.svg", run->id);
             char dir[KB_REPORT_PATH_MAX + 100];
             snprintf(dir, sizeof dir, "%s/%s", assets_dir, run->id);
             rc = kb_mkdir_p(dir, err);
@@ -372,7 +373,7 @@ int kb__validation_figures(kb__doc *d, kb__plotter *pl, const char *assets_dir, 
                      "colour) medial and lateral axial forces.",
                      g->cycle[k], m, m > 4 ? " (the first 4 drawn)" : "");
             char file[96];
-            snprintf(file, sizeof file, "validation_%s.png", g->cycle[k]);
+            snprintf(file, sizeof file, "validation_%s.svg", g->cycle[k]);
             rc = draw(pl, pf, assets_dir, file, pooled, 2, err);
         }
         kb_free(mem);
@@ -480,6 +481,7 @@ void kb__validation_pdf_banner(kb__pdfw *p, const kb__doc *d)
 
 void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *figure_no)
 {
+    (void)dir; /* the figures are drawn from their recordings */
     const kb_report *r = d->r;
     const kb__val_groups *g = &d->val_groups;
     char title[200];
@@ -536,9 +538,8 @@ void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *fig
             memcpy(cells + NC * j, row, sizeof row);
         }
         kb__pdfw_table(p, NC, width, header, right, 6.8, cells, m + 1);
-        char path[KB_REPORT_PATH_MAX + 300], cap[400];
-        snprintf(path, sizeof path, "%s/%s", dir, d->val_plot[k].rel);
+        char cap[400];
         snprintf(cap, sizeof cap, "Figure %d. %s", ++*figure_no, d->val_plot[k].caption);
-        kb__pdfw_figure(p, path, (double)d->val_plot[k].height / d->val_plot[k].width, cap);
+        kb__pdfw_plot(p, &d->val_plot[k], cap);
     }
 }

@@ -57,7 +57,7 @@ check "validate converted, solved and reported" "[ -s $d/loads/kneebend-4.csv ] 
 check "validate prints the table" "grep -q 'Validation, squat' $work/o && grep -q 'kneebend-1' $work/o && grep -q pooled $work/o"
 check "run summary: Mx, Mz not measured" "grep -q 'not measured' $work/o"
 check "report: MEASURED banner with provenance, no SYNTHETIC banner" "grep -q 'id=\"measured-banner\"' $d/report.html && grep -q 'subject JW' $d/report.html && ! grep -q 'id=\"synthetic-banner\"' $d/report.html"
-check "report: validation section, unmeasured moments as such" "grep -q 'id=\"validation\"' $d/report.html && grep -q 'Mx (flexion-extension): not measured' $d/report.html && [ -s $d/assets/validation_kneebend.png ]"
+check "report: validation section, unmeasured moments as such" "grep -q 'id=\"validation\"' $d/report.html && grep -q 'Mx (flexion-extension): not measured' $d/report.html && [ -s $d/assets/validation_kneebend.svg ] && [ -s $d/assets/kneebend-1/validation.svg ]"
 "$kb" validate --trial squat --no-render --data "$src/data/gc4" --examples "$work/examples" \
   --out "$work/v" > /dev/null 2> "$work/e"; rc=$?
 check "validate refuses to replace without --force" "[ $rc -eq 2 ] && grep -q -- '--force' $work/e"
