@@ -37,7 +37,7 @@ check "loads check: measured, the subject's body weight" "grep -q 'body weight: 
 "$kb" validate --help > "$work/o" 2>&1; check "validate --help" "[ $? -eq 0 ] && grep -q Usage $work/o"
 "$kb" validate --trial nosuch --out "$work/v0" > /dev/null 2> "$work/e"; rc=$?
 check "validate --trial nosuch exits 2" "[ $rc -eq 2 ] && grep -q 'expected squat, chairrise or all' $work/e"
-"$kb" validate --trial squat --design "$work/nosuch.yaml" --out "$work/v1" > /dev/null 2> "$work/e"; rc=$?
+"$kb" validate --trial squat --examples "$src/examples" --design "$work/nosuch.yaml" --out "$work/v1" > /dev/null 2> "$work/e"; rc=$?
 check "validate --design with a missing study exits 2 naming it" "[ $rc -eq 2 ] && grep -q 'nosuch.yaml' $work/e"
 
 # one full repetition through validate: an examples directory with a one-cycle squat study
