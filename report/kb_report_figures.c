@@ -123,7 +123,7 @@ static int moments_figure(fig_ctx *c, kb_error *err)
         kb__fmt(r, sizeof r, m->k.value[KB_METRIC_MOMENT_R_X + k], 2, NULL);
         snprintf(notes[k], sizeof notes[k], "RMSE %s, nRMSE %s, r %s against %s", a, b, r,
                  run->synthetic ? "SYNTHETIC invented moments (not a validation)"
-                                : "the measured moments");
+                                : kb__moment_reference_axis(run, k));
         cycle_panel(&mp[k], moment_titles[k], "moment (Nm)");
         mp[k].note = notes[k];
         mp[k].series[0] = line(c->col[Q_PCT], c->col[Q_MX + k], run->rows, 0, 0, "simulated");

@@ -117,9 +117,7 @@ static void fill_run(const kb__doc *d, int ri, kb__tpl *c, int *figure_no)
         kb__tpl_set(it, "nrmse", kb__moment_unmeasured(run, k) ? "not measured" : buf);
         kb__fmt(buf, sizeof buf, m->k.value[KB_METRIC_MOMENT_R_X + k], 3, NULL);
         kb__tpl_set(it, "r", kb__moment_unmeasured(run, k) ? "not measured" : buf);
-        kb__tpl_set(it, "moment_reference", kb__moment_unmeasured(run, k)
-                                                 ? "not measured: the load file's column is a fill"
-                                                 : kb__moment_reference(run));
+        kb__tpl_set(it, "moment_reference", kb__moment_reference_axis(run, k));
     }
 
     kb__fmt(buf, sizeof buf, m->mean_iterations, 1, NULL);

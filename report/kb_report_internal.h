@@ -380,6 +380,12 @@ extern const char kb__compare_synthetic_note[];
  * compared. */
 int kb__moment_unmeasured(const kb__run *run, int k);
 
+/* What moment axis k of the run is compared with, for the tables and plot
+ * notes: kb__moment_reference for synthetic and plain files; for MEASURED
+ * files "not measured ..." (a fill) or, for a frontal moment the load file
+ * derives from the measured split, that. */
+const char *kb__moment_reference_axis(const kb__run *run, int k);
+
 /* Predicted against measured axial compartment forces over converged rows
  * with a measurement (F_tf_*_measured_N finite). Predicted = the axial
  * component of the contact force on the insert, -F_tf_medial[2] and

@@ -826,7 +826,7 @@ static void sec_metrics(pdf *p)
                     snprintf(cb[n][c], 48, "not measured");
             snprintf(cb[n][3], 48, "%d", run->m.n);
             const char *row[7] = {run->cycle, axis[k], cb[n][0], cb[n][1], cb[n][2], cb[n][3],
-                                  kb__moment_reference(run)};
+                                  kb__moment_reference_axis(run, k)};
             memcpy(cells + 7 * n, row, sizeof row);
             cols[n] = run->synthetic ? &RED : NULL;
         }

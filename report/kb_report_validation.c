@@ -29,6 +29,17 @@ int kb__moment_unmeasured(const kb__run *run, int k)
     return 0;
 }
 
+const char *kb__moment_reference_axis(const kb__run *run, int k)
+{
+    if (!run->measured)
+        return kb__moment_reference(run);
+    if (kb__moment_unmeasured(run, k))
+        return "not measured: the load file's column is a fill, not compared";
+    if (k == 1 && strstr(run->fill_note, "My_Nm follows from the measured split"))
+        return "the frontal moment derived from the measured medial/lateral split";
+    return kb__moment_reference(run);
+}
+
 const char *kb__validation_intro(void)
 {
     return "The loads of these runs were MEASURED in vivo: the instrumented tibial tray measured "

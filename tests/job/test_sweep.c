@@ -16,7 +16,7 @@
 
 /* Recorded hashes (test_hash_recorded). */
 #define KNEEBENCH_FNV 0xdf13fd3c6fb3b8f0ULL
-#define DEFAULTS_HASH 0x828489dbf0157f8bULL
+#define DEFAULTS_HASH 0x418203202614ff81ULL
 
 static kb_sweep *parse_ok(const char *text)
 {
