@@ -300,6 +300,10 @@ static void doc_free(kb__doc *d)
         for (int k = 0; k < KB__MAX_PLOTS; k++)
             kb__plot_file_clear(&d->plots[i][k]);
         kb__plot_file_clear(&d->compare_plot[i]);
+        kb__plot_file_clear(&d->val_run_plot[i]);
+    }
+    for (int i = 0; i < KB__VAL_MAX_GROUPS; i++) {
+        kb__plot_file_clear(&d->val_plot[i]);
     }
     kb_free(d->targets);
     for (int i = 0; i < KB_REPORT_MAX_RUNS; i++)
@@ -326,6 +330,8 @@ static int doc_build(const kb_report *r, kb__doc **out, kb_error *err)
         d->any_incomplete |= st[0] != '\0';
         d->any_synthetic |= r->runs[i]->synthetic;
         d->all_synthetic &= r->runs[i]->synthetic;
+        d->any_measured |= r->runs[i]->measured;
+        d->has_validation = d->any_measured;
         const kb__compare *c = r->compare[i];
         if (c) {
             d->has_rigid = 1;
@@ -446,6 +452,7 @@ int kb_report_write(kb_report *r, const char *out_dir, kb_report_result *res, kb
 
     double t1 = kb_now();
     KB_CALL_GOTO(rc, done, kb__figures_write(d, assets, err));
+    KB_CALL_GOTO(rc, done, kb__validation_csv(r, assets, err));
     for (int i = 0; i < r->n_runs; i++) {
         res->n_plots += d->n_plots[i] + d->has_compare_plot[i];
         if (r->compare[i] && r->compare[i]->status == KB__CMP_OK)

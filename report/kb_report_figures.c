@@ -126,12 +126,16 @@ static int moments_figure(fig_ctx *c, kb_error *err)
         kb__fmt(r, sizeof r, m->k.value[KB_METRIC_MOMENT_R_X + k], 2, NULL);
         snprintf(notes[k], sizeof notes[k], "RMSE %s, nRMSE %s, r %s against %s", a, b, r,
                  run->synthetic ? "SYNTHETIC invented moments (not a validation)"
-                                : "the measured moments");
+                                : kb__moment_reference_axis(run, k));
         cycle_panel(&mp[k], moment_titles[k], "moment (Nm)");
         mp[k].note = notes[k];
         mp[k].series[0] = line(c->col[Q_PCT], c->col[Q_MX + k], run->rows, 0, 0, "simulated");
         mp[k].series[1] = line(c->col[Q_PCT], c->col[Q_RX + k], run->rows, 7, 1, ref_label);
         mp[k].n_series = 2;
+        if (kb__moment_unmeasured(run, k)) { /* its file column is a fill, not a reference */
+            mp[k].n_series = 1;
+            snprintf(notes[k], sizeof notes[k], "reference not measured: not compared");
+        }
     }
     snprintf(cap, sizeof cap,
              "Tibial moments at the origin of T, simulated against the load file's reference "
@@ -382,6 +386,8 @@ int kb__figures_write(kb__doc *d, const char *assets_dir, kb_error *err)
         if (rc == KB_OK && d->r->compare[i] && d->r->compare[i]->status == KB__CMP_OK)
             rc = compare_figure(&c, err);
     }
+    if (rc == KB_OK && d->has_validation)
+        rc = kb__validation_figures(d, &pl, assets_dir, err);
     kb__plotter_close(&pl);
     return rc;
 }

@@ -27,6 +27,7 @@ kb_add_test(test_study SOURCES solver/study/test_study.c LIBS kb_study)
 # --- loads ---
 pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)
 kb_add_test(test_loads SOURCES solver/loads/test_loads.c LIBS kb_loads PkgConfig::XLSXWRITER)
+kb_add_test(test_loads_etibia SOURCES solver/loads/test_loads_etibia.c LIBS kb_loads)
 
 # --- geometry ---
 kb_add_test(test_geometry SOURCES solver/geometry/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
@@ -75,3 +76,7 @@ set_tests_properties(test_gc4_cli PROPERTIES TIMEOUT 900)
 # failure modes end to end: --force, config --check, two runs into one --out, killed runs, a full disk
 add_test(NAME test_reliability COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_reliability.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_reliability PROPERTIES TIMEOUT 600)
+# MEASURED loads end to end: loads convert --format etibia, validate on one full
+# GC4 squat repetition (600 steps, ~30-60 s), numbers checked independently (python3)
+add_test(NAME test_validate_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_validate_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_validate_cli PROPERTIES TIMEOUT 600)

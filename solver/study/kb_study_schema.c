@@ -161,6 +161,8 @@ const kb__field kb__cycle_fields[] = {
       "\"\" = as recorded; left is mirrored"),
     C("body_weight_N", KB__DOUBLE, body_weight_N, NULL, KB__INCL, 0, NULL, 0,
       "for %BW files, N; 0 = the file's, else 981"),
+    C("label", KB__STRING, label, "", KB__NONE, 0, NULL, 0,
+      "output directory <out>/<label>; \"\" = the cycle name (repetitions of one cycle need labels)"),
 };
 const size_t kb__cycle_field_count = sizeof kb__cycle_fields / sizeof kb__cycle_fields[0];
 
