@@ -19,7 +19,8 @@ static const char help_main[] =
     "Actions:\n"
     "  synth    write the built-in SYNTHETIC stand-in cycles as kneebench CSV\n"
     "  check    read a load file (.csv, .akf/.txt, .xlsx) and print a summary\n"
-    "  convert  convert an OrthoLoad AKF or xlsx file (or a CSV) to kneebench CSV\n\n"
+    "  convert  convert an OrthoLoad AKF or xlsx file (or a CSV) to kneebench CSV, or a\n"
+    "           Grand Challenge eTibia trial into MEASURED repetitions (--format etibia)\n\n"
     "Run 'kneebench loads ACTION --help' for the options of one action.\n\n"
     "The built-in cycles are SYNTHETIC stand-ins shaped after published peaks, not measured\n"
     "data, and must not be used as validation. docs/loads.md describes the formats.\n";
@@ -79,7 +80,19 @@ static const char help_convert[] =
     "Examples:\n"
     "  kneebench loads convert K1L_KneeBend.xlsx --out loads/kneebend.csv\n"
     "  kneebench loads convert K1L_KneeBend_trial.akf --flexion flex.csv --out loads/kneebend.csv\n"
-    "Then point the study at it: loads: cycles: [{cycle: kneebend, file: loads/kneebend.csv}]\n";
+    "Then point the study at it: loads: cycles: [{cycle: kneebend, file: loads/kneebend.csv}]\n\n"
+    "Grand Challenge eTibia trials (measured in vivo, data/gc4/):\n"
+    "  kneebench loads convert FILE --format etibia --cycle CYCLE --out DIR\n"
+    "                          [--flexion-calibration A,B] [--force]\n"
+    "reads a raw knee-forces file (header Time(sec),PM,AM,AL,PL,GON,GRF; load cells in lbf;\n"
+    "CR, LF or CRLF line endings), computes the total axial force and its medial/lateral split\n"
+    "with the eTibia coefficients, flexion = A GON + B (default 40.18,-210.8, the GC4 fit),\n"
+    "finds the repetitions and writes each as DIR/CYCLE-K.csv (K = 1, 2, ...): MEASURED, at\n"
+    "the subject's body weight (654.3 N), with the measured medial and lateral forces as\n"
+    "reference columns. CYCLE: kneebend (a squat: one file per knee bend), sitdown or standup\n"
+    "(the two halves of each chair rise). DIR must not hold CYCLE-*.csv files unless --force.\n"
+    "  kneebench loads convert data/gc4/jw_2legsquat1_knee_forces.csv --format etibia \\\n"
+    "      --cycle kneebend --out loads/gc4\n";
 
 static int parse_size(const char *cmd, const char *opt, const char *s, size_t *out, kb_error *err)
 {
@@ -161,7 +174,8 @@ static int cmd_synth(int argc, char **argv, kb_error *err)
 typedef struct read_args {
     const char *in, *out;
     kb_load_options opt;
-    int force; /* --force: replace an existing --out */
+    const char *format, *cycle, *calibration;  /* convert --format etibia */
+    int force; /* --force: replace an existing --out (etibia: the DIR/CYCLE-K.csv files) */
 } read_args;
 
 static int parse_read_args(const char *cmd, const char *help, int want_out, int argc, char **argv,
@@ -173,6 +187,9 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
         {"body-weight", required_argument, NULL, 'b'},
         {"flexion", required_argument, NULL, 'f'},
         {"sheet", required_argument, NULL, 'S'},
+        {"format", required_argument, NULL, 'T'},
+        {"cycle", required_argument, NULL, 'c'},
+        {"flexion-calibration", required_argument, NULL, 'C'},
         {"force", no_argument, NULL, 'F'},
         KB_CLI_COMMON_LONGOPTS,
         {NULL, 0, NULL, 0},
@@ -181,7 +198,7 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
     *helped = 0;
     int opt;
     optind = 1;
-    while ((opt = getopt_long(argc, argv, "o:s:b:f:S:F" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) !=
+    while ((opt = getopt_long(argc, argv, "o:s:b:f:S:FT:c:C:" KB_CLI_COMMON_SHORTOPTS, longopts, NULL)) !=
            -1) {
         int common = kb_cli_common_option(opt);
         if (common == KB_CLI_HELP) {
@@ -218,6 +235,17 @@ static int parse_read_args(const char *cmd, const char *help, int want_out, int 
                 return kb_cli_usage_error(err, cmd, "--force is not an option of this action");
             a->force = 1;
             break;
+        case 'T':
+        case 'c':
+        case 'C':
+            if (!want_out)
+                return kb_cli_usage_error(err, cmd, "--%s is an option of 'loads convert' only",
+                                          opt == 'T' ? "format" : opt == 'c' ? "cycle"
+                                                                : "flexion-calibration");
+            if (opt == 'T') a->format = optarg;
+            if (opt == 'c') a->cycle = optarg;
+            if (opt == 'C') a->calibration = optarg;
+            break;
         default: return kb_cli_usage_error(err, cmd, "unknown option");
         }
     }
@@ -250,8 +278,16 @@ static void print_summary(const kb_load_cycle *c)
     }
     printf("file:          %s\n", c->source);
     printf("cycle:         %s\n", c->name);
-    printf("data:          %s\n", c->synthetic ? KB_SYNTHETIC_NOTICE " (not a validation)"
-                                               : "not marked synthetic (measured or user data)");
+    char unmeasured[128];
+    if (c->measured)
+        printf("data:          MEASURED in vivo; not measured (filled): %s\n",
+               kb_load_channel_names(c->unmeasured, unmeasured, sizeof unmeasured));
+    else
+        printf("data:          %s\n", c->synthetic ? KB_SYNTHETIC_NOTICE " (not a validation)"
+                                                   : "not marked synthetic (measured or user data)");
+    if (c->ref_medial_N)
+        printf("reference:     measured medial/lateral forces (F_medial_measured_N, "
+               "F_lateral_measured_N)\n");
     printf("samples:       %zu\n", c->n);
     printf("duration:      %.3f s\n", c->n ? c->time_s[c->n - 1] - c->time_s[0] : 0.0);
     printf("flexion:       %.1f .. %.1f deg\n", fmin, fmax);
@@ -278,6 +314,41 @@ static int cmd_check(int argc, char **argv, kb_error *err)
     return KB_OK;
 }
 
+/* `loads convert FILE --format etibia --cycle CYCLE --out DIR`. */
+static int convert_etibia(const read_args *a, kb_error *err)
+{
+    const char *cmd = "loads convert";
+    if (a->opt.side || a->opt.body_weight_N > 0 || a->opt.flexion_path || a->opt.sheet)
+        return kb_cli_usage_error(err, cmd,
+                                  "--side, --body-weight, --flexion and --sheet do not apply to "
+                                  "--format etibia (a right knee at the subject's own body weight)");
+    if (!a->cycle)
+        return kb_cli_usage_error(err, cmd, "--format etibia needs --cycle kneebend, sitdown or standup");
+    kb_cycle_kind kind;
+    if (kb_cycle_from_name(a->cycle, &kind, NULL) != KB_OK ||
+        (kind != KB_CYCLE_KNEEBEND && kind != KB_CYCLE_SITDOWN && kind != KB_CYCLE_STANDUP))
+        return kb_cli_usage_error(err, cmd,
+                                  "--cycle '%s': expected kneebend (a squat), sitdown or standup "
+                                  "(a chair rise)",
+                                  a->cycle);
+    double gain = 0.0, offset = 0.0;
+    if (a->calibration) {
+        char *end = NULL;
+        gain = strtod(a->calibration, &end);
+        if (end && *end == ',')
+            offset = strtod(end + 1, &end);
+        else
+            end = NULL;
+        if (!end || *end || !isfinite(gain) || !isfinite(offset) || gain == 0.0)
+            return kb_cli_usage_error(err, cmd,
+                                      "--flexion-calibration '%s': expected A,B (flexion = A GON "
+                                      "+ B deg, A non-zero), e.g. 40.18,-210.8",
+                                      a->calibration);
+    }
+    int n = 0;
+    return kb_etibia_convert(a->in, kind, gain, offset, a->out, a->force, &n, err);
+}
+
 static int cmd_convert(int argc, char **argv, kb_error *err)
 {
     read_args a;
@@ -285,6 +356,16 @@ static int cmd_convert(int argc, char **argv, kb_error *err)
     KB_CALL(parse_read_args("loads convert", help_convert, 1, argc, argv, &a, &helped, err));
     if (helped)
         return KB_OK;
+    if (a.format && strcmp(a.format, "etibia") != 0)
+        return kb_cli_usage_error(err, "loads convert",
+                                  "--format '%s': expected etibia (other formats are chosen by "
+                                  "the file extension)",
+                                  a.format);
+    if (a.format)
+        return convert_etibia(&a, err);
+    if (a.cycle || a.calibration)
+        return kb_cli_usage_error(err, "loads convert",
+                                  "--cycle and --flexion-calibration go with --format etibia");
     kb_load_cycle c;
     KB_CALL(kb_load_cycle_read(a.in, &a.opt, &c, err));
     int rc = kb_load_cycle_save_csv(&c, a.out, a.force, err);

@@ -27,6 +27,7 @@ kb_add_test(test_study SOURCES solver/study/test_study.c LIBS kb_study)
 # --- loads ---
 pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)
 kb_add_test(test_loads SOURCES solver/loads/test_loads.c LIBS kb_loads PkgConfig::XLSXWRITER)
+kb_add_test(test_loads_etibia SOURCES solver/loads/test_loads_etibia.c LIBS kb_loads)
 
 # --- geometry ---
 kb_add_test(test_geometry SOURCES solver/geometry/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
@@ -65,6 +66,17 @@ set_tests_properties(test_default_job PROPERTIES TIMEOUT 900)
 # a deformable study end to end (FE insert + rigid baseline, vonmises view, comparison report)
 add_test(NAME test_deformable_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_deformable_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_deformable_cli PROPERTIES TIMEOUT 900)
+# imported designs end to end (LONG, ~1-3 min): the parametric design read back from STL, OBJ
+# and PLY without landmarks and a mixed design agree with the parametric run within 2 %
+add_test(NAME test_imported_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_imported_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_imported_cli PROPERTIES TIMEOUT 900)
+# the GC4 implant with only its pose (LONG, ~1-3 min): repair, mesh rules, the knee bend 601/601
+add_test(NAME test_gc4_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_gc4_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_gc4_cli PROPERTIES TIMEOUT 900)
 # failure modes end to end: --force, config --check, two runs into one --out, killed runs, a full disk
 add_test(NAME test_reliability COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_reliability.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_reliability PROPERTIES TIMEOUT 600)
+# MEASURED loads end to end: loads convert --format etibia, validate on one full
+# GC4 squat repetition (600 steps, ~30-60 s), numbers checked independently (python3)
+add_test(NAME test_validate_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_validate_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_validate_cli PROPERTIES TIMEOUT 600)

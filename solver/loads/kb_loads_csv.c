@@ -42,6 +42,7 @@ typedef struct layout {
     int decimal_comma;
     int n_fields;
     char names[512]; /* all header names, for messages */
+    column ref[2];   /* F_medial_measured_N, F_lateral_measured_N (index -1 = absent) */
 } layout;
 
 static int unit_is(const char *unit, const char *a)
@@ -129,6 +130,7 @@ static int parse_header(const kb__load_raw *raw, const kb_csv_reader *r, layout 
     long line = kb_csv_line(r);
     for (int k = 0; k < Q_COUNT; k++)
         lay->q[k].index = -1;
+    lay->ref[0].index = lay->ref[1].index = -1;
     lay->delimiter = kb_csv_delimiter(r);
     lay->decimal_comma = lay->delimiter != ',';
     lay->n_fields = kb_csv_n_fields(r);
@@ -140,6 +142,14 @@ static int parse_header(const kb__load_raw *raw, const kb_csv_reader *r, layout 
         const char *name = kb_csv_field(r, i);
         size_t len = strlen(lay->names);
         snprintf(lay->names + len, sizeof lay->names - len, "%s%s", i ? ", " : "", name);
+        /* the measured reference columns of a MEASURED file (not loads) */
+        static const char *const ref_names[2] = {"F_medial_measured_N", "F_lateral_measured_N"};
+        for (int k = 0; k < 2; k++)
+            if (!strcmp(name, ref_names[k])) {
+                lay->ref[k].index = i;
+                lay->ref[k].scale = 1.0;
+                snprintf(lay->ref[k].name, sizeof lay->ref[k].name, "%s", name);
+            }
         KB_CALL(classify(raw, line, i, name, lay, err));
     }
     return KB_OK;
@@ -236,6 +246,8 @@ static int parse_comment(kb__load_raw *raw, long line, const char *p, char *othe
     kb__load_raw_where(raw, line, where, sizeof where);
     if (strstr(p, "SYNTHETIC"))
         raw->synthetic = 1;
+    if (!strncmp(p, "MEASURED", 8))
+        raw->measured = 1;
     char lower[256];
     kb__lower(p, lower, sizeof lower);
     const char *colon = strchr(p, ':');
@@ -263,6 +275,10 @@ static int parse_comment(kb__load_raw *raw, long line, const char *p, char *othe
         KB_CHECK(err, !strcmp(v, "left") || !strcmp(v, "right"), KB_EINPUT,
                  "%s: side '%s': expected 'left' or 'right'", where, value);
         strcpy(raw->side, v);
+    } else if (!strncmp(lower, "not_measured:", 13)) {
+        raw->unmeasured = kb__load_channel_mask(value);
+    } else if (!strncmp(lower, "filled:", 7)) {
+        snprintf(raw->fill_note, sizeof raw->fill_note, "%s", value);
     } else if (!strncmp(lower, "cycle:", 6)) {
         snprintf(raw->name, sizeof raw->name, "%s", value);
     } else if (!strncmp(lower, "provenance:", 11)) {
@@ -297,6 +313,7 @@ static int parse_csv(kb_csv_reader *r, kb__load_raw *raw, int forces, kb_error *
             raw->header_line = lineno;
             have_header = 1;
             KB_CALL(check_header(raw, lineno, &lay, forces, err));
+            raw->has_ref = forces && lay.ref[0].index >= 0 && lay.ref[1].index >= 0;
             continue;
         }
         char where[KB_PATH_MAX + 64];
@@ -320,6 +337,8 @@ static int parse_csv(kb_csv_reader *r, kb__load_raw *raw, int forces, kb_error *
                 KB_CALL(field_value(raw, r, &lay, &lay.q[Q_MX + k], &M[k], err));
         }
         KB_CALL(kb__load_raw_push(raw, lineno, t, pct, flex, F, M, err));
+        for (int k = 0; k < 2 && raw->has_ref; k++)
+            KB_CALL(field_value(raw, r, &lay, &lay.ref[k], &raw->ref[2 * (raw->n - 1) + k], err));
     }
     KB_CHECK(err, have_header, KB_EINPUT,
              "%s: no header row (expected e.g. time_s,flexion_deg,Fx_N,Fy_N,Fz_N,Mx_Nm,My_Nm,Mz_Nm)",

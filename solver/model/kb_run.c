@@ -56,7 +56,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     kb_metrics_compute(NULL, 0, 0, &s->metrics);
     s->failed_step = -1;
     const char *name = kb_cycle_name(spec->kind);
-    snprintf(s->cycle, sizeof s->cycle, "%s", name);
+    snprintf(s->cycle, sizeof s->cycle, "%s", spec->label[0] ? spec->label : name);
     double t0 = kb_now();
     int rc = KB_OK;
     kb_load_cycle cycle = {0};
@@ -65,10 +65,13 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     kb_step_state *rows = NULL;
     kb_outdir od = {0};
     char *text = NULL;
+    char unmeasured[128] = "";
     const int steps = study->loads.steps;
 
     KB_CALL_GOTO(rc, done, kb_load_cycle_from_spec(spec, steps, &cycle, err));
     s->synthetic = cycle.synthetic;
+    s->measured = cycle.measured;
+    s->unmeasured = cycle.unmeasured;
     s->body_weight_N = cycle.body_weight_N > 0 ? cycle.body_weight_N : 981.0;
     s->with_patella = kb_cycle_has_patella(spec->kind) && imp->patella_surface.n > 0;
     KB_CALL_GOTO(rc, done, kb_model_create(study, imp, s->with_patella, &model, err));
@@ -76,7 +79,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
 
     if (opt->write_state) {
         char final[4096];
-        snprintf(final, sizeof final, "%s/%s", opt->out_dir, name);
+        snprintf(final, sizeof final, "%s/%s", opt->out_dir, spec->label[0] ? spec->label : name);
         if (strlen(final) >= sizeof s->dir)
             KB_CALL_GOTO(rc, done, kb_error_set(err, KB_EINPUT, __FILE__, __LINE__, "output path too long: %s", final));
         memcpy(s->dir, final, strlen(final) + 1);
@@ -91,6 +94,11 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         info.load_source = cycle.source;
         info.load_hash = cycle.source_hash;
         info.synthetic = cycle.synthetic;
+        info.measured = cycle.measured;
+        info.load_provenance = cycle.provenance;
+        kb_load_channel_names(cycle.unmeasured, unmeasured, sizeof unmeasured);
+        info.unmeasured = unmeasured;
+        info.fill_note = cycle.fill_note;
         info.with_patella = s->with_patella;
         info.body_weight_N = s->body_weight_N;
         info.n_steps = (int)cycle.n - 1;
@@ -160,6 +168,12 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     s->mean_iterations = s->converged ? iters / s->converged : 0.0;
     kb_model_get_counters(model, &s->counters);
     kb_metrics_compute(rows, s->converged, s->with_patella, &s->metrics);
+    /* a moment that was not measured is not compared (its file column is a fill) */
+    for (int k = 0; k < 3; k++)
+        if (s->unmeasured & (KB_CHANNEL_MX << k))
+            s->metrics.value[KB_METRIC_MOMENT_RMSE_X_NM + k] =
+                s->metrics.value[KB_METRIC_MOMENT_NRMSE_X_PCT + k] =
+                    s->metrics.value[KB_METRIC_MOMENT_R_X + k] = NAN;
     s->wall_s = kb_now() - t0;
     if (writer) {
         KB_CALL_GOTO(rc, done, kb_state_writer_finish(writer, s->complete, s->wall_s, err));
@@ -201,8 +215,11 @@ void kb_run_print_summary(const kb_cycle_summary *s, int n)
         snprintf(rb, sizeof rb, "%.1f/%.1f", v[KB_METRIC_MAX_ROLLBACK_MEDIAL_MM],
                  v[KB_METRIC_MAX_ROLLBACK_LATERAL_MM]);
         for (int k = 0; k < 3; k++)
-            snprintf(mom[k], sizeof mom[k], "%.2f/%.0f/%.2f", v[KB_METRIC_MOMENT_RMSE_X_NM + k],
-                     v[KB_METRIC_MOMENT_NRMSE_X_PCT + k], v[KB_METRIC_MOMENT_R_X + k]);
+            if (c->unmeasured & (KB_CHANNEL_MX << k))
+                snprintf(mom[k], sizeof mom[k], "not measured");
+            else
+                snprintf(mom[k], sizeof mom[k], "%.2f/%.0f/%.2f", v[KB_METRIC_MOMENT_RMSE_X_NM + k],
+                         v[KB_METRIC_MOMENT_NRMSE_X_PCT + k], v[KB_METRIC_MOMENT_R_X + k]);
         printf("%-11s %6s %9.0f %9s %7.0f%% %8.1f %8s %8.1f %8.2f %7.1f  %-22s %-22s %-22s\n",
                c->cycle, conv, c->with_patella ? v[KB_METRIC_PEAK_PF_N] : 0.0,
                c->with_patella ? bw : "-", v[KB_METRIC_MEDIAL_SHARE_AT_PEAK_TF_PCT],
@@ -219,4 +236,11 @@ void kb_run_print_summary(const kb_cycle_summary *s, int n)
         printf("\nWARNING: these loads are a " KB_SYNTHETIC_NOTICE ".\n"
                "The moment comparison above is against invented moment shapes: it is NOT a "
                "validation.\n");
+    int measured = 0;
+    for (int i = 0; i < n; i++)
+        measured |= s[i].measured;
+    if (measured)
+        printf("\nMEASURED in vivo loads (provenance in each load file and state.h5). Moments marked\n"
+               "'not measured' were filled in the load file and are not compared; the measured\n"
+               "medial/lateral forces are compared in 'kneebench report' (validation section).\n");
 }

@@ -826,6 +826,8 @@ static int validate_field(const kb__field *f, const char *base, const char *path
     case KB__VEC3: {
         double v[3];
         memcpy(v, p, sizeof v);
+        if (f->nonempty < 0 && isnan(v[0]) && isnan(v[1]) && isnan(v[2]))
+            break; /* an optional vector that is not given */
         for (int i = 0; i < 3; i++) {
             if (!isfinite(v[i])) {
                 char a[32], b[32], c[32];
@@ -853,14 +855,6 @@ static int cross_error(const where *w, const char *path, const char *other, doub
     where_text(w, keys_find(w->keys, path) || !other ? path : other, loc, sizeof loc);
     format_double(value, sizeof value, v);
     KB_FAIL(err, KB_EINPUT, "%skey '%s': value %s: expected %s", loc, path, value, expected);
-}
-
-static int all_zero(const double *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (v[i] != 0.0)
-            return 0;
-    return 1;
 }
 
 static int validate_where(const kb_study *s, const where *w, kb_error *err)
@@ -893,14 +887,6 @@ static int validate_where(const kb_study *s, const where *w, kb_error *err)
                            "design.parametric.patella_diameter_mm", p->patella_dome_radius_mm, buf,
                            err);
     }
-    const kb_landmarks_in *lm = &s->design.landmarks;
-    if ((s->design.femur.file[0] || s->design.insert.file[0]) &&
-        all_zero((const double *)lm, sizeof *lm / sizeof(double))) {
-        const char *key = s->design.femur.file[0] ? "design.femur.file" : "design.insert.file";
-        where_text(w, key, buf, sizeof buf);
-        KB_FAIL(err, KB_EINPUT, "%skey 'design.landmarks': missing: required when %s is given "
-                "(an imported design cannot derive its own landmarks)", buf, key);
-    }
     if (s->outputs.video_width % 2)
         return cross_error(w, "outputs.video_width", NULL, s->outputs.video_width,
                            "an even number of pixels (H.264 needs even frame sizes)", err);
@@ -919,6 +905,20 @@ static int validate_where(const kb_study *s, const where *w, kb_error *err)
             char path[KEY_PATH_MAX];
             snprintf(path, sizeof path, "loads.cycles[%d].%s", c, kb__cycle_fields[k].path);
             KB_CALL(validate_field(&kb__cycle_fields[k], (const char *)&l->cycles[c], path, w, err));
+        }
+        /* Each cycle writes <out>/<label or cycle name>: they must differ. */
+        const char *dir = l->cycles[c].label[0] ? l->cycles[c].label : kb_cycle_name(l->cycles[c].kind);
+        char path[KEY_PATH_MAX], loc[KB_PATH_MAX + 32];
+        snprintf(path, sizeof path, "loads.cycles[%d].label", c);
+        where_text(w, path, loc, sizeof loc);
+        KB_CHECK(err, !strchr(dir, '/') && strcmp(dir, ".") && strcmp(dir, ".."), KB_EINPUT,
+                 "%skey '%s': value \"%s\": expected a directory name (no '/')", loc, path, dir);
+        for (int o = 0; o < c; o++) {
+            const char *od = l->cycles[o].label[0] ? l->cycles[o].label : kb_cycle_name(l->cycles[o].kind);
+            KB_CHECK(err, strcmp(dir, od) != 0, KB_EINPUT,
+                     "%skey '%s': value \"%s\": loads.cycles[%d] writes the same output directory; "
+                     "expected a label unique in the study (e.g. %s-%d)",
+                     loc, path, dir, o, kb_cycle_name(l->cycles[c].kind), c + 1);
         }
     }
     return KB_OK;
@@ -1057,6 +1057,32 @@ static void write_cycles(FILE *out, int indent, const kb__field *f, const kb_stu
     }
 }
 
+static int unset_vec(const kb_study *s, const kb__field *f)
+{
+    double v[3];
+    if (f->type != KB__VEC3 || f->nonempty >= 0)
+        return 0;
+    memcpy(v, (const char *)s + f->offset, sizeof v);
+    return isnan(v[0]) && isnan(v[1]) && isnan(v[2]);
+}
+
+/* 1 when every field under the mapping `section` is an optional vector
+ * that is not given (the writer then writes the mapping as {}). */
+static int all_unset(const kb_study *s, const char *section)
+{
+    size_t len = strlen(section);
+    int any = 0;
+    for (size_t i = 0; i < kb__study_field_count; i++) {
+        const kb__field *f = &kb__study_fields[i];
+        if (strncmp(f->path, section, len) || f->path[len] != '.')
+            continue;
+        if (!unset_vec(s, f))
+            return 0;
+        any = 1;
+    }
+    return any;
+}
+
 /* Writes s in the layout of the field table, opening mappings as the
  * dotted paths change. */
 static int write_study(const kb_study *s, FILE *out, int comments, kb_error *err)
@@ -1086,7 +1112,9 @@ static int write_study(const kb_study *s, FILE *out, int comments, kb_error *err
                 const char *doc = comments ? section_doc(section) : NULL;
                 if (doc)
                     fprintf(out, "%s%*s# %s\n", depth == 0 ? "\n" : "", (int)(2 * depth), "", doc);
-                fprintf(out, "%*s%.*s:\n", (int)(2 * depth), "", (int)n, parent + j);
+                /* a mapping of optional vectors none of which is given: {} */
+                fprintf(out, "%*s%.*s:%s\n", (int)(2 * depth), "", (int)n, parent + j,
+                        all_unset(s, section) ? " {}" : "");
             }
             depth++;
             j += n;
@@ -1096,7 +1124,11 @@ static int write_study(const kb_study *s, FILE *out, int comments, kb_error *err
         snprintf(prev, sizeof prev, "%s", parent);
         if (f->type == KB__CYCLES)
             write_cycles(out, (int)(2 * depth), f, s, comments);
-        else
+        else if (unset_vec(s, f)) {
+            if (comments) /* not given: found by its rule; show the key commented out */
+                fprintf(out, "%*s# %s: [x, y, z]%*s# %s; absent = the rule\n", (int)(2 * depth),
+                        "", key, 8, "", f->doc);
+        } else
             write_line(out, (int)(2 * depth), "", key, f, (const char *)s, comments);
     }
     fflush(out);

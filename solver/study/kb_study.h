@@ -86,10 +86,15 @@ typedef struct kb_mesh_component {
     char units[8];                   /* "mm" (default) or "m" */
     double translation_mm[3];        /* pose applied after scaling: x' = R x + t */
     double rotation_deg[3];          /* rotations about x, then y, then z (degrees) */
+    int articular_only;              /* 1: the file is only the articular (contact) face, an
+                                        open surface (a key for the femur and insert only;
+                                        always 0 for the patella) */
 } kb_mesh_component;
 
-/* Landmarks of an imported design (required when a femur or insert mesh is
- * given; ignored for the parametric design, which derives its own). */
+/* Landmarks given in the study file. A landmark that is not given is NAN in
+ * all three coordinates (the default) and is found from the geometry by the
+ * rules of docs/geometry.md; a given one overrides its rule, for imported and
+ * parametric designs alike. */
 typedef struct kb_landmarks_in {
     double rotation_centre_mm[3];    /* C, femur frame */
     double mcl_femur_mm[3], lcl_femur_mm[3];       /* epicondyle points, femur frame */
@@ -139,6 +144,8 @@ typedef struct kb_cycle_spec {
     char flexion_file[KB_PATH_MAX];  /* for AKF files, which carry no flexion */
     char side[8];                    /* "", "right" or "left" (left is mirrored) */
     double body_weight_N;            /* for %BW files; 0 = the file's, else 981 */
+    char label[KB_NAME_MAX];         /* output directory name; "" = the cycle name (two
+                                        cycles of one kind, e.g. repetitions, need labels) */
 } kb_cycle_spec;
 
 typedef struct kb_loads {

@@ -3,6 +3,7 @@
  * generated from them: the libcyaml schema that loads a study file into a
  * kb_study, and the defaults. To add a key, see kb_study.h ("Adding a
  * study key"). */
+#include <math.h>
 #include <pthread.h>
 #include <stddef.h>
 #include <stdio.h>
@@ -40,6 +41,9 @@ static const char *const side_names[] = {"", "right", "left", NULL};
 /* [x, y, z], default [0, 0, 0]. */
 #define VEC(path, member, doc) \
     F(path, KB__VEC3, member, 0, NULL, KB__NONE, 0, KB__NONE, 0, NULL, 0, doc)
+/* A landmark [x, y, z]: optional, default NAN (not given: found by its rule). */
+#define LMK(path, member, doc) \
+    F(path, KB__VEC3, member, NAN, NULL, KB__NONE, 0, KB__NONE, 0, NULL, -1, doc)
 /* A C enum named by names[value]; def is its default value. */
 #define ENUM(path, member, def, names, doc) \
     F(path, KB__ENUM, member, def, NULL, KB__NONE, 0, KB__NONE, 0, names, 0, doc)
@@ -55,6 +59,10 @@ static const char *const side_names[] = {"", "right", "left", NULL};
         "pose x' = R x + t, t in mm"),                                                           \
     VEC("design." #part ".rotation_deg", design.part.rotation_deg,                              \
         "R: rotations about x, then y, then z, deg")
+/* femur and insert only: the button needs its base plane */
+#define ARTICULAR_ONLY(part)                                                                    \
+    BOOL("design." #part ".articular_only", design.part.articular_only, 0,                     \
+         "the file is only the open articular (contact) face, an open mesh")
 
 const kb__field kb__study_fields[] = {
     STR("name", name, "default", NULL, 1, "study name; outputs go to out/<name> by default"),
@@ -84,16 +92,18 @@ const kb__field kb__study_fields[] = {
     NUM(PD "patella_thickness_mm", KB__DOUBLE, P_(patella_thickness_mm), 9.0, KB__EXCL, 0, KB__NONE, 0, "button thickness, mm"),
     NUM(PD "articular_density_per_mm2", KB__DOUBLE, P_(articular_density_per_mm2), 3.0, KB__EXCL, 0, KB__NONE, 0, "mesh triangles per mm^2 on articular surfaces"),
     MESH(femur, "femoral component"),
+    ARTICULAR_ONLY(femur),
     MESH(insert, "PE insert"),
+    ARTICULAR_ONLY(insert),
     MESH(patella, "patellar button"),
-    VEC("design.landmarks.rotation_centre_mm", design.landmarks.rotation_centre_mm, "C, femur frame, mm"),
-    VEC("design.landmarks.mcl_femur_mm", design.landmarks.mcl_femur_mm, "medial epicondyle, femur frame, mm"),
-    VEC("design.landmarks.lcl_femur_mm", design.landmarks.lcl_femur_mm, "lateral epicondyle, femur frame, mm"),
-    VEC("design.landmarks.mcl_tibia_mm", design.landmarks.mcl_tibia_mm, "MCL tibial attachment, tibia frame, mm"),
-    VEC("design.landmarks.lcl_tibia_mm", design.landmarks.lcl_tibia_mm, "LCL tibial attachment, tibia frame, mm"),
-    VEC("design.landmarks.tibial_tubercle_mm", design.landmarks.tibial_tubercle_mm, "patellar tendon insertion, tibia frame, mm"),
-    VEC("design.landmarks.quadriceps_origin_mm", design.landmarks.quadriceps_origin_mm, "quadriceps line of action origin, femur frame, mm"),
-    VEC("design.landmarks.patella_centre_mm", design.landmarks.patella_centre_mm, "neutral button centre, femur frame, mm"),
+    LMK("design.landmarks.rotation_centre_mm", design.landmarks.rotation_centre_mm, "C, femur frame, mm"),
+    LMK("design.landmarks.mcl_femur_mm", design.landmarks.mcl_femur_mm, "medial epicondyle, femur frame, mm"),
+    LMK("design.landmarks.lcl_femur_mm", design.landmarks.lcl_femur_mm, "lateral epicondyle, femur frame, mm"),
+    LMK("design.landmarks.mcl_tibia_mm", design.landmarks.mcl_tibia_mm, "MCL tibial attachment, tibia frame, mm"),
+    LMK("design.landmarks.lcl_tibia_mm", design.landmarks.lcl_tibia_mm, "LCL tibial attachment, tibia frame, mm"),
+    LMK("design.landmarks.tibial_tubercle_mm", design.landmarks.tibial_tubercle_mm, "patellar tendon insertion, tibia frame, mm"),
+    LMK("design.landmarks.quadriceps_origin_mm", design.landmarks.quadriceps_origin_mm, "quadriceps line of action origin, femur frame, mm"),
+    LMK("design.landmarks.patella_centre_mm", design.landmarks.patella_centre_mm, "neutral button centre, femur frame, mm"),
 
     NUM("materials.pe_youngs_modulus_MPa", KB__DOUBLE, materials.pe_youngs_modulus_MPa, 600.0, KB__EXCL, 0, KB__NONE, 0, "UHMWPE Young's modulus E, MPa"),
     NUM("materials.pe_poisson_ratio", KB__DOUBLE, materials.pe_poisson_ratio, 0.46, KB__INCL, 0, KB__EXCL, 0.5, "UHMWPE Poisson's ratio nu"),
@@ -151,6 +161,8 @@ const kb__field kb__cycle_fields[] = {
       "\"\" = as recorded; left is mirrored"),
     C("body_weight_N", KB__DOUBLE, body_weight_N, NULL, KB__INCL, 0, NULL, 0,
       "for %BW files, N; 0 = the file's, else 981"),
+    C("label", KB__STRING, label, "", KB__NONE, 0, NULL, 0,
+      "output directory <out>/<label>; \"\" = the cycle name (repetitions of one cycle need labels)"),
 };
 const size_t kb__cycle_field_count = sizeof kb__cycle_fields / sizeof kb__cycle_fields[0];
 
@@ -166,7 +178,7 @@ const kb__section kb__study_sections[] = {
     SECTION("design.insert", design.insert, NULL),
     SECTION("design.patella", design.patella, NULL),
     SECTION("design.landmarks", design.landmarks,
-            "Landmarks, required with a femur or insert mesh (ignored otherwise)."),
+            "Landmarks: a given key overrides its rule (docs/geometry.md); absent = rule."),
     SECTION("materials", materials, "Insert material and contact."),
     SECTION("soft_tissue", soft_tissue, "Ligaments, tendon and quadriceps."),
     SECTION("loads", loads, "Load cycles (tibial forces and flexion angle)."),
@@ -393,9 +405,11 @@ void kb__study_apply_defaults(kb_study *s)
         case KB__STRING:
             snprintf(p, f->size, "%s", f->def_str ? f->def_str : "");
             break;
-        case KB__VEC3:
-            memset(p, 0, f->size);
+        case KB__VEC3: { /* every component at def (0, or NAN for a landmark) */
+            double v[3] = {f->def, f->def, f->def};
+            memcpy(p, v, sizeof v);
             break;
+        }
         case KB__CYCLES:
             break;
         }

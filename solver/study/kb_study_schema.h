@@ -45,13 +45,14 @@ typedef struct kb__field {
     kb__ftype type;
     size_t offset, size;       /* of the member in kb_study (kb_cycle_spec for cycle fields) */
     double def;                /* default of numbers, booleans (0/1) and enums (the value) */
-    const char *def_str;       /* default of strings (NULL = ""); vectors default to 0 */
+    const char *def_str;       /* default of strings (NULL = ""); vectors: every component at def */
     kb__bound lo_kind;         /* lower bound of numbers: none, >= lo, > lo */
     double lo;
     kb__bound hi_kind;         /* upper bound: none, <= hi, < hi */
     double hi;
     const char *const *names;  /* NULL-terminated: enum names / allowed strings */
-    int nonempty;              /* strings: "" is not allowed */
+    int nonempty;              /* strings: "" is not allowed; vectors: -1 = optional, all
+                                  three NAN (the default) means "not given" */
     const char *doc;           /* meaning and unit, for comments and messages */
 } kb__field;
 
