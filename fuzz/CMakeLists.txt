@@ -38,6 +38,7 @@ kb_add_fuzz(fuzz_study LIBS kb_study)
 kb_add_fuzz(fuzz_loads_csv LIBS kb_loads)
 kb_add_fuzz(fuzz_loads_akf LIBS kb_loads)
 kb_add_fuzz(fuzz_loads_xlsx LIBS kb_loads PkgConfig::FUZZ_LIBZIP)
+kb_add_fuzz(fuzz_loads_etibia LIBS kb_loads)
 kb_add_fuzz(fuzz_mesh LIBS kb_geometry)
 kb_add_fuzz(fuzz_state LIBS kb_state)
 # assimp's own leaks (lsan.supp) are matched by library name: full stacks
