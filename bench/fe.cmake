@@ -1,4 +1,4 @@
-# bench/fe.cmake - the deformable-insert benchmark (issue 7).
+# bench/fe.cmake - the deformable-insert benchmark.
 if(TARGET kb_fe)
   add_executable(bench_fe bench_fe.c)
   target_link_libraries(bench_fe PRIVATE kb_model kb_fe kb_geometry kb_study kb_core)

@@ -1,4 +1,4 @@
-# The paper's patella study (MODEL.md section 9, its Figs. 8-11): patellar
+# The paper's patella study (docs/model.md section 9, its Figs. 8-11): patellar
 # tendon stiffness x patella height on the knee bend, 4 x 7 = 28 members.
 # Run it with `kneebench sweep examples/patella-study.yaml` (docs/sweep.md):
 # out/patella-study/summary.csv and out/patella-study/member-NNN/kneebend/.

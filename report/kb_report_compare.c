@@ -254,7 +254,7 @@ const char *kb__compare_intro(void)
            "curve's range, over the steps where both runs converged; peaks are over the same "
            "steps. The marks use the paper's rigid-vs-deformable agreement as the criterion: its "
            "rigid PE changed the moment curves by < 4 % and the peak PF force by 42 N against "
-           "the deformable insert (seed paper; MODEL.md section 7). PASS: within that agreement; "
+           "the deformable insert (seed paper; docs/model.md section 7). PASS: within that agreement; "
            "WARN: outside it, or an incomplete run (a reason to look, not a verdict); n/a: "
            "reported only (the paper gives no figure).";
 }

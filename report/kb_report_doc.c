@@ -1,5 +1,5 @@
 /* kb_report_doc.c - the report's wording and the summary rows: key results
- * against literature targets (MODEL.md section 9), each with a mark and its
+ * against literature targets (docs/model.md section 9), each with a mark and its
  * source. Shared by the HTML and the PDF so both say the same. */
 #include <math.h>
 #include <stdio.h>

@@ -312,7 +312,7 @@ const char *kb__mark_name(int mark);
 
 /* ------------------------------------------------------------ rigid vs deformable */
 
-/* The paper's rigid-vs-deformable agreement (MODEL.md section 7): a rigid PE
+/* The paper's rigid-vs-deformable agreement (docs/model.md section 7): a rigid PE
  * changed the moment curves by < 4 % and the peak PF force by 42 N. */
 #define KB__RIGID_MOMENT_PCT 4.0
 #define KB__RIGID_PF_N 42.0
@@ -368,7 +368,7 @@ int kb__compare_rows(const kb__compare *c, const kb__run *deformable, kb__compar
                      int cap);
 /* "61 of 61 steps compared (both converged)" and the like. */
 void kb__compare_extent(const kb__compare *c, char *buf, size_t size);
-/* The section's introduction (names the paper's figures and MODEL.md) and
+/* The section's introduction (names the paper's figures and docs/model.md) and
  * the notice printed when the compared loads are synthetic. */
 const char *kb__compare_intro(void);
 extern const char kb__compare_synthetic_note[];

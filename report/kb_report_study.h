@@ -1,7 +1,7 @@
-/* kb_report_study.h - the study report of a parameter sweep (issue 6): the
+/* kb_report_study.h - the study report of a parameter sweep: the
  * paper's patella study (Figs. 8-11) redrawn from this model's results, a
  * sensitivity table, links to the member runs and, per trend the seed paper
- * reports (MODEL.md section 9), a sentence saying whether this model
+ * reports (docs/model.md section 9), a sentence saying whether this model
  * reproduces it.
  *
  * What it reads (and nothing else; it never calls solver code):

@@ -10,7 +10,7 @@
  * Frames: everything is in the tibia frame T (mm, N, Nm, deg in files) unless
  * the name says otherwise; the insert is fixed in T, the femur and patella
  * move (poses below map body coordinates to T: x_T = R x_body + t).
- * Sign conventions (MODEL.md section 2): F_tf is the force that the femur
+ * Sign conventions (docs/model.md section 2): F_tf is the force that the femur
  * exerts on the insert (compression negative z) and FB/Mref the load file's
  * force-on-tray values, so in equilibrium F_tf == FB.
  *
@@ -92,14 +92,14 @@ typedef struct kb_run_info {
     kb_state_volume insert_volume;
 } kb_run_info;
 
-/* Everything of MODEL.md section 8 at one step. Plain data. */
+/* Everything of docs/model.md section 8 at one step. Plain data. */
 typedef struct kb_step_state {
     int step;
     double time_s, cycle_pct, flexion_deg;
     int reason;                  /* kb_step_reason */
     int iterations;
     double residual;             /* final residual norm (N, N*mm scaled) */
-    int tendon_clamped;          /* 1: F_z^P would be < 0, set to 0 (MODEL.md 5) */
+    int tendon_clamped;          /* 1: F_z^P would be < 0, set to 0 (docs/model.md section 5) */
     double unknowns[12];         /* tibia x,y,z (mm); femur varus-valgus, int-ext (deg);
                                     patella x,y,z (mm, F frame), rotations (deg); F^Q (N) */
     /* poses in T: x_T = R x_body + t; R row-major */

@@ -7,7 +7,7 @@
  *                 convention: +x lateral, +y anterior, +z superior, so axial
  *                 compression is negative z; row-major, sample i at [3i..3i+2];
  *   moment_Nm[3n] tibial moments in the same frame and convention.
- * The model's F^B (MODEL.md section 5: load that tissues and ground exert on
+ * The model's F^B (docs/model.md section 5: load that tissues and ground exert on
  * the tibia) is the negative of force_N: use kb_load_cycle_tibial_load.
  *
  * The cycle owns its arrays; kb_load_cycle_free releases them. `synthetic`

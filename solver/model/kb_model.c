@@ -173,7 +173,7 @@ static void add_reaction(const kin *k, int body, const double X[3], jac3 dXdq, c
 }
 
 /* Elastic-foundation pressure (MPa) and its derivative for penetration d
- * into a layer of thickness h (MODEL.md 7). */
+ * into a layer of thickness h (docs/model.md section 7). */
 static double ef_pressure(const kb_model *m, double d, double h, double *dp)
 {
     if (m->contact_law == KB_CONTACT_LINEAR) {

@@ -1,4 +1,4 @@
-/* kb_model.h - the rigid-body knee model of MODEL.md sections 3-8: residual,
+/* kb_model.h - the rigid-body knee model of docs/model.md sections 3-8: residual,
  * analytic Jacobian and the Newton solution of one load step.
  *
  * Unknowns q (12, index constants below): tibia translation t (mm, 3), femoral
@@ -16,7 +16,7 @@
  * The residual is the vector of generalized forces (principle of virtual
  * work): tibia force balance (N), femur moment balance about C along the two
  * free rotation axes (N mm), patella force (N) and moment (N mm) balance,
- * and the tendon equation F_z^P + F_z^C + F^G - F_z^B = 0 (N) of MODEL.md
+ * and the tendon equation F_z^P + F_z^C + F^G - F_z^B = 0 (N) of docs/model.md
  * section 5 (or F^Q = preload when the tendon cannot carry the target).
  *
  * Deformable mode (solver.mode: deformable, docs/deformable.md): the
@@ -74,7 +74,7 @@ int kb_model_create(const kb_study *study, const kb_implant *implant, int with_p
                     kb_model **out, kb_error *err);
 
 /* Attaches a load cycle (resampled to the study's steps + 1 samples), sets
- * the collateral slack lengths from step 0 (55/45 split, MODEL.md 4) and
+ * the collateral slack lengths from step 0 (55/45 split, docs/model.md section 4) and
  * resets the state to the neutral pose. */
 int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err);
 
@@ -85,7 +85,7 @@ int kb_model_set_cycle(kb_model *m, const kb_load_cycle *cycle, kb_error *err);
  * success the model's current pose becomes the solution. */
 int kb_model_solve_step(kb_model *m, int i, kb_step_stats *stats, kb_error *err);
 
-/* Fills the outputs of the current (solved) step i into s (MODEL.md 8).
+/* Fills the outputs of the current (solved) step i into s (docs/model.md section 8).
  * Pressure arrays in s point into model-owned buffers valid until the next
  * solve. */
 void kb_model_step_state(kb_model *m, int i, const kb_step_stats *stats, kb_step_state *s);

@@ -1,5 +1,5 @@
 /* kb_model_fe.c - the deformable mode of the knee model (solver.mode:
- * deformable, issue 7): the tibiofemoral contact is the finite-element
+ * deformable): the tibiofemoral contact is the finite-element
  * insert of kb_fe.h instead of the elastic foundation.
  *
  * Per residual evaluation the FE insert is solved at the current femur pose

@@ -1,4 +1,4 @@
-/* kb_model_output.c - the per-step outputs of MODEL.md section 8 from the
+/* kb_model_output.c - the per-step outputs of docs/model.md section 8 from the
  * solved pose: clinical kinematics, forces, moments, contact summaries. */
 #include <math.h>
 #include <string.h>

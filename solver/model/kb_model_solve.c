@@ -696,7 +696,7 @@ static int solve_here(kb_model *m, int *iters, double *res, int ptc)
     if (reason != KB_STEP_CONVERGED || !m->with_patella)
         return reason;
     /* Tendon clamp: the quadriceps cannot go below the preload; if the
-     * tendon target asks for less, hold F^Q at the preload (MODEL.md 5). */
+     * tendon target asks for less, hold F^Q at the preload (docs/model.md section 5). */
     if (!m->clamped && m->pose.quadriceps_N < m->preload_N) {
         /* the clamped equilibrium is near the unclamped one: start there,
          * and from the step's start only if that fails */

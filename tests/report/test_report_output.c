@@ -734,7 +734,7 @@ static void test_rigid_vs_deformable(void **state)
     KB_ASSERT_CONTAINS(html, "<a href=\"#rigid\">Rigid vs deformable insert</a>");
     KB_ASSERT_CONTAINS(html, "<h2>7 Verification</h2>");
     KB_ASSERT_CONTAINS(html, "<h2>9 Reproducibility</h2>");
-    KB_ASSERT_CONTAINS(section, "MODEL.md section 7");
+    KB_ASSERT_CONTAINS(section, "docs/model.md section 7");
     KB_ASSERT_CONTAINS(section, "the peak PF force by 42 N");
     KB_ASSERT_CONTAINS(section, "<td class=\"num\">RMS 2.00 %, max 2.00 % of the rigid range</td>");
     KB_ASSERT_CONTAINS(section, my);
@@ -773,7 +773,7 @@ static void test_rigid_vs_deformable(void **state)
     KB_ASSERT_CONTAINS(text, "RMS 2.00 %");
     KB_ASSERT_CONTAINS(text, "has 30 planned steps, this run 60");
     KB_ASSERT_CONTAINS(text, "rigid/standup/state.h5 does not exist");
-    KB_ASSERT_CONTAINS(text, "MODEL.md section 7");
+    KB_ASSERT_CONTAINS(text, "docs/model.md section 7");
     free(text);
     assert_int_equal(kb_alloc_live(), live);
 }

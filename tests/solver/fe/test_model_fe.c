@@ -273,7 +273,7 @@ static void test_deformable_knee_bend(void **state)
     assert_int_equal(fe->active, 1);
     assert_int_equal(fe->commits, NSTEPS);
     assert_int_equal(fe->fe.sparse_factorizations, 1);
-    /* equilibrium identity of MODEL.md 5 (the tibia rows carry the FE force) */
+    /* equilibrium identity of docs/model.md section 5 (the tibia rows carry the FE force) */
     KB_ASSERT_RANGE(r->max_equilibrium_N, 0.0, 0.5);
     /* the outputs come from the FE solution: p_mean x area is the normal
      * force (to 3 %: friction and the normal's tilt make |F_z| differ from

@@ -166,7 +166,7 @@ static void test_no_patella_jacobian(void **state)
 
 /* ------------------------------------------------------------ conventions */
 
-/* MODEL.md section 2 on hand-built poses: the patellar cardan angles
+/* docs/model.md section 2 on hand-built poses: the patellar cardan angles
  * (flexion about x, spin about the floating y, tilt about the patellar z)
  * relative to the femur, and the signs of AP translation and rotation. */
 static void test_kinematic_conventions(void **state)
@@ -295,7 +295,7 @@ static void test_foundation_modulus(void **state)
     kb_load_cycle_free(&cycle);
 }
 
-/* Varus-valgus beta > 0 moves the lateral condyle distally (MODEL.md
+/* Varus-valgus beta > 0 moves the lateral condyle distally (docs/model.md
  * conventions): the lateral compartment carries more. The outputs named
  * lateral must be the larger ones, their centre of pressure at x > 0, and
  * the frontal-plane moment of the insert force about the T origin
@@ -432,7 +432,7 @@ static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
             cs->pt_at_peak_pf_N = s.F_patellar_tendon;
         if (!with_patella)
             continue;
-        /* MODEL.md 5: F_z^P = F_z^B - F^G - F_z^C on the tibia (F^B in the
+        /* docs/model.md section 5: F_z^P = F_z^B - F^G - F_z^C on the tibia (F^B in the
          * load file's on-tray sign: FB_z = -F_z^B) unless clamped */
         double target = -s.FB[2] - m->ground_N - m->sum.FC[2];
         if (s.tendon_clamped) {
@@ -453,7 +453,7 @@ static void solve_cycle(kb_cycle_kind kind, int with_patella, cycle_stats *cs)
 }
 
 /* The synthetic knee bend on the default design: every step converges;
- * F_tf = FB (MODEL.md 5); the load split holds; and the cycle metrics
+ * F_tf = FB (docs/model.md section 5); the load split holds; and the cycle metrics
  * against the values recorded on this code (2026-12-20, after the
  * collateral origins moved to the posterior arc centre and the dome-
  * compatible groove), with tolerances far below any model change worth
