@@ -341,20 +341,24 @@ static void test_rigid_vs_deformable(void **state)
      * on the 2 mm FE mesh with the FE insert's friction history (the rigid
      * mode measures its slip from the last step only; with the FE's earlier
      * reset at every commit the differences were RMS 0.8 / 1.2 / 3.0 %, PF
-     * +1.3 N: the friction history is the only change of the solve): RMS 4.38 / 1.48 / 5.49 % of range (Mx / My / Mz), max
-     * 19.27 / 4.06 / 15.74 %, peak PF -22.8 N, compartment forces within
-     * 14.5 / 14.4 N; largest areas 179 / 164 vs 120 / 107 mm2, peak
-     * pressures 29.8 / 31.5 vs 36.8 / 38.4 MPa (medial / lateral). */
-    const double rms_rec[3] = {4.38, 1.48, 5.49}, max_rec[3] = {19.27, 4.06, 15.74};
+     * +1.3 N: the friction history is the only change of the solve). Re-recorded
+     * after the collateral origins moved to the posterior condylar arc centre
+     * and the groove became dome-compatible (docs/model.md, "Soft tissue and
+     * patellofemoral contact"), which move the rigid knee bend itself: RMS
+     * 3.42 / 2.45 / 2.67 % of range (Mx / My / Mz), max 15.96 / 7.06 / 9.99 %,
+     * peak PF -5.3 N, compartment forces within 15.8 / 15.7 N; largest areas
+     * 180 / 173 vs 120 / 111 mm2, peak pressures 29.5 / 32.0 vs 36.7 / 38.8 MPa
+     * (medial / lateral). */
+    const double rms_rec[3] = {3.42, 2.45, 2.67}, max_rec[3] = {15.96, 7.06, 9.99};
     for (int k = 0; k < 3; k++) {
         KB_ASSERT_NEAR(rms_pct[k], rms_rec[k], 0.05 * rms_rec[k]);
         KB_ASSERT_NEAR(max_pct[k], max_rec[k], 0.05 * max_rec[k]);
     }
-    KB_ASSERT_NEAR(pf_d - pf_r, -22.8, 1.5);
-    KB_ASSERT_NEAR(tf_max[0], 14.5, 1.0);
-    KB_ASSERT_NEAR(tf_max[1], 14.4, 1.0);
+    KB_ASSERT_NEAR(pf_d - pf_r, -5.3, 1.5);
+    KB_ASSERT_NEAR(tf_max[0], 15.8, 1.0);
+    KB_ASSERT_NEAR(tf_max[1], 15.7, 1.0);
     /* the FE insert spreads the load: larger areas, lower peaks than EF */
-    const double area_rec[2] = {179.0 / 120.0, 164.0 / 107.0}, peak_rec[2] = {29.8 / 36.8, 31.5 / 38.4};
+    const double area_rec[2] = {180.0 / 120.0, 173.0 / 111.0}, peak_rec[2] = {29.5 / 36.7, 32.0 / 38.8};
     for (int c = 0; c < 2; c++) {
         KB_ASSERT_NEAR(a_d[c] / a_r[c], area_rec[c], 0.02 * area_rec[c]);
         KB_ASSERT_NEAR(p_d[c] / p_r[c], peak_rec[c], 0.02 * peak_rec[c]);
