@@ -136,25 +136,17 @@ static void candidate_penalty_and_regions(kb_fe *fe, const double *face_count, d
     }
 }
 
-int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const kb_fe_options *options,
-                 kb_fe **out, kb_error *err)
+/* A new solver holding a copy of the mesh, the material and the options,
+ * with CHOLMOD started, so that every later failure can release it with
+ * kb_fe_destroy. */
+static int fe_new(const kb_fe_mesh *mesh, const kb_fe_material *material, const kb_fe_options *o,
+                  kb_fe **out, kb_error *err)
 {
-    KB_CHECK(err, out != NULL && material != NULL, KB_EINPUT, "kb_fe_create: output and material expected");
-    *out = NULL;
-    KB_CALL(check_mesh(mesh, err));
-    KB_CALL(kb_fe_material_check(material, err));
-    kb_fe_options o;
-    if (options)
-        o = *options;
-    else
-        kb_fe_options_default(&o);
-    KB_CALL(check_options(&o, err));
-    double t0 = kb_now();
     kb_fe *fe = kb_calloc(1, sizeof *fe);
     KB_CHECK(err, fe != NULL, KB_EFAIL, "kb_fe_create: out of memory");
     fe->own_bytes = sizeof *fe;
     fe->mat = *material;
-    fe->opt = o;
+    fe->opt = *o;
     fe->plastic_material = material->yield_stress_MPa > 0;
     kb__fe_elastic_matrix(material, fe->D);
     int rc = kb__fe_mesh_copy(mesh, &fe->mesh, err);
@@ -162,36 +154,42 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
         kb_free(fe);
         return rc;
     }
-    const kb_fe_mesh *m = &fe->mesh;
-    size_t nn = m->n_nodes;
-    fe->own_bytes += nn * 3 * sizeof(double) + m->n_elements * 8 * sizeof(int32_t);
-
+    fe->own_bytes += fe->mesh.n_nodes * 3 * sizeof(double) + fe->mesh.n_elements * 8 * sizeof(int32_t);
     cholmod_l_start(&fe->cm);
     fe->cm_started = 1;
     fe->cm.print = 0;
+    *out = fe;
+    return KB_OK;
+}
 
-    /* contact candidates: the nodes of the contact faces (top-grid order) */
-    unsigned char *is_cand = kb_calloc(nn, 1);
-    if (!is_cand) {
-        kb_fe_destroy(&fe);
-        KB_FAIL(err, KB_EFAIL, "kb_fe_create: out of memory");
-    }
+/* Marks the contact candidates, the nodes of the contact faces, in a new
+ * per-node array (the caller frees it; NULL when out of memory) and counts
+ * them in *n_cand. */
+static unsigned char *contact_candidates(const kb_fe_mesh *m, int *n_cand)
+{
+    unsigned char *is_cand = kb_calloc(m->n_nodes, 1);
+    *n_cand = 0;
+    if (!is_cand)
+        return NULL;
     for (size_t f = 0; f < m->n_faces; f++)
         if (!m->face_contact || m->face_contact[f])
             for (int a = 0; a < 4; a++)
                 is_cand[m->faces[4 * f + a]] = 1;
-    int n_cand = 0;
-    for (size_t v = 0; v < nn; v++)
-        n_cand += is_cand[v];
-    /* free components: everything else node-major first, then the
-     * candidates, so that the factor's trailing block is the surface's */
+    for (size_t v = 0; v < m->n_nodes; v++)
+        *n_cand += is_cand[v];
+    return is_cand;
+}
+
+/* Numbers the free components: everything else node-major first, then the
+ * candidates, so that the factor's trailing block is the surface's; fails
+ * when the mesh has no contact faces or holds all or none of its components. */
+static int number_components(kb_fe *fe, const unsigned char *is_cand, int n_cand, kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    size_t nn = m->n_nodes;
     fe->dof = kb__fe_alloc(fe, sizeof(long) * 3 * nn);
-    if (!fe->dof || n_cand == 0) {
-        kb_free(is_cand);
-        kb_fe_destroy(&fe);
-        KB_FAIL(err, n_cand ? KB_EFAIL : KB_EINPUT, "%s",
-                n_cand ? "kb_fe_create: out of memory" : "FE mesh: no contact faces");
-    }
+    KB_CHECK(err, fe->dof != NULL && n_cand != 0, n_cand ? KB_EFAIL : KB_EINPUT, "%s",
+             n_cand ? "kb_fe_create: out of memory" : "FE mesh: no contact faces");
     long n = 0;
     for (size_t v = 0; v < nn; v++)
         if (!is_cand[v])
@@ -203,14 +201,19 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
             for (int r = 0; r < 3; r++)
                 fe->dof[3 * v + r] = m->fixed[3 * v + r] ? -1 : n++;
     fe->n = n;
-    if (n == 0 || n == (long)(3 * nn)) {
-        kb_free(is_cand);
-        kb_fe_destroy(&fe);
-        KB_FAIL(err, KB_EINPUT, "FE mesh: %s displacement components are held: expected some held "
-                "(the base) and some free", n == 0 ? "all" : "no");
-    }
+    KB_CHECK(err, n != 0 && n != (long)(3 * nn), KB_EINPUT,
+             "FE mesh: %s displacement components are held: expected some held "
+             "(the base) and some free", n == 0 ? "all" : "no");
+    return KB_OK;
+}
 
-    /* surface (candidate) nodes */
+/* Allocates the per-candidate, per-node and per-element arrays the solver
+ * keeps (counted in its own bytes), in one place so that one check covers
+ * them all. */
+static int alloc_solver_arrays(kb_fe *fe, int n_cand, kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    size_t nn = m->n_nodes;
     fe->m = n_cand;
     size_t M = (size_t)fe->m;
     fe->cand_node = kb__fe_alloc(fe, sizeof(int32_t) * M);
@@ -232,7 +235,7 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
     fe->hist = kb__fe_calloc(fe, 8 * m->n_elements, sizeof(kb_fe_point_state));
     fe->elem_has_plastic = kb__fe_calloc(fe, m->n_elements, 1);
     fe->elem_in_en = kb__fe_calloc(fe, m->n_elements, 1);
-    fe->u0 = kb__fe_calloc(fe, (size_t)n, sizeof(double));
+    fe->u0 = kb__fe_calloc(fe, (size_t)fe->n, sizeof(double));
     fe->u_full = kb__fe_calloc(fe, 3 * nn, sizeof(double));
     fe->node_pressure = kb__fe_calloc(fe, nn, sizeof(double));
     fe->face_pressure = kb__fe_calloc(fe, m->n_faces, sizeof(double));
@@ -241,19 +244,23 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
     fe->eqps_el = kb__fe_calloc(fe, m->n_elements, sizeof(double));
     fe->geom = kb__fe_alloc(fe, sizeof(kb__fe_hex_geom) * m->n_elements);
     fe->geom_state = kb__fe_calloc(fe, m->n_elements, 1);
-    double *face_count = kb_calloc(M, sizeof(double));
-    if (!fe->cand_node || !fe->node_cand || !fe->node_vol || !fe->node_pblock || !fe->cand_X ||
-        !fe->cand_area || !fe->cand_eps || !fe->cand_contact_area || !fe->cand_region || !fe->cand_dof || !fe->ccol ||
-        !fe->cand_block || !fe->u_cand || !fe->u0_cand || !fe->ref_xi || !fe->watch_list ||
-        !fe->hist || !fe->elem_has_plastic || !fe->elem_in_en || !fe->u0 || !fe->u_full ||
-        !fe->node_pressure || !fe->face_pressure || !fe->triangle_pressure || !fe->vm ||
-        !fe->eqps_el || !fe->geom || !fe->geom_state || !face_count) {
-        kb_free(face_count);
-        kb_free(is_cand);
-        kb_fe_destroy(&fe);
-        KB_FAIL(err, KB_EFAIL, "kb_fe_create: out of memory (%zu nodes)", nn);
-    }
-    for (size_t v = 0; v < nn; v++)
+    KB_CHECK(err, fe->cand_node && fe->node_cand && fe->node_vol && fe->node_pblock && fe->cand_X &&
+             fe->cand_area && fe->cand_eps && fe->cand_contact_area && fe->cand_region && fe->cand_dof &&
+             fe->ccol && fe->cand_block && fe->u_cand && fe->u0_cand && fe->ref_xi && fe->watch_list &&
+             fe->hist && fe->elem_has_plastic && fe->elem_in_en && fe->u0 && fe->u_full &&
+             fe->node_pressure && fe->face_pressure && fe->triangle_pressure && fe->vm &&
+             fe->eqps_el && fe->geom && fe->geom_state,
+             KB_EFAIL, "kb_fe_create: out of memory (%zu nodes)", nn);
+    return KB_OK;
+}
+
+/* Links candidates and nodes both ways (candidates in node order) and
+ * copies each candidate's position and components, so that the contact
+ * loop never has to go through the mesh. */
+static void index_candidates(kb_fe *fe, const unsigned char *is_cand)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    for (size_t v = 0; v < m->n_nodes; v++)
         fe->node_cand[v] = fe->node_vol[v] = fe->node_pblock[v] = -1;
     for (int c = 0, v = 0; c < fe->m; c++, v++) {
         while (!is_cand[v])
@@ -266,19 +273,59 @@ int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const k
             fe->cand_dof[3 * (size_t)c + r] = fe->dof[3 * (size_t)node + r];
         fe->cand_block[c] = -1;
     }
-    kb_free(is_cand);
-    memcpy(fe->ref_xi, fe->cand_X, sizeof(double) * 3 * M);
+}
+
+/* The candidates' reference pose (identity), areas, penalty parameters and
+ * regions; fails only when out of memory for the face counts. */
+static int surface_setup(kb_fe *fe, kb_error *err)
+{
+    double *face_count = kb_calloc((size_t)fe->m, sizeof(double));
+    KB_CHECK(err, face_count != NULL, KB_EFAIL, "kb_fe_create: out of memory (%zu nodes)",
+             fe->mesh.n_nodes);
+    memcpy(fe->ref_xi, fe->cand_X, sizeof(double) * 3 * (size_t)fe->m);
     kb__m_identity(fe->ref_R);
     nodal_areas(fe, face_count);
-    candidate_penalty_and_regions(fe, face_count, o.penalty_scale * material->youngs_modulus_MPa);
+    candidate_penalty_and_regions(fe, face_count, fe->opt.penalty_scale * fe->mat.youngs_modulus_MPa);
     kb_free(face_count);
+    return KB_OK;
+}
 
-    rc = kb__fe_assemble_factor(fe, err);
+int kb_fe_create(const kb_fe_mesh *mesh, const kb_fe_material *material, const kb_fe_options *options,
+                 kb_fe **out, kb_error *err)
+{
+    KB_CHECK(err, out != NULL && material != NULL, KB_EINPUT, "kb_fe_create: output and material expected");
+    *out = NULL;
+    KB_CALL(check_mesh(mesh, err));
+    KB_CALL(kb_fe_material_check(material, err));
+    kb_fe_options o;
+    if (options)
+        o = *options;
+    else
+        kb_fe_options_default(&o);
+    KB_CALL(check_options(&o, err));
+    double t0 = kb_now();
+    kb_fe *fe = NULL;
+    KB_CALL(fe_new(mesh, material, &o, &fe, err));
+
+    int n_cand = 0;
+    unsigned char *is_cand = contact_candidates(&fe->mesh, &n_cand);
+    int rc = is_cand ? KB_OK : kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "kb_fe_create: out of memory");
+    if (rc == KB_OK)
+        rc = number_components(fe, is_cand, n_cand, err);
+    if (rc == KB_OK)
+        rc = alloc_solver_arrays(fe, n_cand, err);
+    if (rc == KB_OK)
+        index_candidates(fe, is_cand);
+    kb_free(is_cand);
+    if (rc == KB_OK)
+        rc = surface_setup(fe, err);
+    if (rc == KB_OK)
+        rc = kb__fe_assemble_factor(fe, err);
     if (rc != KB_OK) {
         kb_fe_destroy(&fe);
         return rc;
     }
-    fe->stats.unknowns = n;
+    fe->stats.unknowns = fe->n;
     fe->stats.surface_nodes = fe->m;
     fe->stats.compliance_nodes = fe->dense_surface ? fe->m : 0;
     fe->stats.t_setup_s = kb_now() - t0;

@@ -273,17 +273,12 @@ static int node_neighbours(const kb_fe_mesh *m, int32_t **start_out, int32_t **n
     return KB_OK;
 }
 
-int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
+/* The number of upper-triangle entries of the stiffness pattern, to size
+ * the sparse matrix before it is filled. */
+static long count_upper_entries(const kb_fe *fe, const int32_t *nbr_start, const int32_t *nbr)
 {
-    const kb_fe_mesh *m = &fe->mesh;
-    size_t nn = m->n_nodes;
-    int32_t *nbr_start = NULL, *nbr = NULL;
-    KB_CALL(node_neighbours(m, &nbr_start, &nbr, err));
-
-    /* column counts of the upper triangle */
-    long n = fe->n;
     long nnz = 0;
-    for (size_t b = 0; b < nn; b++)
+    for (size_t b = 0; b < fe->mesh.n_nodes; b++)
         for (int c = 0; c < 3; c++) {
             long col = fe->dof[3 * b + c];
             if (col < 0)
@@ -295,23 +290,22 @@ int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
                         nnz++;
                 }
         }
-    cholmod_sparse *K = cholmod_l_allocate_sparse((size_t)n, (size_t)n, (size_t)nnz, 1, 1, 1,
-                                                  CHOLMOD_REAL, &fe->cm);
-    if (!K) {
-        kb_free(nbr_start);
-        kb_free(nbr);
-        KB_FAIL(err, KB_EFAIL, "FE assembly: out of memory for %ld stiffness entries", nnz);
-    }
+    return nnz;
+}
+
+/* Fills K's column pointers and row indices (values zero) from the node
+ * graph, each column's rows sorted, so that element stiffness can be
+ * scattered into it by binary search. */
+static int fill_pattern(kb_fe *fe, const int32_t *nbr_start, const int32_t *nbr, cholmod_sparse *K,
+                        kb_error *err)
+{
+    size_t nn = fe->mesh.n_nodes;
+    long n = fe->n;
     SuiteSparse_long *Kp = K->p, *Ki = K->i;
     double *Kx = K->x;
     /* columns in numbering order: node of each free component */
     int32_t *col_node = kb_malloc(sizeof(int32_t) * (size_t)(n > 0 ? n : 1));
-    if (!col_node) {
-        cholmod_l_free_sparse(&K, &fe->cm);
-        kb_free(nbr_start);
-        kb_free(nbr);
-        KB_FAIL(err, KB_EFAIL, "FE assembly: out of memory");
-    }
+    KB_CHECK(err, col_node != NULL, KB_EFAIL, "FE assembly: out of memory");
     for (size_t v = 0; v < nn; v++)
         for (int c = 0; c < 3; c++)
             if (fe->dof[3 * v + c] >= 0)
@@ -319,16 +313,16 @@ int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
     long q = 0;
     for (long col = 0; col < n; col++) {
         size_t b = (size_t)col_node[col];
-            Kp[col] = q;
-            for (int32_t s = nbr_start[b]; s < nbr_start[b + 1]; s++)
-                for (int r = 0; r < 3; r++) {
-                    long row = fe->dof[3 * (size_t)nbr[s] + r];
-                    if (row >= 0 && row <= col) {
-                        Ki[q] = row;
-                        Kx[q++] = 0.0;
-                    }
+        Kp[col] = q;
+        for (int32_t s = nbr_start[b]; s < nbr_start[b + 1]; s++)
+            for (int r = 0; r < 3; r++) {
+                long row = fe->dof[3 * (size_t)nbr[s] + r];
+                if (row >= 0 && row <= col) {
+                    Ki[q] = row;
+                    Kx[q++] = 0.0;
                 }
-        }
+            }
+    }
     kb_free(col_node);
     Kp[n] = q;
     /* the numbering puts the surface last, so sort each column's rows */
@@ -341,20 +335,24 @@ int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
             }
             Ki[b] = v;
         }
-    kb_free(nbr_start);
-    kb_free(nbr);
+    return KB_OK;
+}
 
-    /* element stiffness */
+/* Adds every element's elastic stiffness into the upper triangle of K;
+ * fails on an element with a non-positive Jacobian, which no solve could
+ * recover from. */
+static int add_element_stiffness(const kb_fe *fe, cholmod_sparse *K, kb_error *err)
+{
+    const kb_fe_mesh *m = &fe->mesh;
+    const SuiteSparse_long *Kp = K->p, *Ki = K->i;
+    double *Kx = K->x;
     for (size_t e = 0; e < m->n_elements; e++) {
         double X[24], Ke[576];
         kb__fe_hex_geom g;
         kb__fe_element_coords(m, e, X);
-        if (kb__fe_hex_setup(X, &g) != 0) {
-            cholmod_l_free_sparse(&K, &fe->cm);
-            KB_FAIL(err, KB_EINPUT,
-                    "FE mesh: element %zu has a non-positive Jacobian (inverted or degenerate; "
-                    "first node %d at (%.3f, %.3f, %.3f) mm)", e, m->elements[8 * e], X[0], X[1], X[2]);
-        }
+        KB_CHECK(err, kb__fe_hex_setup(X, &g) == 0, KB_EINPUT,
+                 "FE mesh: element %zu has a non-positive Jacobian (inverted or degenerate; "
+                 "first node %d at (%.3f, %.3f, %.3f) mm)", e, m->elements[8 * e], X[0], X[1], X[2]);
         kb__fe_hex_elastic_stiffness(&g, fe->D, Ke);
         long dofs[24];
         for (int a = 0; a < 8; a++)
@@ -372,6 +370,31 @@ int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
                 Kx[pos] += Ke[24 * ii + jj];
             }
         }
+    }
+    return KB_OK;
+}
+
+int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
+{
+    int32_t *nbr_start = NULL, *nbr = NULL;
+    KB_CALL(node_neighbours(&fe->mesh, &nbr_start, &nbr, err));
+    long n = fe->n;
+    long nnz = count_upper_entries(fe, nbr_start, nbr);
+    cholmod_sparse *K = cholmod_l_allocate_sparse((size_t)n, (size_t)n, (size_t)nnz, 1, 1, 1,
+                                                  CHOLMOD_REAL, &fe->cm);
+    if (!K) {
+        kb_free(nbr_start);
+        kb_free(nbr);
+        KB_FAIL(err, KB_EFAIL, "FE assembly: out of memory for %ld stiffness entries", nnz);
+    }
+    int rc = fill_pattern(fe, nbr_start, nbr, K, err);
+    kb_free(nbr_start);
+    kb_free(nbr);
+    if (rc == KB_OK)
+        rc = add_element_stiffness(fe, K, err);
+    if (rc != KB_OK) {
+        cholmod_l_free_sparse(&K, &fe->cm);
+        return rc;
     }
     fe->K = K;
 

@@ -434,10 +434,10 @@ static int map_triangles(const kb_implant *imp, const double *xs, int nx, const 
     return KB_OK;
 }
 
-int kb_fe_mesh_insert(const kb_implant *imp, const kb_fe_mesh_options *options, kb_fe_mesh *out,
-                      kb_error *err)
+/* The insert mesh options with their defaults filled in (a zero field takes
+ * its default), checked against their ranges. */
+static int insert_options(const kb_fe_mesh_options *options, kb_fe_mesh_options *out, kb_error *err)
 {
-    memset(out, 0, sizeof *out);
     kb_fe_mesh_options o = options ? *options : (kb_fe_mesh_options){0};
     if (o.contact_element_mm == 0) o.contact_element_mm = 1.0;
     if (o.coarse_element_mm == 0) o.coarse_element_mm = 3.0;
@@ -452,7 +452,134 @@ int kb_fe_mesh_insert(const kb_implant *imp, const kb_fe_mesh_options *options, 
              "(>= contact), growth %g (>= 1), layers %d (1..200), top_layer_mm %g (> 0), "
              "zone_half_width_mm %g (> 0)", o.contact_element_mm, o.coarse_element_mm, o.growth,
              o.layers, o.top_layer_mm, o.zone_half_width_mm);
+    *out = o;
+    return KB_OK;
+}
 
+/* The contact zones over (x, y): one x interval around each dish's lowest
+ * point (merged when they overlap) and a y interval, the whole footprint
+ * unless the options bound it. */
+typedef struct contact_zones {
+    interval fx[2];
+    int nfx;
+    interval fy;
+} contact_zones;
+
+static void contact_zones_set(const kb_implant *imp, const kb_fe_mesh_options *o, const height_field *hf,
+                              contact_zones *z)
+{
+    double xm = imp->landmarks.dish_lowest_medial[0], xl = imp->landmarks.dish_lowest_lateral[0];
+    double w = o->zone_half_width_mm;
+    z->fx[0] = (interval){fmin(xm, xl) - w, fmin(xm, xl) + w};
+    z->fx[1] = (interval){fmax(xm, xl) - w, fmax(xm, xl) + w};
+    z->nfx = 2;
+    if (z->fx[0].hi >= z->fx[1].lo) { /* zones overlap: one zone */
+        z->fx[0].hi = z->fx[1].hi;
+        z->nfx = 1;
+    }
+    z->fy = (interval){hf->lo[1], hf->hi[1]};
+    if (o->zone_y_max_mm > o->zone_y_min_mm) {
+        z->fy.lo = o->zone_y_min_mm;
+        z->fy.hi = o->zone_y_max_mm;
+    }
+}
+
+/* The articular height above every (x, y) grid point into ztop and the
+ * thinnest point's thickness over zmin into *tmin; fails when a point has
+ * no triangle above it or the insert is thinner than 0.5 mm. */
+static int top_heights(const height_field *hf, const double *xs, int nx, const double *ys, int ny,
+                       double zmin, double *ztop, double *tmin, kb_error *err)
+{
+    *tmin = INFINITY;
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            double z;
+            int t;
+            KB_CHECK(err, hf_eval(hf, xs[i], ys[j], &z, &t), KB_EINPUT,
+                     "FE insert mesh: no articular triangle above (%.2f, %.2f) mm: the "
+                     "insert's articular surface must be a height field over a "
+                     "rectangular footprint", xs[i], ys[j]);
+            ztop[(size_t)j * nx + i] = z;
+            *tmin = fmin(*tmin, z - zmin);
+        }
+    KB_CHECK(err, *tmin > 0.5, KB_EINPUT, "FE insert mesh: insert thickness %g mm: expected > 0.5 mm",
+             *tmin);
+    return KB_OK;
+}
+
+/* The fraction of the thickness below node layer k (k = 0 base, nz - 1
+ * top) for geometric layers: top layer t0 at the thinnest point tmin,
+ * growing downwards by the ratio that fills the thickness. */
+static void layer_fractions(int layers, double top_layer_mm, double tmin, double *frac)
+{
+    int nz = layers + 1;
+    double t0 = fmin(top_layer_mm, tmin / layers);
+    double r = 1.0;
+    if (t0 * layers < tmin * (1 - 1e-12)) {
+        double lo = 1.0, hi = 10.0;
+        for (int it = 0; it < 200; it++) {
+            double mid = 0.5 * (lo + hi), s = 0.0, p = 1.0;
+            for (int k = 0; k < layers; k++, p *= mid)
+                s += p;
+            if (t0 * s > tmin)
+                hi = mid;
+            else
+                lo = mid;
+        }
+        r = 0.5 * (lo + hi);
+    }
+    double s = 0.0, p = 1.0, tot = 0.0;
+    for (int k = 0; k < layers; k++, p *= r)
+        tot += p;
+    frac[nz - 1] = 1.0;
+    p = 1.0;
+    for (int k = nz - 2; k >= 0; k--, p *= r) {
+        s += p;
+        frac[k] = 1.0 - s / tot;
+    }
+    frac[0] = 0.0;
+}
+
+/* Node positions: each grid column from zmin up to its articular height,
+ * split at the layer fractions. */
+static void place_nodes(kb_fe_mesh *out, const double *xs, int nx, const double *ys, int ny, int nz,
+                        double zmin, const double *ztop, const double *frac)
+{
+    for (int k = 0; k < nz; k++)
+        for (int j = 0; j < ny; j++)
+            for (int i = 0; i < nx; i++) {
+                double *q = out->nodes + 3 * (((size_t)k * ny + j) * nx + i);
+                q[0] = xs[i];
+                q[1] = ys[j];
+                q[2] = zmin + (ztop[(size_t)j * nx + i] - zmin) * frac[k];
+            }
+}
+
+/* Top-face regions from the triangle under each face centre; contact faces
+ * are those whose centre lies inside a zone. */
+static void face_regions(kb_fe_mesh *out, const kb_implant *imp, const height_field *hf, const double *xs,
+                         int nx, const double *ys, int ny, const contact_zones *zn)
+{
+    for (int j = 0; j + 1 < ny; j++)
+        for (int i = 0; i + 1 < nx; i++) {
+            double z, xc = 0.5 * (xs[i] + xs[i + 1]), yc = 0.5 * (ys[j] + ys[j + 1]);
+            int t;
+            size_t f = (size_t)j * (nx - 1) + i;
+            if (hf_eval(hf, xc, yc, &z, &t))
+                out->face_region[f] = imp->insert_surface.region[t];
+            int in = 0;
+            for (int k = 0; k < zn->nfx; k++)
+                in |= xc >= zn->fx[k].lo && xc <= zn->fx[k].hi;
+            out->face_contact[f] = (unsigned char)(in && yc >= zn->fy.lo && yc <= zn->fy.hi);
+        }
+}
+
+int kb_fe_mesh_insert(const kb_implant *imp, const kb_fe_mesh_options *options, kb_fe_mesh *out,
+                      kb_error *err)
+{
+    memset(out, 0, sizeof *out);
+    kb_fe_mesh_options o = {0};
+    KB_CALL(insert_options(options, &o, err));
     height_field hf;
     int rc = hf_build(&hf, imp);
     if (rc != KB_OK) {
@@ -465,25 +592,14 @@ int kb_fe_mesh_insert(const kb_implant *imp, const kb_fe_mesh_options *options, 
         zmin = fmin(zmin, imp->insert.vertices[3 * v + 2]);
 
     /* (x, y) grid */
-    double xm = imp->landmarks.dish_lowest_medial[0], xl = imp->landmarks.dish_lowest_lateral[0];
-    double w = o.zone_half_width_mm;
-    interval fx[2] = {{fmin(xm, xl) - w, fmin(xm, xl) + w}, {fmax(xm, xl) - w, fmax(xm, xl) + w}};
-    int nfx = 2;
-    if (fx[0].hi >= fx[1].lo) { /* zones overlap: one zone */
-        fx[0].hi = fx[1].hi;
-        nfx = 1;
-    }
-    interval fy = {hf.lo[1], hf.hi[1]};
-    if (o.zone_y_max_mm > o.zone_y_min_mm) {
-        fy.lo = o.zone_y_min_mm;
-        fy.hi = o.zone_y_max_mm;
-    }
+    contact_zones zn;
+    contact_zones_set(imp, &o, &hf, &zn);
     double *xs = NULL, *ys = NULL;
     int nx = 0, ny = 0;
-    rc = grade_axis(hf.lo[0], hf.hi[0], fx, nfx, o.contact_element_mm, o.coarse_element_mm, o.growth,
-                    &xs, &nx);
+    rc = grade_axis(hf.lo[0], hf.hi[0], zn.fx, zn.nfx, o.contact_element_mm, o.coarse_element_mm,
+                    o.growth, &xs, &nx);
     if (rc == KB_OK)
-        rc = grade_axis(hf.lo[1], hf.hi[1], &fy, 1, o.contact_element_mm, o.coarse_element_mm,
+        rc = grade_axis(hf.lo[1], hf.hi[1], &zn.fy, 1, o.contact_element_mm, o.coarse_element_mm,
                         o.growth, &ys, &ny);
     if (rc != KB_OK) {
         kb_free(xs);
@@ -504,81 +620,14 @@ int kb_fe_mesh_insert(const kb_implant *imp, const kb_fe_mesh_options *options, 
     /* top heights; the thinnest point sets the layer grading */
     double *ztop = kb_malloc(sizeof(double) * (size_t)nx * ny);
     double *frac = kb_malloc(sizeof(double) * (size_t)nz);
-    if (!ztop || !frac) {
-        kb_free(ztop);
-        kb_free(frac);
-        hf_free(&hf);
-        kb_fe_mesh_free(out);
-        KB_FAIL(err, KB_EFAIL, "FE insert mesh: out of memory");
-    }
     double tmin = INFINITY;
-    for (int j = 0; j < ny && rc == KB_OK; j++)
-        for (int i = 0; i < nx; i++) {
-            double z;
-            int t;
-            if (!hf_eval(&hf, xs[i], ys[j], &z, &t)) {
-                rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
-                                  "FE insert mesh: no articular triangle above (%.2f, %.2f) mm: the "
-                                  "insert's articular surface must be a height field over a "
-                                  "rectangular footprint", xs[i], ys[j]);
-                break;
-            }
-            ztop[(size_t)j * nx + i] = z;
-            tmin = fmin(tmin, z - zmin);
-        }
-    if (rc == KB_OK && !(tmin > 0.5))
-        rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
-                          "FE insert mesh: insert thickness %g mm: expected > 0.5 mm", tmin);
+    rc = ztop && frac ? KB_OK : kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "FE insert mesh: out of memory");
+    if (rc == KB_OK)
+        rc = top_heights(&hf, xs, nx, ys, ny, zmin, ztop, &tmin, err);
     if (rc == KB_OK) {
-        /* geometric layers: top layer t0 at the thinnest point, ratio r */
-        double t0 = fmin(o.top_layer_mm, tmin / o.layers);
-        double r = 1.0;
-        if (t0 * o.layers < tmin * (1 - 1e-12)) {
-            double lo = 1.0, hi = 10.0;
-            for (int it = 0; it < 200; it++) {
-                double mid = 0.5 * (lo + hi), s = 0.0, p = 1.0;
-                for (int k = 0; k < o.layers; k++, p *= mid)
-                    s += p;
-                if (t0 * s > tmin)
-                    hi = mid;
-                else
-                    lo = mid;
-            }
-            r = 0.5 * (lo + hi);
-        }
-        /* fraction of the thickness below node layer k (k = 0 base, nz-1 top) */
-        double s = 0.0, p = 1.0, tot = 0.0;
-        for (int k = 0; k < o.layers; k++, p *= r)
-            tot += p;
-        frac[nz - 1] = 1.0;
-        p = 1.0;
-        for (int k = nz - 2; k >= 0; k--, p *= r) {
-            s += p;
-            frac[k] = 1.0 - s / tot;
-        }
-        frac[0] = 0.0;
-        for (int k = 0; k < nz; k++)
-            for (int j = 0; j < ny; j++)
-                for (int i = 0; i < nx; i++) {
-                    double *q = out->nodes + 3 * (((size_t)k * ny + j) * nx + i);
-                    q[0] = xs[i];
-                    q[1] = ys[j];
-                    q[2] = zmin + (ztop[(size_t)j * nx + i] - zmin) * frac[k];
-                }
-        /* face regions from the triangle under the face centre; contact faces
-         * are those inside a zone */
-        for (int j = 0; j + 1 < ny; j++)
-            for (int i = 0; i + 1 < nx; i++) {
-                double z, xc = 0.5 * (xs[i] + xs[i + 1]), yc = 0.5 * (ys[j] + ys[j + 1]);
-                int t;
-                size_t f = (size_t)j * (nx - 1) + i;
-                if (hf_eval(&hf, xc, yc, &z, &t))
-                    out->face_region[f] = imp->insert_surface.region[t];
-                int in = 0;
-                for (int k = 0; k < nfx; k++)
-                    in |= xc >= fx[k].lo && xc <= fx[k].hi;
-                out->face_contact[f] = (unsigned char)(in && yc >= fy.lo && yc <= fy.hi);
-            }
+        layer_fractions(o.layers, o.top_layer_mm, tmin, frac);
+        place_nodes(out, xs, nx, ys, ny, nz, zmin, ztop, frac);
+        face_regions(out, imp, &hf, xs, nx, ys, ny, &zn);
         rc = map_triangles(imp, xs, nx, ys, ny, out, err);
     }
     kb_free(ztop);
