@@ -400,6 +400,32 @@ void kb_csv_put_long(kb_csv_writer *w, long value)
     fprintf(w->f, "%ld", value);
 }
 
+void kb_csv_put_quoted(kb_csv_writer *w, const char *text)
+{
+    begin_field(w);
+    fputc('"', w->f);
+    for (const char *p = text; p && *p; p++) {
+        if (*p == '"')
+            fputc('"', w->f);
+        fputc(*p, w->f);
+    }
+    fputc('"', w->f);
+}
+
+void kb_csv_put_number_fmt(kb_csv_writer *w, const char *fmt, double value)
+{
+    if (!isfinite(value)) {
+        kb_csv_put_double(w, value);
+        return;
+    }
+    char buf[64];
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
+    snprintf(buf, sizeof buf, fmt, value);
+#pragma GCC diagnostic pop
+    kb_csv_put_text(w, buf);
+}
+
 void kb_csv_put_comment(kb_csv_writer *w, const char *text)
 {
     fputs("# ", w->f);

@@ -149,6 +149,18 @@ void kb_csv_put_text(kb_csv_writer *w, const char *text);
 void kb_csv_put_double(kb_csv_writer *w, double value);
 void kb_csv_put_long(kb_csv_writer *w, long value);
 
+/* Puts text as a field always enclosed in double quotes ("" for a quote),
+ * even when it would not need them; for files whose existing layout quotes
+ * every free-text column (verify.csv, summary.csv's reason). NULL is "". */
+void kb_csv_put_quoted(kb_csv_writer *w, const char *text);
+
+/* Puts value formatted by fmt, a printf format holding exactly one double
+ * conversion (e.g. "%.4f", "%.6g") and nothing else, for writers whose
+ * files fix a precision other than kb_csv_put_double's %.15g. nan and inf
+ * are written as by kb_csv_put_double. Text longer than 63 characters is
+ * cut (no such format is used). */
+void kb_csv_put_number_fmt(kb_csv_writer *w, const char *fmt, double value);
+
 /* Writes "# " and text as one comment line (line breaks flattened to
  * spaces). Call between rows only. */
 void kb_csv_put_comment(kb_csv_writer *w, const char *text);

@@ -19,6 +19,7 @@
 #include <mpi.h>
 #endif
 
+#include "kb_csv.h"
 #include "kb_geometry.h"
 #include "kb_log.h"
 #include "kb_metrics.h"
@@ -506,23 +507,13 @@ static void metrics_from_state(const char *run_dir, double metric[KB_METRIC_COUN
     kb_state_reader_destroy(&r);
 }
 
-static void csv_number(FILE *f, double v)
+/* A metric or run figure: %.6g, empty when not finite (not computed). */
+static void csv_number(kb_csv_writer *w, double v)
 {
     if (isfinite(v))
-        fprintf(f, ",%.6g", v);
+        kb_csv_put_number_fmt(w, "%.6g", v);
     else
-        fputc(',', f);
-}
-
-static void csv_text(FILE *f, const char *s)
-{
-    fputs(",\"", f);
-    for (; *s; s++) {
-        if (*s == '"')
-            fputc('"', f);
-        fputc(*s == '\n' ? ' ' : *s, f);
-    }
-    fputc('"', f);
+        kb_csv_put_text(w, NULL);
 }
 
 /* summary.csv has, per cycle, every cycle metric of the metrics table
@@ -545,29 +536,39 @@ static int write_summary(sweep_ctx *c, char *path, size_t size, kb_error *err)
     snprintf(tmp, sizeof tmp, "%s/.summary.csv.%ld", c->dir, (long)getpid());
     FILE *f = fopen(tmp, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot write: %s", tmp, strerror(errno));
-    fputs("member,status", f);
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    kb_csv_put_text(&w, "member");
+    kb_csv_put_text(&w, "status");
     for (int j = 0; j < kb_sweep_params(c->sw); j++)
-        fprintf(f, ",%s", kb_sweep_param_path(c->sw, j));
+        kb_csv_put_text(&w, kb_sweep_param_path(c->sw, j));
+    char name[256];
     for (int k = 0; k < nc; k++)
-        for (int q = 0; q < N_COLUMNS; q++)
-            fprintf(f, nc > 1 ? ",%s.%s" : ",%.0s%s", kb_cycle_name(specs[k].kind),
-                    column_name(q));
-    fputs(",reason\n", f);
-    for (int i = 0; i < c->n; i++) {
+        for (int q = 0; q < N_COLUMNS; q++) {
+            if (nc > 1)
+                snprintf(name, sizeof name, "%s.%s", kb_cycle_name(specs[k].kind), column_name(q));
+            else
+                snprintf(name, sizeof name, "%s", column_name(q));
+            kb_csv_put_text(&w, name);
+        }
+    kb_csv_put_text(&w, "reason");
+    int rc = kb_csv_end_row(&w, tmp, err);
+    for (int i = 0; i < c->n && rc == KB_OK; i++) {
         member m;
         member_on_disk(c, i, &m);
-        fprintf(f, "%d,%s", i, status_names[m.status]);
+        kb_csv_put_long(&w, i);
+        kb_csv_put_text(&w, status_names[m.status]);
         for (int j = 0; j < kb_sweep_params(c->sw); j++)
-            fprintf(f, ",%.10g", kb_sweep_value(c->sw, i, j));
+            kb_csv_put_number_fmt(&w, "%.10g", kb_sweep_value(c->sw, i, j));
         for (int k = 0; k < nc; k++) {
-            const char *name = kb_cycle_name(specs[k].kind);
+            const char *cname = kb_cycle_name(specs[k].kind);
             const cycle_result *r = NULL;
             for (int q = 0; q < m.n_cycles; q++)
-                if (strcmp(m.cycles[q].cycle, name) == 0)
+                if (strcmp(m.cycles[q].cycle, cname) == 0)
                     r = &m.cycles[q];
             if (!r) {
                 for (int q = 0; q < N_COLUMNS; q++)
-                    fputc(',', f);
+                    kb_csv_put_text(&w, NULL);
                 continue;
             }
             double metric[KB_METRIC_COUNT];
@@ -575,16 +576,28 @@ static int write_summary(sweep_ctx *c, char *path, size_t size, kb_error *err)
                 memcpy(metric, r->metric, sizeof metric);
             } else {
                 char run[KB_PATH_MAX + 96];
-                snprintf(run, sizeof run, "%s/member-%03d/%s", c->dir, i, name);
+                snprintf(run, sizeof run, "%s/member-%03d/%s", c->dir, i, cname);
                 metrics_from_state(run, metric);
             }
             for (int q = 0; q < KB_METRIC_COUNT; q++)
-                csv_number(f, metric[q]);
-            fprintf(f, ",%d,%d", r->converged, r->steps);
-            csv_number(f, r->wall_s);
+                csv_number(&w, metric[q]);
+            kb_csv_put_long(&w, r->converged);
+            kb_csv_put_long(&w, r->steps);
+            csv_number(&w, r->wall_s);
         }
-        csv_text(f, m.reason);
-        fputc('\n', f);
+        /* the reason: always quoted, one line (line breaks as spaces) */
+        char reason[sizeof m.reason];
+        snprintf(reason, sizeof reason, "%s", m.reason);
+        for (char *p = reason; *p; p++)
+            if (*p == '\n')
+                *p = ' ';
+        kb_csv_put_quoted(&w, reason);
+        rc = kb_csv_end_row(&w, tmp, err);
+    }
+    if (rc != KB_OK) {
+        fclose(f);
+        unlink(tmp);
+        return rc;
     }
     int bad = ferror(f);
     bad |= fclose(f) != 0;

@@ -329,6 +329,8 @@ int kb_render_compare(const char *run_a, const char *run_b, const kb_render_desc
     int nv = 0;
     kb_cv_image *qa = NULL, *qb = NULL, *qd = NULL, *cur = NULL, *frame = NULL;
     FILE *man = NULL;
+    kb_csv_writer mw = {0};
+    char man_path[4400] = "manifest.csv";
     char path[4400];
     rc = kb_cv_image_create(h.width, h.height, kb__background, &qa, err);
     if (!rc)
@@ -387,8 +389,11 @@ int kb_render_compare(const char *run_a, const char *run_b, const kb_render_desc
         man = fopen(path, "w");
         if (!man)
             rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "%s: cannot write", path);
-        else
-            fprintf(man, "kind,view,tag,step,flexion_deg,path\n");
+        else {
+            snprintf(man_path, sizeof man_path, "%s", path);
+            kb_csv_writer_init(&mw, man);
+            rc = kb__manifest_header(&mw, man_path, err);
+        }
     }
     /* key frames: run A's peak TF (and peak PF) step */
     int keys[2] = {a->step_peak_tf, a->info->with_patella ? a->step_peak_pf : -1};
@@ -397,7 +402,8 @@ int kb_render_compare(const char *run_a, const char *run_b, const kb_render_desc
     for (int i = 0; i < nv && rc == KB_OK; i++) {
         cmp_view *cv = &cvs[i];
         if (cv->video)
-            fprintf(man, "video,%s,,,,%s\n", kb_render_view_name(cv->view), cv->video_name);
+            rc = kb__manifest_row(&mw, "video", kb_render_view_name(cv->view), NULL, -1, NAN,
+                                  cv->video_name, man_path, err);
         for (int s = 0; s < a->n_steps && rc == KB_OK; s++) {
             int to_video = cv->video && s % stride == 0;
             int key = (s == keys[0]) | (s == keys[1]) << 1;
@@ -413,8 +419,13 @@ int kb_render_compare(const char *run_a, const char *run_b, const kb_render_desc
                     snprintf(path, sizeof path, "%s/compare_%s_%s.png", od.tmp_path, kb_render_view_name(cv->view),
                              key_names[k]);
                     rc = kb_cv_image_write_png(frame, path, err);
-                    fprintf(man, "keyframe,%s,%s,%d,%.6g,compare_%s_%s.png\n", kb_render_view_name(cv->view),
-                            key_names[k], s, a->steps[s].flexion_deg, kb_render_view_name(cv->view), key_names[k]);
+                    char png[96];
+                    snprintf(png, sizeof png, "compare_%s_%s.png", kb_render_view_name(cv->view),
+                             key_names[k]);
+                    if (rc == KB_OK)
+                        rc = kb__manifest_row(&mw, "keyframe", kb_render_view_name(cv->view),
+                                              key_names[k], s, a->steps[s].flexion_deg, png, man_path,
+                                              err);
                     sum->n_keyframes++;
                 }
         }

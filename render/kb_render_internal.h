@@ -35,6 +35,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "kb_csv.h"
 #include "kb_cv.h"
 #include "kb_render.h"
 #include "kb_state.h"
@@ -202,6 +203,16 @@ void kb__field_draw(const kb__static_view *sv, const float *field, size_t n_face
  * iso-lines. */
 void kb__field_draw_signed(const kb__static_view *sv, const float *field, size_t n_faces,
                            const unsigned char (*cmap)[3], double scale, int W, kb_cv_image *img);
+
+/* ------------------------------------------------------------ manifest.csv (kb_render_run.c) */
+/* The one layout of render/manifest.csv (render and render --compare):
+ * kind,view,tag,step,flexion_deg,path. The header row, and one row: tag NULL
+ * is empty; step < 0 leaves step and flexion_deg (%.6g, degrees) empty (a
+ * video row); file is the path relative to the manifest's reader. Both end
+ * the row; they fail with KB_EFAIL naming path on a write error. */
+int kb__manifest_header(kb_csv_writer *w, const char *path, kb_error *err);
+int kb__manifest_row(kb_csv_writer *w, const char *kind, const char *view, const char *tag, int step,
+                     double flexion_deg, const char *file, const char *path, kb_error *err);
 
 /* ------------------------------------------------------------ the renderer */
 struct kb_renderer {

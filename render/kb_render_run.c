@@ -9,12 +9,14 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "kb_csv.h"
 #include "kb_log.h"
 #include "kb_render_internal.h"
 #include "kb_util.h"
@@ -231,22 +233,57 @@ static unsigned key_tags(const kb_renderer *r, int step)
     return t;
 }
 
+int kb__manifest_header(kb_csv_writer *w, const char *path, kb_error *err)
+{
+    const char *head[] = {"kind", "view", "tag", "step", "flexion_deg", "path"};
+    for (int k = 0; k < 6; k++)
+        kb_csv_put_text(w, head[k]);
+    return kb_csv_end_row(w, path, err);
+}
+
+int kb__manifest_row(kb_csv_writer *w, const char *kind, const char *view, const char *tag, int step,
+                     double flexion_deg, const char *file, const char *path, kb_error *err)
+{
+    kb_csv_put_text(w, kind);
+    kb_csv_put_text(w, view);
+    kb_csv_put_text(w, tag);
+    if (step >= 0) {
+        kb_csv_put_long(w, step);
+        kb_csv_put_number_fmt(w, "%.6g", flexion_deg);
+    } else {
+        kb_csv_put_text(w, NULL);
+        kb_csv_put_text(w, NULL);
+    }
+    kb_csv_put_text(w, file);
+    return kb_csv_end_row(w, path, err);
+}
+
 static int write_manifest(const char *tmp_dir, worker *ws, int n, kb_error *err)
 {
     char path[4200];
     snprintf(path, sizeof path, "%s/manifest.csv", tmp_dir);
     FILE *f = fopen(path, "w");
     KB_CHECK(err, f != NULL, KB_EFAIL, "%s: cannot write: %s", path, strerror(errno));
-    fprintf(f, "kind,view,tag,step,flexion_deg,path\n");
-    for (int i = 0; i < n; i++)
-        if (ws[i].video_done)
-            fprintf(f, "video,%s,,,,render/%s\n", kb_render_view_name(ws[i].view), ws[i].video_name);
-    for (int i = 0; i < n; i++)
-        for (size_t k = 0; k < ws[i].n_entries; k++) {
-            const entry *e = &ws[i].entries[k];
-            fprintf(f, "keyframe,%s,%s,%d,%.6g,%s\n", kb_render_view_name(ws[i].view), e->tag, e->step,
-                    e->flexion_deg, e->path);
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    int rc = kb__manifest_header(&w, path, err);
+    char rel[300];
+    for (int i = 0; i < n && rc == KB_OK; i++)
+        if (ws[i].video_done) {
+            snprintf(rel, sizeof rel, "render/%s", ws[i].video_name);
+            rc = kb__manifest_row(&w, "video", kb_render_view_name(ws[i].view), NULL, -1, NAN,
+                                         rel, path, err);
         }
+    for (int i = 0; i < n && rc == KB_OK; i++)
+        for (size_t k = 0; k < ws[i].n_entries && rc == KB_OK; k++) {
+            const entry *e = &ws[i].entries[k];
+            rc = kb__manifest_row(&w, "keyframe", kb_render_view_name(ws[i].view), e->tag,
+                                         e->step, e->flexion_deg, e->path, path, err);
+        }
+    if (rc != KB_OK) {
+        fclose(f);
+        return rc;
+    }
     int bad = ferror(f);
     bad |= fclose(f) != 0;
     KB_CHECK(err, !bad, KB_EFAIL, "%s: write failed", path);

@@ -9,6 +9,7 @@
 #include <ctype.h>
 #include <errno.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -463,8 +464,22 @@ void kb_load_cycle_free(kb_load_cycle *c)
 
 /* ------------------------------------------------------------ CSV writer */
 
+/* Puts one "# " comment line, formatted. */
+#if defined(__GNUC__)
+__attribute__((format(printf, 2, 3)))
+#endif
+static void comment_f(kb_csv_writer *w, const char *fmt, ...)
+{
+    char line[KB_PATH_MAX + 1200];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    kb_csv_put_comment(w, line);
+}
+
 /* Writes each line of text as "# key: line". */
-static void write_comment_lines(FILE *f, const char *key, const char *text)
+static void write_comment_lines(kb_csv_writer *w, const char *key, const char *text)
 {
     const char *p = text;
     while (*p) {
@@ -475,56 +490,66 @@ static void write_comment_lines(FILE *f, const char *key, const char *text)
             len--;
         }
         if (len > 0)
-            fprintf(f, "# %s: %.*s\n", key, (int)len, p);
+            comment_f(w, "%s: %.*s", key, (int)len, p);
         if (!e)
             break;
         p = e + 1;
     }
 }
 
-static int write_csv_stream(const kb_load_cycle *c, FILE *f)
+static int write_csv_stream(const kb_load_cycle *c, FILE *f, const char *path, kb_error *err)
 {
-    fprintf(f, "# kneebench load cycle (CSV format: docs/loads.md)\n");
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    kb_csv_put_comment(&w, "kneebench load cycle (CSV format: docs/loads.md)");
     if (c->synthetic) {
-        fprintf(f, "# %s.\n", KB_SYNTHETIC_NOTICE);
-        fprintf(f, "# Not for validation: results made from these loads are not a validation of any design.\n");
+        comment_f(&w, "%s.", KB_SYNTHETIC_NOTICE);
+        kb_csv_put_comment(&w, "Not for validation: results made from these loads are not a "
+                               "validation of any design.");
     }
     if (c->measured) {
         char names[128];
-        fprintf(f, "# MEASURED in vivo (the provenance lines say where from)\n");
-        fprintf(f, "# not_measured: %s\n",
-                kb_load_channel_names(c->unmeasured, names, sizeof names));
+        kb_csv_put_comment(&w, "MEASURED in vivo (the provenance lines say where from)");
+        comment_f(&w, "not_measured: %s", kb_load_channel_names(c->unmeasured, names, sizeof names));
         if (c->fill_note[0])
-            fprintf(f, "# filled: %s\n", c->fill_note);
+            comment_f(&w, "filled: %s", c->fill_note);
     }
-    fprintf(f, "# cycle: %s\n", c->name);
-    fprintf(f, "# source: %s\n", c->source);
-    write_comment_lines(f, "provenance", c->provenance);
-    fprintf(f, "# body_weight_N: %g\n", c->body_weight_N);
-    fprintf(f, "# side: right\n");
-    fprintf(f, "# frame: right-knee tibial tray (OrthoLoad): +x lateral, +y anterior, +z superior "
-               "along the stem, origin at the lowest point of the PE insert\n");
-    fprintf(f, "# forces: the force acting ON THE TRAY (from the femur); axial compression is "
-               "negative Fz_N; the model's F^B is the negative\n");
-    fprintf(f, "# moments: about the origin, M = r x F of the forces on the tray (My = z*Fx - x*Fz: "
-               "compression carried medially, x < 0, gives My < 0); positive Mz: the femur "
-               "rotates inwards\n");
+    comment_f(&w, "cycle: %s", c->name);
+    comment_f(&w, "source: %s", c->source);
+    write_comment_lines(&w, "provenance", c->provenance);
+    comment_f(&w, "body_weight_N: %g", c->body_weight_N);
+    kb_csv_put_comment(&w, "side: right");
+    kb_csv_put_comment(&w, "frame: right-knee tibial tray (OrthoLoad): +x lateral, +y anterior, "
+                           "+z superior along the stem, origin at the lowest point of the PE insert");
+    kb_csv_put_comment(&w, "forces: the force acting ON THE TRAY (from the femur); axial compression "
+                           "is negative Fz_N; the model's F^B is the negative");
+    kb_csv_put_comment(&w, "moments: about the origin, M = r x F of the forces on the tray (My = "
+                           "z*Fx - x*Fz: compression carried medially, x < 0, gives My < 0); "
+                           "positive Mz: the femur rotates inwards");
     int ref = c->ref_medial_N && c->ref_lateral_N;
     if (ref)
-        fprintf(f, "# reference columns (not loads): F_medial_measured_N, F_lateral_measured_N: "
-                   "the measured axial compartment forces, compression positive\n");
-    fprintf(f, "time_s,cycle_pct,flexion_deg,Fx_N,Fy_N,Fz_N,Mx_Nm,My_Nm,Mz_Nm%s\n",
-            ref ? ",F_medial_measured_N,F_lateral_measured_N" : "");
+        kb_csv_put_comment(&w, "reference columns (not loads): F_medial_measured_N, "
+                               "F_lateral_measured_N: the measured axial compartment forces, "
+                               "compression positive");
+    static const char *const head[] = {"time_s", "cycle_pct", "flexion_deg", "Fx_N", "Fy_N",
+                                       "Fz_N", "Mx_Nm", "My_Nm", "Mz_Nm",
+                                       "F_medial_measured_N", "F_lateral_measured_N"};
+    for (int k = 0; k < (ref ? 11 : 9); k++)
+        kb_csv_put_text(&w, head[k]);
+    KB_CALL(kb_csv_end_row(&w, path, err));
+    /* fixed precision per column; + 0.0 writes -0 as 0 */
+    static const char *const fmt[] = {"%.5f", "%.4f", "%.4f", "%.3f", "%.3f", "%.3f",
+                                      "%.4f", "%.4f", "%.4f", "%.3f", "%.3f"};
     for (size_t i = 0; i < c->n; i++) {
         const double *F = c->force_N + 3 * i, *M = c->moment_Nm + 3 * i;
-        fprintf(f, "%.5f,%.4f,%.4f,%.3f,%.3f,%.3f,%.4f,%.4f,%.4f", c->time_s[i], c->cycle_pct[i],
-                c->flexion_deg[i], F[0] + 0.0, F[1] + 0.0, F[2] + 0.0, M[0] + 0.0, M[1] + 0.0,
-                M[2] + 0.0);
-        if (ref)
-            fprintf(f, ",%.3f,%.3f", c->ref_medial_N[i] + 0.0, c->ref_lateral_N[i] + 0.0);
-        fputc('\n', f);
+        double v[11] = {c->time_s[i], c->cycle_pct[i], c->flexion_deg[i], F[0] + 0.0, F[1] + 0.0,
+                        F[2] + 0.0, M[0] + 0.0, M[1] + 0.0, M[2] + 0.0,
+                        ref ? c->ref_medial_N[i] + 0.0 : 0.0, ref ? c->ref_lateral_N[i] + 0.0 : 0.0};
+        for (int k = 0; k < (ref ? 11 : 9); k++)
+            kb_csv_put_number_fmt(&w, fmt[k], v[k]);
+        KB_CALL(kb_csv_end_row(&w, path, err));
     }
-    return ferror(f) ? KB_EFAIL : KB_OK;
+    return KB_OK;
 }
 
 int kb_load_cycle_save_csv(const kb_load_cycle *c, const char *path, int force, kb_error *err)
@@ -542,13 +567,13 @@ int kb_load_cycle_save_csv(const kb_load_cycle *c, const char *path, int force, 
     snprintf(tmp, sizeof tmp, "%s.tmp-%ld", path, (long)getpid());
     FILE *f = fopen(tmp, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot create: %s", tmp, strerror(errno));
-    int rc = write_csv_stream(c, f);
-    if (fclose(f) != 0)
-        rc = KB_EFAIL;
+    int rc = write_csv_stream(c, f, tmp, err);
+    if (fclose(f) != 0 && rc == KB_OK)
+        rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "%s: write failed: %s", tmp,
+                          strerror(errno));
     if (rc != KB_OK) {
-        int e = errno;
         remove(tmp);
-        KB_FAIL(err, KB_EFAIL, "%s: write failed: %s", tmp, strerror(e));
+        return rc;
     }
     if ((force ? rename(tmp, path) : kb_rename_noreplace(tmp, path)) != 0) {
         int e = errno;

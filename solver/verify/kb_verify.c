@@ -1,4 +1,5 @@
 /* kb_verify.c - the verification suite behind `kneebench verify`. */
+#define _POSIX_C_SOURCE 200809L /* open_memstream */
 #include "kb_verify.h"
 
 #include <math.h>
@@ -6,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "kb_csv.h"
 #include "kb_geometry.h"
 #include "kb_geometry_internal.h"
 #include "kb_loads.h"
@@ -411,34 +413,34 @@ static int check_runs_inner(const kb_study *study, const kb_implant *imp, int qu
     return KB_OK;
 }
 
-static void csv_field(char *buf, size_t cap, size_t *len, const char *text)
-{
-    if (*len + 1 < cap)
-        buf[(*len)++] = '"';
-    for (const char *c = text; *c && *len + 2 < cap; c++) {
-        if (*c == '"')
-            buf[(*len)++] = '"';
-        buf[(*len)++] = *c;
-    }
-    if (*len + 1 < cap)
-        buf[(*len)++] = '"';
-}
-
+/* verify.csv: every text column quoted, as it always was. */
 int kb_verify_write_csv(const kb_verify_report *r, const char *path, kb_error *err)
 {
-    char buf[KB_VERIFY_MAX * 400 + 64];
-    size_t len = (size_t)snprintf(buf, sizeof buf, "check,measured,tolerance,judged,passed\n");
-    for (int i = 0; i < r->n; i++) {
+    char *buf = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&buf, &len);
+    KB_CHECK(err, f, KB_EFAIL, "%s: out of memory", path);
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    const char *head[] = {"check", "measured", "tolerance", "judged", "passed"};
+    for (int k = 0; k < 5; k++)
+        kb_csv_put_text(&w, head[k]);
+    int rc = kb_csv_end_row(&w, path, err);
+    for (int i = 0; i < r->n && rc == KB_OK; i++) {
         const kb_verify_check *c = &r->checks[i];
-        csv_field(buf, sizeof buf, &len, c->name);
-        buf[len++] = ',';
-        csv_field(buf, sizeof buf, &len, c->measured);
-        buf[len++] = ',';
-        csv_field(buf, sizeof buf, &len, c->tolerance);
-        len += (size_t)snprintf(buf + len, sizeof buf - len, ",%d,%d\n", c->judged ? 1 : 0,
-                                c->judged && c->passed ? 1 : 0);
+        kb_csv_put_quoted(&w, c->name);
+        kb_csv_put_quoted(&w, c->measured);
+        kb_csv_put_quoted(&w, c->tolerance);
+        kb_csv_put_long(&w, c->judged ? 1 : 0);
+        kb_csv_put_long(&w, c->judged && c->passed ? 1 : 0);
+        rc = kb_csv_end_row(&w, path, err);
     }
-    return kb_write_file(path, buf, len, err);
+    if (fclose(f) != 0 && rc == KB_OK)
+        rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "%s: out of memory", path);
+    if (rc == KB_OK)
+        rc = kb_write_file(path, buf, len, err);
+    free(buf);
+    return rc;
 }
 
 void kb_verify_print(const kb_verify_report *r, FILE *out)
