@@ -184,6 +184,37 @@ static void test_writer_round_trip(void **state)
     unlink(path);
 }
 
+/* The helpers that keep older files' bytes: put_quoted always quotes,
+ * put_number_fmt uses the given precision; both read back as put. */
+static void test_writer_fixed_layouts(void **state)
+{
+    (void)state;
+    char path[] = "/tmp/kb_test_csv_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *f = fdopen(fd, "w");
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    kb_error err = {0};
+    kb_csv_put_quoted(&w, "plain");
+    kb_csv_put_quoted(&w, "a,\"b\"");
+    kb_csv_put_quoted(&w, NULL);
+    kb_csv_put_number_fmt(&w, "%.4f", -1.23456);
+    kb_csv_put_number_fmt(&w, "%.6g", 1234567.0);
+    kb_csv_put_number_fmt(&w, "%.3f", NAN);
+    KB_ASSERT_OK(kb_csv_end_row(&w, path, &err), &err);
+    fclose(f);
+    char *text = NULL;
+    size_t len = 0;
+    KB_ASSERT_OK(kb_read_file(path, &text, &len, &err), &err);
+    assert_string_equal(text, "\"plain\",\"a,\"\"b\"\"\",\"\",-1.2346,1.23457e+06,nan\n");
+    char got[256];
+    KB_ASSERT_OK(slurp(text, NULL, got, sizeof got, &err), &err);
+    assert_string_equal(got, "plain|a,\"b\"||-1.2346|1.23457e+06|nan@1;");
+    kb_free(text);
+    unlink(path);
+}
+
 static void test_full_disk(void **state)
 {
     (void)state;
@@ -205,6 +236,7 @@ int main(void)
         cmocka_unit_test(test_quoting),        cmocka_unit_test(test_comments_bom_sniff),
         cmocka_unit_test(test_malformed),      cmocka_unit_test(test_numbers),
         cmocka_unit_test(test_writer_round_trip), cmocka_unit_test(test_full_disk),
+        cmocka_unit_test(test_writer_fixed_layouts),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -23,6 +23,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "kb_csv.h"
 #include "kb_cv.h"
 #include "kb_render.h"
 #include "kb_render_internal.h"
@@ -1291,6 +1292,47 @@ static void test_command_line(void **state)
     KB_ASSERT_CONTAINS(out, "frames per second");
 }
 
+/* manifest.csv rows (render and render --compare write through
+ * kb__manifest_row): the old layout byte for byte, and a tag or path with a
+ * comma or quote reads back unchanged. */
+static void test_manifest_rows(void **state)
+{
+    (void)state;
+    char path[] = "/tmp/kb_test_manifest_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *f = fdopen(fd, "w");
+    kb_csv_writer w;
+    kb_csv_writer_init(&w, f);
+    kb_error err = {0};
+    KB_ASSERT_OK(kb__manifest_header(&w, path, &err), &err);
+    KB_ASSERT_OK(kb__manifest_row(&w, "video", "overview", NULL, -1, NAN, "render/overview.mp4",
+                                  path, &err), &err);
+    KB_ASSERT_OK(kb__manifest_row(&w, "keyframe", "overview", "peak_tf", 12, 61.2345678,
+                                  "render/k.png", path, &err), &err);
+    KB_ASSERT_OK(kb__manifest_row(&w, "keyframe", "top", "a,\"b\"", 3, 0.5, "x,y.png", path, &err),
+                 &err);
+    fclose(f);
+    char *text = NULL;
+    size_t len = 0;
+    KB_ASSERT_OK(kb_read_file(path, &text, &len, &err), &err);
+    assert_string_equal(text, "kind,view,tag,step,flexion_deg,path\n"
+                              "video,overview,,,,render/overview.mp4\n"
+                              "keyframe,overview,peak_tf,12,61.2346,render/k.png\n"
+                              "keyframe,top,\"a,\"\"b\"\"\",3,0.5,\"x,y.png\"\n");
+    kb_free(text);
+    kb_csv_reader *r = NULL;
+    KB_ASSERT_OK(kb_csv_open(path, NULL, &r, &err), &err);
+    int kind;
+    for (int i = 0; i < 4; i++)
+        KB_ASSERT_OK(kb_csv_next(r, &kind, &err), &err);
+    assert_int_equal(kb_csv_n_fields(r), 6);
+    assert_string_equal(kb_csv_field(r, 2), "a,\"b\"");
+    assert_string_equal(kb_csv_field(r, 5), "x,y.png");
+    kb_csv_close(&r);
+    unlink(path);
+}
+
 int main(int argc, char **argv)
 {
     if (argc > 1)
@@ -1301,6 +1343,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_patella_moves),
         cmocka_unit_test(test_every_view_draws),
         cmocka_unit_test(test_videos_and_manifest),
+        cmocka_unit_test(test_manifest_rows),
         cmocka_unit_test(test_incomplete_and_no_patella),
         cmocka_unit_test(test_von_mises_view),
         cmocka_unit_test(test_yield_from_study),

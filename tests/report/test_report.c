@@ -11,7 +11,9 @@
 #include <libxml/xpath.h>
 #include <libxml/xpathInternals.h>
 
+#include "kb_csv.h"
 #include "kb_report_internal.h"
+#include "kb_verify.h"
 #include "kb_util.h"
 #include "report_fixture.h"
 
@@ -318,6 +320,46 @@ static void test_verify_csv(void **state)
     tmp_path(path, sizeof path, "absent.csv");
     KB_ASSERT_STATUS(kb__verify_read(path, &rows, &n, &err), KB_EINPUT, &err);
     KB_ASSERT_CONTAINS(err.message, "absent.csv: cannot open");
+}
+
+/* verify.csv as `kneebench verify` writes it (kb_verify_write_csv, through
+ * the kb_csv writer): text with a comma and quotes comes back unchanged
+ * through the report's reader, and a plain row keeps the old layout (every
+ * text column quoted) byte for byte. */
+static void test_verify_csv_written(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char path[512];
+    static kb_verify_report rep;
+    memset(&rep, 0, sizeof rep);
+    rep.n = 2;
+    snprintf(rep.checks[0].name, sizeof rep.checks[0].name, "plain");
+    snprintf(rep.checks[0].measured, sizeof rep.checks[0].measured, "1.5 N");
+    snprintf(rep.checks[0].tolerance, sizeof rep.checks[0].tolerance, "< 2 N");
+    rep.checks[0].judged = rep.checks[0].passed = 1;
+    snprintf(rep.checks[1].name, sizeof rep.checks[1].name, "say \"hi\", twice");
+    snprintf(rep.checks[1].measured, sizeof rep.checks[1].measured, "a,b \"c\"");
+    snprintf(rep.checks[1].tolerance, sizeof rep.checks[1].tolerance, "\"\"");
+    tmp_path(path, sizeof path, "written_verify.csv");
+    KB_ASSERT_OK(kb_verify_write_csv(&rep, path, &err), &err);
+    char *text = NULL;
+    size_t len = 0;
+    KB_ASSERT_OK(kb_read_file(path, &text, &len, &err), &err);
+    assert_string_equal(text, "check,measured,tolerance,judged,passed\n"
+                              "\"plain\",\"1.5 N\",\"< 2 N\",1,1\n"
+                              "\"say \"\"hi\"\", twice\",\"a,b \"\"c\"\"\",\"\"\"\"\"\",0,0\n");
+    kb_free(text);
+    kb__verify_row *rows = NULL;
+    int n = 0;
+    KB_ASSERT_OK(kb__verify_read(path, &rows, &n, &err), &err);
+    assert_int_equal(n, 2);
+    assert_string_equal(rows[1].check, "say \"hi\", twice");
+    assert_string_equal(rows[1].measured, "a,b \"c\"");
+    assert_string_equal(rows[1].tolerance, "\"\"");
+    assert_int_equal(rows[0].passed, 1);
+    assert_int_equal(rows[1].judged, 0);
+    kb_free(rows);
 }
 
 static void test_run_and_manifest(void **state)
@@ -819,6 +861,7 @@ int main(void)
         cmocka_unit_test(test_metrics),
         cmocka_unit_test(test_params),
         cmocka_unit_test(test_verify_csv),
+        cmocka_unit_test(test_verify_csv_written),
         cmocka_unit_test(test_run_and_manifest),
         cmocka_unit_test(test_targets),
         cmocka_unit_test(test_compare),

@@ -3,7 +3,7 @@ pkg_check_modules(KB_XML2 REQUIRED IMPORTED_TARGET libxml-2.0)
 
 # units: ticks, templates, statistics, parameters, inputs, plot pixels and SVG, marks
 kb_add_test(test_report SOURCES report/test_report.c report/report_fixture.c
-            LIBS kb_report kb_cv PkgConfig::KB_XML2)
+            LIBS kb_report kb_cv kb_verify PkgConfig::KB_XML2)
 
 # the study report of a sweep: trend logic on hand-made tables, summary.csv,
 # a whole study report from fixture runs
