@@ -258,9 +258,12 @@ static int parse_comment(kb__load_raw *raw, long line, const char *p, char *othe
      * "Body weight [N]" and "bodyweight" all give "bodyweightn"/"bodyweight" */
     char key[64] = "";
     size_t nk = 0;
-    for (const char *q = lower; colon && *q && q < lower + (colon - p) && nk + 1 < sizeof key; q++)
-        if (!strchr(" \t_[]()", *q))
-            key[nk++] = *q;
+    /* index arithmetic: the key may be longer than the lowered copy, and a
+     * pointer beyond lower's end is undefined even when not dereferenced */
+    const size_t key_len = colon ? (size_t)(colon - p) : 0;
+    for (size_t i = 0; i < key_len && lower[i] && nk + 1 < sizeof key; i++)
+        if (!strchr(" \t_[]()", lower[i]))
+            key[nk++] = lower[i];
     key[nk] = '\0';
     if (!strcmp(key, "bodyweight") || !strcmp(key, "bodyweightn")) {
         double bw = 0;
