@@ -9,10 +9,14 @@
 # tests/fuzz/crashes/<target>/ as a regression test.
 #
 # Usage: scripts/fuzz.sh [SECONDS_PER_TARGET]   (default 12; CI uses the default)
+# The random seed is fixed (KB_FUZZ_SEED, default 1) so that the CI gate is
+# reproducible: it explores the same inputs every run and fails only on a
+# regression; set KB_FUZZ_SEED=0 (libFuzzer picks one) to explore new inputs.
 # Prints per target: executions, corpus size, crashes; and the totals.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-12}"
+seed="${KB_FUZZ_SEED:-1}"
 jobs=$(nproc 2>/dev/null || echo 2)
 mkdir -p build-fuzz
 if [ ! -f build-fuzz/CMakeCache.txt ]; then
@@ -36,7 +40,7 @@ for bin in build-fuzz/fuzz/fuzz_*; do
   opts="$ASAN_OPTIONS"
   # assimp's own leaks are suppressed by library name, which needs full stacks
   [ "$name" = fuzz_mesh ] && opts="$opts:fast_unwind_on_malloc=0"
-  ASAN_OPTIONS="$opts" "$bin" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2048 -max_len=65536 \
+  ASAN_OPTIONS="$opts" "$bin" -seed="$seed" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2048 -max_len=65536 \
     -print_final_stats=1 -artifact_prefix="$art/" \
     "$corpus" "tests/fuzz/corpus/$name" "tests/fuzz/crashes/$name" > "$log" 2>&1
   rc=$?
