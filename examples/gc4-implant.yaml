@@ -24,3 +24,8 @@ design:
     units: m
     rotation_deg: [90, 0, -90]
     translation_mm: [0, 0, 0]
+  tray:                                # display only: drawn in the overview
+    file: ../data/gc4/Tibial_Tray.stl
+    units: m
+    rotation_deg: [90, 0, -90]         # the insert's pose: the tray sits under it
+    translation_mm: [0, 6.0, -6.0]

@@ -205,7 +205,9 @@ int kb_renderer_create(const char *run_dir, const kb_render_desc *desc, kb_rende
     scales_and_key_steps(r);
     kb__landmarks_from_study(r->info->study_text, &r->lm);
     r->yield_stress_MPa = kb__yield_stress_from_study(r->info->study_text);
-    kb__scene_setup(r);
+    rc = kb__scene_setup(r, err);
+    if (rc)
+        goto fail;
     r->rgba = kb_malloc((size_t)r->width * r->height * 4);
     if (!r->rgba) {
         rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "renderer: out of memory");
@@ -262,7 +264,7 @@ int kb_renderer_project(const kb_renderer *r, int view, int panel, int body, int
     KB_CHECK(err, body >= 0 && body < KB_BODY_COUNT, KB_EINPUT, "body %d: out of range", body);
     KB_CHECK(err, step >= 0 && step < r->n_steps, KB_EINPUT, "step %d: the state has steps 0..%d",
              step, r->n_steps - 1);
-    const kb__camera *cam = &r->cam[view][panel];
+    const kb__camera *cam = kb__camera_at(r, view, panel, step);
     double m[16], p[3];
     kb__body_to_camera(r, cam, body, step, m);
     kb__mat4_apply(m, xyz, p);
@@ -286,6 +288,7 @@ void kb_renderer_destroy(kb_renderer **rp)
     kb_free(r->insert_von_mises);
     kb_free(r->insert_eqps);
     kb_free(r->rgba);
+    kb_free(r->overview_cam);
     kb_free(r);
     *rp = NULL;
 }

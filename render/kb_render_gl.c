@@ -650,9 +650,14 @@ int kb__gl_create(kb_renderer *r, kb_error *err)
         KB_CALL(build_and_upload(g, KB__MESH_FEMUR, &m[KB_BODY_FEMUR], NULL, 0, KB__OVERVIEW_FEMUR_TRIANGLES, err));
         KB_CALL(build_and_upload(g, KB__MESH_INSERT, &m[KB_BODY_INSERT], NULL, 0, KB__OVERVIEW_INSERT_TRIANGLES, err));
         kb__dmesh part, part2;
-        KB_CALL(kb__dmesh_tray(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], &part, err));
-        upload_mesh(&g->mesh[KB__MESH_TRAY], &part);
-        kb__dmesh_free(&part);
+        if (r->info->tray.n_triangles > 0) { /* the design's tray, from the state */
+            KB_CALL(build_and_upload(g, KB__MESH_TRAY, &r->info->tray, NULL, 0,
+                                     KB__OVERVIEW_TRAY_TRIANGLES, err));
+        } else {
+            KB_CALL(kb__dmesh_tray(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], &part, err));
+            upload_mesh(&g->mesh[KB__MESH_TRAY], &part);
+            kb__dmesh_free(&part);
+        }
         KB_CALL(kb__dmesh_bones(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], r->box_lo[KB_BODY_FEMUR],
                                 r->box_hi[KB_BODY_FEMUR], &part, &part2, err));
         upload_mesh(&g->mesh[KB__MESH_TIBIA_BONE], &part);
@@ -703,7 +708,7 @@ int kb__gl_create(kb_renderer *r, kb_error *err)
                 wh = rect[3] > wh ? rect[3] : wh;
             }
         if (v & KB_VIEW_BIT(KB_VIEW_OVERVIEW)) {
-            overview_rect(r, &r->cam[KB_VIEW_OVERVIEW][0], s, rect);
+            overview_rect(r, kb__camera_at(r, KB_VIEW_OVERVIEW, 0, s), s, rect);
             ww = rect[2] > ww ? rect[2] : ww;
             wh = rect[3] > wh ? rect[3] : wh;
         }
@@ -810,6 +815,15 @@ static void overview_rect(const kb_renderer *r, const kb__camera *cam, int step,
             y1 = fmax(y1, py);
         }
     }
+    for (int k = 0; r->info->tray.n_triangles > 0 && k < 8; k++) { /* the design's tray (T, fixed) */
+        const double *lo = r->tray_lo, *hi = r->tray_hi;
+        double p[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]}, px, py;
+        kb__project(cam, p, &px, &py);
+        x0 = fmin(x0, px);
+        x1 = fmax(x1, px);
+        y0 = fmin(y0, py);
+        y1 = fmax(y1, py);
+    }
     for (int i = r->info->with_patella ? 0 : 2; i < 4; i++) {
         double a[3], b[3], px, py;
         kb__tissue_line(r, i, step, a, b);
@@ -909,7 +923,7 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
         return gl_check(err, "drawing the patella");
     }
     KB_CHECK(err, view == KB_VIEW_OVERVIEW, KB_EINPUT, "internal: unknown view %d", view);
-    const kb__camera *c = &r->cam[view][0];
+    const kb__camera *c = kb__camera_at(r, view, 0, step);
     int *rect = fd->rect[0];
     overview_rect(r, c, step, rect);
     clamp_rect(r, rect);

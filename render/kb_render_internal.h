@@ -65,6 +65,9 @@ int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first
  * overview's drawing time. */
 #define KB__OVERVIEW_FEMUR_TRIANGLES 0
 #define KB__OVERVIEW_INSERT_TRIANGLES 0
+/* The design's tray mesh (the state's /mesh/tray) in the overview: a solid
+ * part, decimated by vertex clustering to about this many triangles. */
+#define KB__OVERVIEW_TRAY_TRIANGLES 6000
 
 /* A unit cylinder along z (radius 1, z in [0, 1]) with radial normals. */
 int kb__dmesh_cylinder(int segments, kb__dmesh *out, kb_error *err);
@@ -237,9 +240,11 @@ struct kb_renderer {
     int step_peak_pf, step_peak_tf, step_max_flexion;
     kb__landmarks lm;
     double box_lo[KB_BODY_COUNT][3], box_hi[KB_BODY_COUNT][3]; /* mesh boxes, body frames */
+    double tray_lo[3], tray_hi[3];  /* the box of the state's tray mesh (T), if any */
     double patella_centre_P[3];
     double patella_radius_mm;
-    kb__camera cam[KB_VIEW_COUNT][2];
+    kb__camera cam[KB_VIEW_COUNT][2];  /* overview: its panel (the camera of step 0) */
+    kb__camera *overview_cam;       /* n_steps: the overview follows the knee (kb__camera_at) */
     int n_panels[KB_VIEW_COUNT];
     int bar_x, bar_y, bar_w, bar_h; /* the colour bar's rectangle (pixels) */
     double text_px;                 /* base text height (pixels) */
@@ -269,8 +274,24 @@ double kb__yield_stress_from_study(const char *study_text);
  * 2 MCL, 3 LCL) at step: end points in T (mm). */
 void kb__tissue_line(const kb_renderer *r, int i, int step, double a[3], double b[3]);
 
-/* Sets up every camera of the renderer's views (needs steps and meshes). */
-void kb__scene_setup(kb_renderer *r);
+/* Sets up every camera of the renderer's views (needs steps and meshes):
+ * fixed ones in r->cam, the overview's one per step in r->overview_cam.
+ * Fails with KB_EFAIL when out of memory. */
+int kb__scene_setup(kb_renderer *r, kb_error *err);
+
+/* The overview camera follows the knee: at each step it frames the implant
+ * where it is (KB__OVERVIEW_FOVY_DEG vertical field of view) from antero-
+ * medial and a little above, raised by KB__OVERVIEW_FOLLOW times the
+ * flexion angle; its centre, distance and direction are smoothed over a
+ * Gaussian of sigma KB__OVERVIEW_SMOOTH of the steps (at least one step),
+ * so the picture does not jitter between frames. */
+#define KB__OVERVIEW_FOVY_DEG 30.0
+#define KB__OVERVIEW_FOLLOW 0.25
+#define KB__OVERVIEW_SMOOTH 0.01
+
+/* The camera of panel of view at step: the overview's of that step, the
+ * fixed camera of every other view. */
+const kb__camera *kb__camera_at(const kb_renderer *r, int view, int panel, int step);
 
 /* GL: creates the context, uploads the meshes and builds the static layer
  * of every view (r->stat: base images without overlays, id tables). */

@@ -377,11 +377,31 @@ static void fit_ortho(kb__camera *cam, const double forward[3], const double up[
     cam->mm_per_px = 1 / s;
 }
 
+/* How a perspective camera frames a point set from a direction: the
+ * centre it looks at, its distance and the depth range. */
+typedef struct persp_fit {
+    double centre[3], dist, near, far;
+} persp_fit;
+
+/* The orthonormal camera axes of a view along -to_eye with up: side s, up u,
+ * forward f. */
+static void camera_axes(const double to_eye[3], const double up[3], double s[3], double u[3],
+                        double f[3])
+{
+    f[0] = -to_eye[0];
+    f[1] = -to_eye[1];
+    f[2] = -to_eye[2];
+    normalize3(f);
+    cross3(f, up, s);
+    normalize3(s);
+    cross3(s, f, u);
+}
+
 /* A perspective camera looking from direction to_eye at the points: the
  * distance and centre are chosen so that every point is inside the view
- * with a small margin (two rounds: distance, then re-centring). */
-static void fit_perspective(kb__camera *cam, const double to_eye[3], const double up[3],
-                            const pointset *ps, double fovy_deg)
+ * with a small margin (three rounds: distance, then re-centring). */
+static void fit_perspective_points(const double to_eye[3], const double up[3], const pointset *ps,
+                                   double fovy_deg, double aspect, persp_fit *out)
 {
     double c[3] = {0, 0, 0};
     if (ps->n) {
@@ -394,13 +414,9 @@ static void fit_perspective(kb__camera *cam, const double to_eye[3], const doubl
         for (int d = 0; d < 3; d++)
             c[d] = 0.5 * (lo[d] + hi[d]);
     }
-    double aspect = (double)cam->w / cam->h;
     double fovy = fovy_deg * M_PI / 180, ty = tan(fovy / 2), tx = ty * aspect;
-    double f[3] = {-to_eye[0], -to_eye[1], -to_eye[2]}, s[3], u[3];
-    normalize3(f);
-    cross3(f, up, s);
-    normalize3(s);
-    cross3(s, f, u);
+    double s[3], u[3], f[3];
+    camera_axes(to_eye, up, s, u, f);
     double dist = 10, near = 1, far = 1000;
     for (int round = 0; round < 3; round++) {
         dist = 10;
@@ -437,9 +453,21 @@ static void fit_perspective(kb__camera *cam, const double to_eye[3], const doubl
         for (int d = 0; d < 3; d++)
             c[d] += sx * s[d] + sy * u[d];
     }
-    double eye[3] = {c[0] - dist * f[0], c[1] - dist * f[1], c[2] - dist * f[2]};
+    memcpy(out->centre, c, sizeof c);
+    out->dist = dist;
+    out->near = near;
+    out->far = far;
+}
+
+static void perspective_camera(kb__camera *cam, const double to_eye[3], const double up[3],
+                               double fovy_deg, const persp_fit *fit)
+{
+    double s[3], u[3], f[3];
+    camera_axes(to_eye, up, s, u, f);
+    const double *c = fit->centre;
+    double eye[3] = {c[0] - fit->dist * f[0], c[1] - fit->dist * f[1], c[2] - fit->dist * f[2]};
     look_at(eye, c, up, cam->view);
-    perspective(fovy, aspect, near, far, cam->proj);
+    perspective(fovy_deg * M_PI / 180, (double)cam->w / cam->h, fit->near, fit->far, cam->proj);
     kb__mat4_mul(cam->proj, cam->view, cam->view_proj);
     cam->mm_per_px = 0;
 }
@@ -455,10 +483,125 @@ static void panel(kb__camera *cam, int frame, int x, int y, int w, int h, const 
     snprintf(cam->title, sizeof cam->title, "%s", title);
 }
 
-void kb__scene_setup(kb_renderer *r)
+/* The overview's direction at flexion f (deg): from antero-medial and a
+ * little above, raised by a share of the flexion (the knee's front turns up
+ * as it bends, and the camera follows it part of the way). */
+static void overview_direction(double flexion_deg, double to_eye[3])
+{
+    double a = KB__OVERVIEW_FOLLOW * flexion_deg * M_PI / 180;
+    const double base[3] = {-0.55, 1.0, 0.35};
+    to_eye[0] = base[0];
+    to_eye[1] = base[1] * cos(a) - base[2] * sin(a);
+    to_eye[2] = base[1] * sin(a) + base[2] * cos(a);
+}
+
+/* Gaussian smoothing of n samples (stride values apart) with sigma in
+ * samples, the weights renormalised at the ends. */
+static void smooth(double *v, int n, int stride, double sigma, double *scratch)
+{
+    int h = (int)ceil(3 * sigma);
+    for (int i = 0; i < n; i++) {
+        double sum = 0, wsum = 0;
+        for (int k = i - h; k <= i + h; k++) {
+            if (k < 0 || k >= n)
+                continue;
+            double w = exp(-0.5 * (k - i) * (k - i) / (sigma * sigma));
+            sum += w * v[(size_t)k * stride];
+            wsum += w;
+        }
+        scratch[i] = sum / wsum;
+    }
+    for (int i = 0; i < n; i++)
+        v[(size_t)i * stride] = scratch[i];
+}
+
+/* One camera per step: at each step the implant (the insert with the tray's
+ * plate, the femoral component's vertices and the button where they are at
+ * that step; not the tubes' far ends or the bone outline) is framed from the
+ * step's direction; centre, distance, depth range and direction are then
+ * smoothed over KB__OVERVIEW_SMOOTH of the cycle, the distance after a
+ * running maximum over the same window so that smoothing does not pull the
+ * camera in where the knee is largest. */
+static int overview_cameras(kb_renderer *r, const kb__camera *panel_cam, pointset *ps, kb_error *err)
+{
+    int n = r->n_steps;
+    r->overview_cam = kb_calloc((size_t)n, sizeof *r->overview_cam);
+    double *par = kb_calloc((size_t)n * 7 + (size_t)n, sizeof(double)), *scratch = par + (size_t)n * 7;
+    if (!r->overview_cam || !par) {
+        kb_free(par);
+        return kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "renderer: out of memory");
+    }
+    double lo[3], hi[3];
+    mesh_box(&r->info->mesh[KB_BODY_INSERT], lo, hi);
+    lo[2] -= KB__TRAY_PLATE_MM;
+    const kb_state_mesh *fm = &r->info->mesh[KB_BODY_FEMUR];
+    size_t every = fm->n_vertices > 1500 ? fm->n_vertices / 1500 : 1;
+    double aspect = (double)panel_cam->w / panel_cam->h;
+    double sigma = fmax(1.0, KB__OVERVIEW_SMOOTH * n);
+    for (int s = 0; s < n; s++) {
+        ps->n = 0;
+        for (int k = 0; k < 8; k++) {
+            double p[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
+            ps_add(ps, p);
+        }
+        double pose[16];
+        body_pose(r, KB_BODY_FEMUR, s, pose);
+        for (size_t i = 0; i < fm->n_vertices; i += every) {
+            double q[3];
+            kb__mat4_apply(pose, fm->vertices + 3 * i, q);
+            ps_add(ps, q);
+        }
+        if (r->info->with_patella)
+            add_box(ps, r, panel_cam, KB_BODY_PATELLA, s);
+        double *p = par + (size_t)s * 7, to_eye[3];
+        p[6] = r->steps[s].flexion_deg;
+        overview_direction(p[6], to_eye);
+        persp_fit fit;
+        fit_perspective_points(to_eye, (double[3]){0, 0, 1}, ps, KB__OVERVIEW_FOVY_DEG, aspect, &fit);
+        memcpy(p, fit.centre, 3 * sizeof(double));
+        p[3] = fit.dist;
+        p[4] = fit.near;
+        p[5] = fit.far;
+    }
+    /* the running maximum of the distance and the far plane, the minimum of the near plane */
+    int h = (int)ceil(2 * sigma);
+    for (int q = 3; q < 6; q++) {
+        for (int s = 0; s < n; s++) {
+            double m = par[(size_t)s * 7 + q];
+            for (int k = s - h > 0 ? s - h : 0; k <= s + h && k < n; k++)
+                m = q == 4 ? fmin(m, par[(size_t)k * 7 + q]) : fmax(m, par[(size_t)k * 7 + q]);
+            scratch[s] = m;
+        }
+        for (int s = 0; s < n; s++)
+            par[(size_t)s * 7 + q] = scratch[s];
+    }
+    for (int q = 0; q < 7; q++)
+        smooth(par + q, n, 7, sigma, scratch);
+    for (int s = 0; s < n; s++) {
+        const double *p = par + (size_t)s * 7;
+        persp_fit fit = {{p[0], p[1], p[2]}, p[3], p[4], p[5]};
+        double to_eye[3];
+        overview_direction(p[6], to_eye);
+        kb__camera *cam = &r->overview_cam[s];
+        *cam = *panel_cam;
+        perspective_camera(cam, to_eye, (double[3]){0, 0, 1}, KB__OVERVIEW_FOVY_DEG, &fit);
+    }
+    kb_free(par);
+    return KB_OK;
+}
+
+const kb__camera *kb__camera_at(const kb_renderer *r, int view, int panel, int step)
+{
+    if (view == KB_VIEW_OVERVIEW && r->overview_cam && step >= 0 && step < r->n_steps)
+        return &r->overview_cam[step];
+    return &r->cam[view][panel];
+}
+
+int kb__scene_setup(kb_renderer *r, kb_error *err)
 {
     for (int b = 0; b < KB_BODY_COUNT; b++)
         mesh_box(&r->info->mesh[b], r->box_lo[b], r->box_hi[b]);
+    mesh_box(&r->info->tray, r->tray_lo, r->tray_hi);
     int W = r->width, H = r->height;
     int top = (int)lround(0.15 * H), bottom = (int)lround(0.075 * H);
     int side = (int)lround(0.16 * W), margin = (int)lround(0.015 * W);
@@ -506,39 +649,15 @@ void kb__scene_setup(kb_renderer *r)
     fit_ortho(c, post, up_z, &ps, 0.9);
     fit_ortho(c2, prox, ant, &ps, 0.9);
 
-    /* overview: perspective from antero-medial and a little above, in T */
-    ps.n = 0;
+    /* overview: perspective, in T */
     c = &r->cam[KB_VIEW_OVERVIEW][0];
     panel(c, KB_BODY_INSERT, margin, top, main_w, main_h, "");
     r->n_panels[KB_VIEW_OVERVIEW] = 1;
-    /* framed on the implant over the cycle (the insert with its tray, the
-     * femoral component's vertices and the button at every sampled step),
-     * not on the tubes' far ends or the bone outline, which may leave the
-     * panel: the knee fills the panel */
-    double lo[3], hi[3];
-    mesh_box(&r->info->mesh[KB_BODY_INSERT], lo, hi);
-    lo[2] -= 3.5;
-    for (int k = 0; k < 8; k++) {
-        double p[3] = {k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
-        ps_add(&ps, p);
-    }
-    const kb_state_mesh *fm = &r->info->mesh[KB_BODY_FEMUR];
-    size_t every = fm->n_vertices > 2000 ? fm->n_vertices / 2000 : 1;
-    int stride = r->n_steps > 40 ? r->n_steps / 40 : 1;
-    for (int s = 0; s < r->n_steps; s += stride) {
-        double pose[16];
-        body_pose(r, KB_BODY_FEMUR, s, pose);
-        for (size_t i = 0; i < fm->n_vertices; i += every) {
-            double q[3];
-            kb__mat4_apply(pose, fm->vertices + 3 * i, q);
-            ps_add(&ps, q);
-        }
-        if (r->info->with_patella)
-            add_box(&ps, r, c, KB_BODY_PATELLA, s);
-    }
-    double to_eye[3] = {-0.55, 1.0, 0.35};
-    fit_perspective(c, to_eye, up_z, &ps, 30);
+    int rc = overview_cameras(r, c, &ps, err);
     kb_free(ps.xyz);
+    if (rc)
+        return rc;
+    *c = r->overview_cam[0];
 
     /* the patella's reference point for paths: the middle of its box */
     double plo[3], phi[3];
@@ -548,4 +667,5 @@ void kb__scene_setup(kb_renderer *r)
     r->patella_radius_mm = 0.5 * sqrt((phi[0] - plo[0]) * (phi[0] - plo[0]) +
                                       (phi[1] - plo[1]) * (phi[1] - plo[1]) +
                                       (phi[2] - plo[2]) * (phi[2] - plo[2]));
+    return KB_OK;
 }

@@ -90,6 +90,11 @@ typedef struct kb_run_info {
      * The writer then stores the per-face von Mises stress and plastic
      * strain at every step and the volume fields at the snapshot steps. */
     kb_state_volume insert_volume;
+    /* the tibial tray of the design (study design.tray.file), for display
+     * only (not in the contact), in the insert's frame T, fixed: stored as
+     * /mesh/tray when it has triangles; n_triangles 0 = none (a parametric
+     * tray is drawn instead). */
+    kb_state_mesh tray;
 } kb_run_info;
 
 /* Everything of docs/model.md section 8 at one step. Plain data. */

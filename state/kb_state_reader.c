@@ -28,6 +28,8 @@ struct kb_state_reader {
     /* deformable runs */
     double *volume_nodes;
     int32_t *volume_hexahedra;
+    double *tray_vertices;             /* NULL without /mesh/tray */
+    int32_t *tray_triangles;
     hid_t face_vm, face_eqps;          /* -1 for a rigid run */
     hsize_t face_dims[2];
     float *face_vm_values, *face_eqps_values;
@@ -181,6 +183,17 @@ static int read_meshes(kb_state_reader *r, kb_error *err)
         v->n_elements = ne;
         v->nodes = r->volume_nodes;
         v->hexahedra = r->volume_hexahedra;
+    }
+    if (H5Lexists(r->file, "/mesh/tray", H5P_DEFAULT) > 0) {
+        kb_state_mesh *m = &r->info.tray;
+        KB_CALL(read_array(r, "/mesh/tray/vertices", 2, 3, H5T_NATIVE_DOUBLE, sizeof(double),
+                           (void **)&r->tray_vertices, &m->n_vertices, err));
+        KB_CALL(read_array(r, "/mesh/tray/triangles", 2, 3, H5T_NATIVE_INT32, sizeof(int32_t),
+                           (void **)&r->tray_triangles, &m->n_triangles, err));
+        KB_CALL(check_indices(r, "/mesh/tray/triangles", r->tray_triangles, 3 * m->n_triangles,
+                              m->n_vertices, err));
+        m->vertices = r->tray_vertices;
+        m->triangles = r->tray_triangles;
     }
     return KB_OK;
 }
@@ -403,6 +416,8 @@ void kb_state_reader_destroy(kb_state_reader **pr)
     kb_free(r->face_vm_values);
     kb_free(r->face_eqps_values);
     kb_free(r->volume_nodes);
+    kb_free(r->tray_vertices);
+    kb_free(r->tray_triangles);
     kb_free(r->volume_hexahedra);
     if (r->file >= 0)
         H5Fclose(r->file);

@@ -79,6 +79,7 @@ static int check_info(const char *dir, const kb_run_info *info, kb_error *err)
              info->n_steps);
     for (int b = 0; b < KB_BODY_COUNT; b++)
         KB_CALL(check_mesh(&info->mesh[b], kb__body_names[b], err));
+    KB_CALL(check_mesh(&info->tray, "tray", err));
     KB_CALL(check_faces(info->insert_faces, info->n_insert_faces, &info->mesh[KB_BODY_INSERT],
                         "insert", err));
     KB_CALL(check_faces(info->patella_faces, info->n_patella_faces, &info->mesh[KB_BODY_PATELLA],
@@ -182,6 +183,12 @@ static int write_meshes(kb_state_writer *w, const kb_run_info *info, kb_error *e
             if (d >= 0)
                 H5Dclose(d);
         }
+        if (g >= 0)
+            H5Gclose(g);
+    }
+    if (rc >= 0 && info->tray.n_triangles > 0) {
+        hid_t g = H5Gcreate2(mesh, "tray", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+        rc = g < 0 ? -1 : write_mesh(g, &info->tray);
         if (g >= 0)
             H5Gclose(g);
     }

@@ -66,6 +66,7 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
     kb_outdir od = {0};
     char *text = NULL;
     char unmeasured[128] = "";
+    kb_mesh tray = {0};
     const int steps = study->loads.steps;
 
     KB_CALL_GOTO(rc, done, kb_load_cycle_from_spec(spec, steps, &cycle, err));
@@ -115,6 +116,11 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
         info.n_patella_faces = s->with_patella ? imp->patella_surface.n : 0;
         info.patella_faces = imp->patella_surface.mesh_triangle;
         kb_model_insert_volume(model, &info.insert_volume); /* deformable mode; zero if rigid */
+        if (study->design.tray.file[0]) { /* display only: stored for the renderer */
+            KB_CALL_GOTO(rc, done, kb_mesh_import(&study->design.tray, &tray, err));
+            info.tray = (kb_state_mesh){tray.n_vertices, tray.n_triangles, tray.vertices,
+                                        tray.triangles};
+        }
         KB_CALL_GOTO(rc, done, kb_state_writer_create(od.tmp_path, &info, &writer, err));
     }
 
@@ -194,6 +200,7 @@ done:
     kb_outdir_abort(&od);
     kb_model_destroy(&model);
     kb_load_cycle_free(&cycle);
+    kb_mesh_free(&tray);
     free(text);
     return rc;
 }

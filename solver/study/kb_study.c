@@ -745,6 +745,7 @@ static int resolve_paths(kb_study *s, const char *study_path, const where *w, kb
     KB_CALL(resolve_one(s->design.femur.file, abs_dir, w, "design.femur.file", err));
     KB_CALL(resolve_one(s->design.insert.file, abs_dir, w, "design.insert.file", err));
     KB_CALL(resolve_one(s->design.patella.file, abs_dir, w, "design.patella.file", err));
+    KB_CALL(resolve_one(s->design.tray.file, abs_dir, w, "design.tray.file", err));
     for (int i = 0; i < s->loads.n_cycles && i < KB_MAX_CYCLES; i++) {
         char key[64];
         snprintf(key, sizeof key, "loads.cycles[%d].file", i);

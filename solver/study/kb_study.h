@@ -108,6 +108,8 @@ typedef struct kb_design {
     char name[KB_NAME_MAX];          /* default "generic-uc-size4" */
     kb_parametric_design parametric;
     kb_mesh_component femur, insert, patella;
+    kb_mesh_component tray;          /* the tibial tray: display only (the overview), posed
+                                        into T like the insert; file "" = a parametric one */
     kb_landmarks_in landmarks;
 } kb_design;
 

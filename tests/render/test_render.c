@@ -46,6 +46,8 @@ typedef struct fixture_opts {
     double p_MPa;       /* insert pressure */
     double vm_MPa;      /* > 0: a deformable run, von Mises vm_MPa on every face (VM_PEAK_STEP: 4/3 of it) */
     const char *study_text; /* NULL: "name: render fixture" */
+    double flex_deg_per_step; /* > 0: the femur flexes about x through (0, 0, 25) T, flexion = this x step */
+    int with_tray;      /* 1: a tray mesh (the box tray_v, wider than the insert) in the state */
 } fixture_opts;
 
 /* The deformable fixture's step of peak von Mises and its equivalent plastic strain. */
@@ -94,7 +96,7 @@ static void box(double lo[3], double hi[3], double v[24])
         v[3 * k + 2] = k & 4 ? hi[2] : lo[2];
     }
 }
-static double femur_v[24], patella_v[24];
+static double femur_v[24], patella_v[24], tray_v[24];
 static const int32_t patella_faces[2] = {4, 5}; /* the y = lo (-y facing) pair: 0,1,5 / 0,5,4 */
 
 static double patella_x(int step) { return 4.0 * step; }
@@ -130,6 +132,9 @@ static int write_fixture(const char *dir, const fixture_opts *o)
     }
     if (o->vm_MPa > 0)
         in.insert_volume = (kb_state_volume){8, 1, volume_nodes, volume_hexahedra};
+    box((double[3]){-36, -20, -6}, (double[3]){36, 20, -1}, tray_v);
+    if (o->with_tray)
+        in.tray = (kb_state_mesh){8, 12, tray_v, box_tri};
     kb_state_writer *w = NULL;
     if (kb_state_writer_create(dir, &in, &w, &err)) {
         print_error("%s\n", err.message);
@@ -151,6 +156,19 @@ static int write_fixture(const char *dir, const fixture_opts *o)
         st.patella_t[0] = patella_x(s);
         st.patella_t[1] = 30;
         st.patella_t[2] = 20;
+        if (o->flex_deg_per_step > 0) {
+            /* x_T = R (x_F - C) + C, R about +x: the femur's +z turns posterior */
+            double a = o->flex_deg_per_step * s * M_PI / 180, c = cos(a), sn = sin(a);
+            st.flexion_deg = o->flex_deg_per_step * s;
+            st.femur_R[4] = st.femur_R[8] = c;
+            st.femur_R[5] = -sn;
+            st.femur_R[7] = sn;
+            st.femur_t[1] = 25 * sn;
+            st.femur_t[2] = 25 - 25 * c;
+            st.patella_t[0] = 0;
+            st.patella_t[1] = 30 * c - (20 - 25) * sn - 0;
+            st.patella_t[2] = 30 * sn + (20 - 25) * c + 25;
+        }
         st.F_tf[2] = s == 2 ? -3000 : -1000 - 100 * s;
         st.F_pf[1] = s == 3 ? 2500 : 500;
         st.F_patellar_tendon = 400 + 10 * s;
@@ -238,18 +256,18 @@ static int setup(void **state)
     unsetenv("GALLIUM_DRIVER");
     char dir[600];
     fixture_path(dir, sizeof dir, "uniform");
-    fixture_opts u = {6, 5, 1, 1, PRESSURE_UNIFORM, 10, 0, NULL};
+    fixture_opts u = {6, 5, 1, 1, PRESSURE_UNIFORM, 10, 0, NULL, 0, 0};
     if (write_fixture(dir, &u))
         return 1;
     fixture_path(dir, sizeof dir, "medial");
-    fixture_opts m = {6, 5, 1, 1, PRESSURE_MEDIAL, 10, 0, NULL};
+    fixture_opts m = {6, 5, 1, 1, PRESSURE_MEDIAL, 10, 0, NULL, 0, 0};
     if (write_fixture(dir, &m))
         return 1;
     /* deformable: von Mises 12 MPa (16 at step 4: the scale), yield 14 MPa in the study */
     fixture_path(dir, sizeof dir, "deformable");
     fixture_opts f = {6, 5, 1, 1, PRESSURE_UNIFORM, 10, 12,
                       "name: render fixture\nmaterials:\n  pe_youngs_modulus_MPa: 600\n"
-                      "  pe_yield_stress_MPa: 14          # MPa\n"};
+                      "  pe_yield_stress_MPa: 14          # MPa\n", 0, 0};
     if (write_fixture(dir, &f))
         return 1;
     return 0;
@@ -460,6 +478,124 @@ static void test_every_view_draws(void **state)
     kb_renderer_destroy(&r);
 }
 
+/* The overview camera follows the knee: a femur (a 50 x 30 x 38 mm box)
+ * flexing 0..120 deg (1 deg per step) about x through (0, 0, 25) with the
+ * patella riding on it. At 0 and 120 deg every corner of the femur and the
+ * patella and every insert vertex projects inside the panel, and the
+ * implant's projected box fills at least 80 % of the panel's width or
+ * height (measured 0.88 and 0.92 of the height; step 0's camera kept for
+ * every step loses the flexed femur: 1.24 of the height at 120 deg); the
+ * frame drawn by GL has the femur's colour at its projected centre (the GL
+ * camera is the projected one); the fixed insert's projected centre moves
+ * smoothly (second difference < 0.4 px at 640 x 360; 0.29 measured, 0.74
+ * without the smoothing). With a tray mesh in the state, the reader gives
+ * it back and a pixel on it outside the parametric tray's footprint has
+ * the tray's grey-blue instead of the background. */
+static void implant_extent(kb_renderer *r, int step, const kb__camera *panel, double *fill_w,
+                           double *fill_h, int *inside)
+{
+    kb_error err = {0};
+    double x0 = 1e9, x1 = -1e9, y0 = 1e9, y1 = -1e9;
+    *inside = 1;
+    const double *boxes[3] = {femur_v, patella_v, insert_v};
+    int bodies[3] = {KB_BODY_FEMUR, KB_BODY_PATELLA, KB_BODY_INSERT};
+    for (int b = 0; b < 3; b++) {
+        int n = b == 2 ? (GRID + 1) * (GRID + 1) : 8;
+        for (int i = 0; i < n; i++) {
+            double px, py;
+            KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_OVERVIEW, 0, bodies[b], step, boxes[b] + 3 * i,
+                                             &px, &py, &err), &err);
+            *inside &= px >= panel->x && px <= panel->x + panel->w && py >= panel->y &&
+                       py <= panel->y + panel->h;
+            x0 = fmin(x0, px);
+            x1 = fmax(x1, px);
+            y0 = fmin(y0, py);
+            y1 = fmax(y1, py);
+        }
+    }
+    *fill_w = (x1 - x0) / panel->w;
+    *fill_h = (y1 - y0) / panel->h;
+}
+
+static void test_overview_follows_flexion(void **state)
+{
+    (void)state;
+    kb_error err = {0};
+    char dir[600];
+    fixture_path(dir, sizeof dir, "flexion");
+    fixture_opts o = {121, 120, 1, 1, PRESSURE_UNIFORM, 10, 0, NULL, 1.0, 0};
+    assert_int_equal(write_fixture(dir, &o), 0);
+    kb_render_desc d = {.width = 640, .height = 360, .views = KB_VIEW_BIT(KB_VIEW_OVERVIEW)};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+    const kb__camera panel = r->cam[KB_VIEW_OVERVIEW][0];
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    int steps[2] = {0, 120};
+    for (int k = 0; k < 2; k++) {
+        double fw, fh;
+        int inside;
+        implant_extent(r, steps[k], &panel, &fw, &fh, &inside);
+        print_message("step %d (flexion %g deg): implant inside %d, fills %.3f of the width, %.3f "
+                      "of the height\n", steps[k], 1.0 * steps[k], inside, fw, fh);
+        assert_int_equal(inside, 1);
+        assert_true(fmax(fw, fh) >= 0.80);
+        KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_OVERVIEW, steps[k], img, &err), &err);
+        double centre[3] = {0, 0, 21}, px, py; /* the femur box's middle (F) */
+        KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_OVERVIEW, 0, KB_BODY_FEMUR, steps[k], centre, &px,
+                                         &py, &err), &err);
+        kb_rgb c = kb_cv_image_pixel(img, (int)lround(px), (int)lround(py));
+        print_message("  femur centre at (%.1f, %.1f): %d %d %d\n", px, py, c.r, c.g, c.b);
+        assert_false(near_rgb(c, kb__background, 40));
+        assert_true(c.b >= c.r); /* CoCr grey-blue, not the bone's warm tone */
+    }
+    double prev[2][2] = {{0}}, worst = 0, move = 0;
+    for (int s = 0; s < 121; s++) {
+        double mid[3] = {0, 0, 0}, p[2];
+        KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_OVERVIEW, 0, KB_BODY_INSERT, s, mid, &p[0], &p[1],
+                                         &err), &err);
+        if (s >= 1)
+            move = fmax(move, hypot(p[0] - prev[1][0], p[1] - prev[1][1]));
+        if (s >= 2)
+            worst = fmax(worst, hypot(p[0] - 2 * prev[1][0] + prev[0][0], p[1] - 2 * prev[1][1] + prev[0][1]));
+        memcpy(prev[0], prev[1], sizeof prev[0]);
+        memcpy(prev[1], p, sizeof p);
+    }
+    print_message("the insert's projected centre: largest step %.3f px, largest second difference %.3f px\n",
+                  move, worst);
+    assert_true(worst < 0.4);
+    kb_renderer_destroy(&r);
+
+    /* the tray mesh: the state has it, the overview draws it */
+    fixture_path(dir, sizeof dir, "flexion_tray");
+    o.with_tray = 1;
+    assert_int_equal(write_fixture(dir, &o), 0);
+    kb_state_reader *rd = NULL;
+    KB_ASSERT_OK(kb_state_reader_open(dir, &rd, &err), &err);
+    const kb_run_info *info = kb_state_reader_info(rd);
+    assert_int_equal(info->tray.n_vertices, 8);
+    assert_int_equal(info->tray.n_triangles, 12);
+    assert_memory_equal(info->tray.vertices, tray_v, sizeof tray_v);
+    kb_state_reader_destroy(&rd);
+    kb_rgb seen[2];
+    for (int t = 0; t < 2; t++) {
+        fixture_path(dir, sizeof dir, t ? "flexion_tray" : "flexion");
+        KB_ASSERT_OK(kb_renderer_create(dir, &d, &r, &err), &err);
+        KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_OVERVIEW, 0, img, &err), &err);
+        double p[3] = {-30, 12, -2}, px, py; /* on the tray's top, medial of the insert */
+        KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_OVERVIEW, 0, KB_BODY_INSERT, 0, p, &px, &py, &err),
+                     &err);
+        seen[t] = kb_cv_image_pixel(img, (int)lround(px), (int)lround(py));
+        print_message("%s: pixel at (%.1f, %.1f): %d %d %d\n", t ? "tray mesh" : "parametric tray", px,
+                      py, seen[t].r, seen[t].g, seen[t].b);
+        kb_renderer_destroy(&r);
+    }
+    assert_true(near_rgb(seen[0], kb__background, 6));
+    assert_false(near_rgb(seen[1], kb__background, 40));
+    assert_true(seen[1].b > seen[1].r); /* the titanium tray's grey-blue */
+    kb_cv_image_destroy(&img);
+}
+
 /* ------------------------------------------------------------ whole runs */
 
 static int probe(const char *path, char *codec, int *w, int *h, int *frames)
@@ -571,7 +707,7 @@ static void test_incomplete_and_no_patella(void **state)
     char dir[600], path[800];
     /* the writer destroyed after 4 of 11 planned rows: complete = 0 */
     fixture_path(dir, sizeof dir, "incomplete");
-    fixture_opts inc = {4, 10, 0, 1, PRESSURE_UNIFORM, 8, 0, NULL};
+    fixture_opts inc = {4, 10, 0, 1, PRESSURE_UNIFORM, 8, 0, NULL, 0, 0};
     assert_int_equal(write_fixture(dir, &inc), 0);
     kb_render_desc d = {.width = 320, .height = 240, .stride = 1, .quiet_progress = 1};
     kb_render_summary sum;
@@ -594,7 +730,7 @@ static void test_incomplete_and_no_patella(void **state)
 
     /* no patella: insert and overview only */
     fixture_path(dir, sizeof dir, "nopatella");
-    fixture_opts np = {3, 2, 1, 0, PRESSURE_UNIFORM, 8, 0, NULL};
+    fixture_opts np = {3, 2, 1, 0, PRESSURE_UNIFORM, 8, 0, NULL, 0, 0};
     assert_int_equal(write_fixture(dir, &np), 0);
     KB_ASSERT_OK(kb_render_run(dir, &d, &sum, &err), &err);
     assert_int_equal(sum.views, KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_OVERVIEW));
@@ -882,7 +1018,7 @@ static void test_compare(void **state)
     char a[600], b[600], out[700], path[800];
     fixture_path(a, sizeof a, "uniform");
     fixture_path(b, sizeof b, "uniform5");
-    fixture_opts o = {6, 5, 1, 1, PRESSURE_UNIFORM, 5, 0, "name: half pressure\n"};
+    fixture_opts o = {6, 5, 1, 1, PRESSURE_UNIFORM, 5, 0, "name: half pressure\n", 0, 0};
     assert_int_equal(write_fixture(b, &o), 0);
     snprintf(out, sizeof out, "%s/cmp", root);
     kb_render_desc d = {.width = 1280, .height = 720, .views = KB_VIEW_BIT(KB_VIEW_INSERT) | KB_VIEW_BIT(KB_VIEW_TRACKING),
@@ -950,7 +1086,7 @@ static void test_montage(void **state)
     char a[600], b[600], png[700];
     fixture_path(a, sizeof a, "uniform");
     fixture_path(b, sizeof b, "uniform5");
-    fixture_opts o = {6, 5, 1, 1, PRESSURE_UNIFORM, 5, 0, "name: half pressure\n"};
+    fixture_opts o = {6, 5, 1, 1, PRESSURE_UNIFORM, 5, 0, "name: half pressure\n", 0, 0};
     if (!kb_path_exists(b))
         assert_int_equal(write_fixture(b, &o), 0);
     snprintf(png, sizeof png, "%s/montage.png", root);
@@ -1149,7 +1285,7 @@ static void test_yield_from_study(void **state)
     kb_error err = {0};
     char dir[600];
     fixture_path(dir, sizeof dir, "deformable-default");
-    fixture_opts f = {2, 1, 1, 0, PRESSURE_UNIFORM, 10, 12, NULL};
+    fixture_opts f = {2, 1, 1, 0, PRESSURE_UNIFORM, 10, 12, NULL, 0, 0};
     assert_int_equal(write_fixture(dir, &f), 0);
     kb_render_desc d = {.width = 320, .height = 240, .views = KB_VIEW_BIT(KB_VIEW_VONMISES)};
     kb_renderer *r = NULL;
@@ -1342,6 +1478,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_pressure_on_the_right_faces),
         cmocka_unit_test(test_patella_moves),
         cmocka_unit_test(test_every_view_draws),
+        cmocka_unit_test(test_overview_follows_flexion),
         cmocka_unit_test(test_videos_and_manifest),
         cmocka_unit_test(test_manifest_rows),
         cmocka_unit_test(test_incomplete_and_no_patella),
