@@ -114,20 +114,25 @@ int main(int argc, char **argv)
     for (int v = 0; v < KB_VIEW_COUNT; v++) {
         if (!(kb_renderer_views(r) & KB_VIEW_BIT(v)))
             continue;
-        double tg = 0, to = 0;
+        double tg = 0, to = 0, cg = 0, co = 0;
         kb__frame_data fd = {0};
         fd.rgba = r->rgba;
         for (int i = 0; i < probe; i++) {
             int s = (int)((long)i * n / probe);
-            double a = kb_now();
+            double a = kb_now(), ca = cpu_seconds();
             kb__gl_frame(r, v, s, &fd, &err);
-            double b = kb_now();
+            double b = kb_now(), cb = cpu_seconds();
             kb__compose(r, v, s, &fd, r->font, img, &err);
             to += kb_now() - b;
             tg += b - a;
+            co += cpu_seconds() - cb;
+            cg += cb - ca;
         }
-        printf("  %-9s GL (drawing + read-back) %6.2f ms/frame, compose + overlays %5.2f ms/frame\n",
-               kb_render_view_name(v), 1e3 * tg / probe, 1e3 * to / probe);
+        /* CPU: every thread of the process (llvmpipe's rasteriser threads too) */
+        printf("  %-9s GL (drawing + read-back) %6.2f ms/frame wall, %6.2f ms CPU; compose + overlays "
+               "%5.2f ms/frame wall, %5.2f ms CPU\n",
+               kb_render_view_name(v), 1e3 * tg / probe, 1e3 * cg / probe, 1e3 * to / probe,
+               1e3 * co / probe);
     }
     kb_cv_image_destroy(&img);
     kb_renderer_destroy(&r);

@@ -37,6 +37,7 @@ struct kb__gl {
     GLuint fbo_depth, tex_depth; /* tracking: the femur's depth */
     kb__gl_mesh mesh[KB__MESH_COUNT];
     int samples;
+    int cull;        /* per-step drawing: cull the back faces of closed meshes */
 };
 
 static const char *vertex_src =
@@ -297,6 +298,7 @@ static int build_and_upload(kb__gl *g, int which, const kb_state_mesh *m, const 
     }
     KB_CALL(kb__dmesh_build(m, first, n_first, target, &d, err));
     upload_mesh(&g->mesh[which], &d);
+    g->mesh[which].closed = kb__mesh_closed_outward(m);
     kb__dmesh_free(&d);
     return gl_check(err, "mesh upload");
 }
@@ -332,6 +334,10 @@ static void draw_mesh(kb__gl *g, int which)
     const kb__gl_mesh *m = &g->mesh[which];
     if (!m->n_vertices)
         return;
+    if (g->cull && m->closed)
+        glEnable(GL_CULL_FACE);
+    else
+        glDisable(GL_CULL_FACE);
     glBindVertexArray(m->vao);
     glDrawArrays(GL_TRIANGLES, 0, m->n_vertices);
 }
@@ -656,17 +662,20 @@ int kb__gl_create(kb_renderer *r, kb_error *err)
         } else {
             KB_CALL(kb__dmesh_tray(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], &part, err));
             upload_mesh(&g->mesh[KB__MESH_TRAY], &part);
+            g->mesh[KB__MESH_TRAY].closed = 1;
             kb__dmesh_free(&part);
         }
         KB_CALL(kb__dmesh_bones(r->box_lo[KB_BODY_INSERT], r->box_hi[KB_BODY_INSERT], r->box_lo[KB_BODY_FEMUR],
                                 r->box_hi[KB_BODY_FEMUR], &part, &part2, err));
         upload_mesh(&g->mesh[KB__MESH_TIBIA_BONE], &part);
         upload_mesh(&g->mesh[KB__MESH_FEMUR_BONE], &part2);
+        g->mesh[KB__MESH_TIBIA_BONE].closed = g->mesh[KB__MESH_FEMUR_BONE].closed = 1;
         kb__dmesh_free(&part);
         kb__dmesh_free(&part2);
         kb__dmesh tube;
         KB_CALL(kb__dmesh_cylinder(16, &tube, err));
         upload_mesh(&g->mesh[KB__MESH_TUBE], &tube);
+        g->mesh[KB__MESH_TUBE].closed = 1; /* its open ends are inside the bodies */
         kb__dmesh_free(&tube);
     }
     glEnable(GL_DEPTH_TEST);
@@ -905,6 +914,7 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
         glActiveTexture(GL_TEXTURE0);
         glBindTexture(GL_TEXTURE_2D, g->tex_depth);
         glUniform1i(g->cur->occlude, 1);
+        g->cull = 1;
         for (int p = 0; p < 2; p++) {
             const kb__camera *c = &r->cam[view][p];
             int *rect = fd->rect[fd->n_rects];
@@ -919,6 +929,8 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
             fd->n_rects++;
         }
         glUniform1i(g->cur->occlude, 0);
+        g->cull = 0;
+        glDisable(GL_CULL_FACE);
         glDisable(GL_SCISSOR_TEST);
         return gl_check(err, "drawing the patella");
     }
@@ -930,6 +942,7 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
     if (rect[2] == 0 || rect[3] == 0)
         return KB_OK;
     begin_rect(r, c, rect, kb__background, 1.0f);
+    g->cull = 1;
     draw_body(r, c, KB_BODY_INSERT, KB__MESH_INSERT, step, insert_colour, 0.08f);
     draw_body(r, c, KB_BODY_INSERT, KB__MESH_TRAY, step, tray_colour, 0.35f);
     draw_body(r, c, KB_BODY_FEMUR, KB__MESH_FEMUR, step, femur_colour, 0.45f);
@@ -950,6 +963,8 @@ int kb__gl_frame(kb_renderer *r, int view, int step, kb__frame_data *fd, kb_erro
     draw_body(r, c, KB_BODY_FEMUR, KB__MESH_FEMUR_BONE, step, bone_colour, 0.0f);
     glDepthMask(GL_TRUE);
     glDisable(GL_BLEND);
+    g->cull = 0;
+    glDisable(GL_CULL_FACE);
     end_rect(r, rect, fd->rgba);
     fd->n_rects = 1;
     return gl_check(err, "drawing the overview");

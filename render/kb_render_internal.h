@@ -58,13 +58,15 @@ typedef struct kb__dmesh {
 int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first,
                     size_t target_triangles, kb__dmesh *out, kb_error *err);
 
-/* The overview's femur and insert: target_triangles for kb__dmesh_build,
- * 0 = the full mesh. Vertex clustering (even at quadric-error points)
- * merges the two sides of the femoral component's thin shell at its rim,
- * which then looks ragged; the full meshes cost llvmpipe about twice the
- * overview's drawing time. */
-#define KB__OVERVIEW_FEMUR_TRIANGLES 0
-#define KB__OVERVIEW_INSERT_TRIANGLES 0
+/* The overview's femur and insert: target_triangles for kb__dmesh_build
+ * (0 = the full mesh), built once per render. The clustering keeps the two
+ * sides of the femoral component's thin shell apart (cells are split by
+ * the side a vertex faces), so the rim stays clean; the full meshes (about
+ * 55,000 triangles for the parametric design, 160,000 for the GC4 one)
+ * cost llvmpipe twice the drawing time for no visible difference at
+ * 1280x720. */
+#define KB__OVERVIEW_FEMUR_TRIANGLES 12000
+#define KB__OVERVIEW_INSERT_TRIANGLES 8000
 /* The design's tray mesh (the state's /mesh/tray) in the overview: a solid
  * part, decimated by vertex clustering to about this many triangles. */
 #define KB__OVERVIEW_TRAY_TRIANGLES 6000
@@ -88,6 +90,13 @@ int kb__dmesh_bones(const double insert_lo[3], const double insert_hi[3], const 
                     const double femur_hi[3], kb__dmesh *tibia, kb__dmesh *femur, kb_error *err);
 
 void kb__dmesh_free(kb__dmesh *m);
+
+/* 1 when m is closed and wound counter-clockwise seen from outside (every
+ * directed edge once, its reverse present, positive volume): its back faces
+ * can be culled. 0 otherwise (an open articular face, inconsistent winding)
+ * or when out of memory. The schematic meshes (tube, tray, bones) are
+ * always wound that way. */
+int kb__mesh_closed_outward(const kb_state_mesh *m);
 
 /* ------------------------------------------------------------ matrices (column-major 4x4) */
 void kb__mat4_identity(double m[16]);
@@ -119,6 +128,7 @@ typedef struct kb__landmarks {
 typedef struct kb__gl_mesh {
     unsigned vao, vbo;
     int n_vertices;
+    int closed;      /* 1: closed and wound outwards, back faces culled in the per-step drawing */
 } kb__gl_mesh;
 
 enum {

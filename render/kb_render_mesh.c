@@ -34,17 +34,21 @@ static int cmp_keyed(const void *a, const void *b)
     return x->index - y->index;
 }
 
-/* Clusters the vertices on a grid of cell size `cell`: cluster[i] is the
- * cluster of vertex i, *n_clusters their count. keys is scratch (nv). */
-static void cluster_vertices(const double *v, size_t nv, const double lo[3], double cell,
-                             keyed *keys, int32_t *cluster, size_t *n_clusters)
+/* Clusters the vertices on a grid of cell size `cell`, and within a cell
+ * by side (side[i]: the dominant axis and sign of vertex i's normal, 0..5):
+ * cluster[i] is the cluster of vertex i, *n_clusters their count. keys is
+ * scratch (nv). Splitting by side keeps the two faces of a thin shell (the
+ * femoral component's metal, a few mm thick: opposite normals) apart where
+ * plain clustering merges them into a ragged rim. */
+static void cluster_vertices(const double *v, size_t nv, const unsigned char *side, const double lo[3],
+                             double cell, keyed *keys, int32_t *cluster, size_t *n_clusters)
 {
-    int64_t g = (int64_t)1 << 20;
+    int64_t g = (int64_t)1 << 17; /* cells are >= 1e-4 of the diagonal: < 2^14 per axis */
     for (size_t i = 0; i < nv; i++) {
         int64_t ix = (int64_t)floor((v[3 * i] - lo[0]) / cell);
         int64_t iy = (int64_t)floor((v[3 * i + 1] - lo[1]) / cell);
         int64_t iz = (int64_t)floor((v[3 * i + 2] - lo[2]) / cell);
-        keys[i].key = ix + g * (iy + g * iz);
+        keys[i].key = 8 * (ix + g * (iy + g * iz)) + side[i];
         keys[i].index = (int32_t)i;
     }
     qsort(keys, nv, sizeof *keys, cmp_keyed);
@@ -55,6 +59,27 @@ static void cluster_vertices(const double *v, size_t nv, const double lo[3], dou
         cluster[keys[i].index] = (int32_t)c;
     }
     *n_clusters = nv ? c + 1 : 0;
+}
+
+/* side[i] of cluster_vertices: 2 * axis + (component < 0) of the
+ * dominant component of vertex i's area-weighted normal. */
+static void vertex_sides(const kb_state_mesh *m, unsigned char *side, double *scratch)
+{
+    memset(scratch, 0, sizeof(double) * 3 * m->n_vertices);
+    for (size_t f = 0; f < m->n_triangles; f++) {
+        const int32_t *t = m->triangles + 3 * f;
+        const double *a = m->vertices + 3 * t[0], *b = m->vertices + 3 * t[1], *c = m->vertices + 3 * t[2];
+        double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+        for (int k = 0; k < 3; k++)
+            for (int d = 0; d < 3; d++)
+                scratch[3 * t[k] + d] += n[d];
+    }
+    for (size_t i = 0; i < m->n_vertices; i++) {
+        const double *n = scratch + 3 * i;
+        int axis = fabs(n[0]) >= fabs(n[1]) && fabs(n[0]) >= fabs(n[2]) ? 0 : fabs(n[1]) >= fabs(n[2]) ? 1 : 2;
+        side[i] = (unsigned char)(2 * axis + (n[axis] < 0));
+    }
 }
 
 static size_t count_kept(const int32_t *t, size_t nt, const int32_t *cluster)
@@ -242,16 +267,22 @@ int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first
                        (hi[2] - lo[2]) * (hi[2] - lo[2]));
     keyed *keys = kb_malloc(sizeof(keyed) * nv);
     int32_t *cluster = kb_malloc(sizeof(int32_t) * nv);
-    if (!keys || !cluster) {
+    unsigned char *side = kb_malloc(nv);
+    double *normal_sum = kb_malloc(sizeof(double) * 3 * nv);
+    if (!keys || !cluster || !side || !normal_sum) {
         kb_free(keys);
         kb_free(cluster);
+        kb_free(side);
+        kb_free(normal_sum);
         KB_FAIL(err, KB_EFAIL, "display mesh: out of memory");
     }
+    vertex_sides(m, side, normal_sum);
+    kb_free(normal_sum);
     double c_lo = diag * 1e-4, c_hi = diag * 0.2, cell = c_hi;
     size_t n_clusters = 0;
     for (int it = 0; it < 24; it++) {
         cell = sqrt(c_lo * c_hi);
-        cluster_vertices(m->vertices, nv, lo, cell, keys, cluster, &n_clusters);
+        cluster_vertices(m->vertices, nv, side, lo, cell, keys, cluster, &n_clusters);
         size_t kept = count_kept(m->triangles, nt, cluster);
         if (kept > target_triangles)
             c_lo = cell;
@@ -261,13 +292,14 @@ int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first
             break;
     }
     cell = c_hi;
-    cluster_vertices(m->vertices, nv, lo, cell, keys, cluster, &n_clusters);
+    cluster_vertices(m->vertices, nv, side, lo, cell, keys, cluster, &n_clusters);
     double *cv = kb_calloc(3 * (n_clusters ? n_clusters : 1), sizeof(double));
     int *cn = kb_calloc(n_clusters ? n_clusters : 1, sizeof(int));
     int32_t *ct = kb_malloc(sizeof(int32_t) * 3 * (nt ? nt : 1));
     if (!cv || !cn || !ct) {
         kb_free(keys);
         kb_free(cluster);
+        kb_free(side);
         kb_free(cv);
         kb_free(cn);
         kb_free(ct);
@@ -296,6 +328,7 @@ int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first
     int rc = emit(cv, n_clusters, ct, k, out, err);
     kb_free(keys);
     kb_free(cluster);
+    kb_free(side);
     kb_free(cv);
     kb_free(cn);
     kb_free(ct);
@@ -356,6 +389,23 @@ static void tri(builder *b, const double p[3][3], const double n[3][3])
             return;
         }
         b->cap = cap;
+    }
+    /* wound counter-clockwise seen from the side the normals point to (the
+     * outside: back faces can be culled), whatever the order given */
+    double e1[3], e2[3], dot = 0;
+    for (int d = 0; d < 3; d++) {
+        e1[d] = p[1][d] - p[0][d];
+        e2[d] = p[2][d] - p[0][d];
+    }
+    for (int d = 0; d < 3; d++) {
+        double g = e1[(d + 1) % 3] * e2[(d + 2) % 3] - e1[(d + 2) % 3] * e2[(d + 1) % 3];
+        dot += g * (n[0][d] + n[1][d] + n[2][d]);
+    }
+    if (dot < 0) {
+        const double q[3][3] = {{p[0][0], p[0][1], p[0][2]}, {p[2][0], p[2][1], p[2][2]}, {p[1][0], p[1][1], p[1][2]}};
+        const double m[3][3] = {{n[0][0], n[0][1], n[0][2]}, {n[2][0], n[2][1], n[2][2]}, {n[1][0], n[1][1], n[1][2]}};
+        tri(b, q, m);
+        return;
     }
     float *pp = b->m.positions + 9 * b->m.n_triangles, *nn = b->m.normals + 9 * b->m.n_triangles;
     for (int k = 0; k < 3; k++)
@@ -458,4 +508,47 @@ int kb__dmesh_bones(const double insert_lo[3], const double insert_hi[3], const 
     if (rc)
         kb__dmesh_free(tibia);
     return rc;
+}
+
+typedef struct directed_edge {
+    int32_t a, b;
+} directed_edge;
+
+static int cmp_edge(const void *x, const void *y)
+{
+    const directed_edge *e = x, *f = y;
+    if (e->a != f->a)
+        return e->a < f->a ? -1 : 1;
+    return (e->b > f->b) - (e->b < f->b);
+}
+
+int kb__mesh_closed_outward(const kb_state_mesh *m)
+{
+    size_t ne = 3 * m->n_triangles;
+    if (ne == 0)
+        return 0;
+    directed_edge *e = kb_malloc(sizeof *e * ne);
+    if (!e)
+        return 0;
+    double vol = 0;
+    for (size_t f = 0; f < m->n_triangles; f++) {
+        const int32_t *t = m->triangles + 3 * f;
+        for (int k = 0; k < 3; k++)
+            e[3 * f + k] = (directed_edge){t[k], t[(k + 1) % 3]};
+        const double *p = m->vertices + 3 * t[0], *q = m->vertices + 3 * t[1], *r = m->vertices + 3 * t[2];
+        vol += p[0] * (q[1] * r[2] - q[2] * r[1]) - p[1] * (q[0] * r[2] - q[2] * r[0]) +
+               p[2] * (q[0] * r[1] - q[1] * r[0]);
+    }
+    qsort(e, ne, sizeof *e, cmp_edge);
+    int ok = vol > 0;
+    for (size_t i = 0; ok && i < ne; i++) {
+        /* each directed edge once, and its reverse present */
+        if (i > 0 && e[i].a == e[i - 1].a && e[i].b == e[i - 1].b)
+            ok = 0;
+        directed_edge rev = {e[i].b, e[i].a};
+        if (ok && !bsearch(&rev, e, ne, sizeof *e, cmp_edge))
+            ok = 0;
+    }
+    kb_free(e);
+    return ok;
 }

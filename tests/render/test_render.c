@@ -596,6 +596,77 @@ static void test_overview_follows_flexion(void **state)
     kb_cv_image_destroy(&img);
 }
 
+/* Decimation keeps the two sides of a thin shell apart: a 40 x 40 mm slab
+ * 2 mm thick (its top grid facing +z at z = 2, its bottom facing -z at
+ * z = 0, 1,600 triangles) decimated to about 200 triangles (cells of
+ * several mm, wider than the slab) still has every +z-facing triangle on
+ * the top and every -z-facing one on the bottom (plain vertex clustering
+ * merges both sides at z = 1). */
+static void test_decimation_keeps_shell_sides(void **state)
+{
+    (void)state;
+    enum { N = 20, NV = (N + 1) * (N + 1) };
+    static double v[2 * NV * 3];
+    static int32_t t[2 * 2 * N * N * 3];
+    size_t k = 0;
+    for (int side = 0; side < 2; side++)
+        for (int j = 0; j <= N; j++)
+            for (int i = 0; i <= N; i++) {
+                double *p = v + 3 * (side * NV + j * (N + 1) + i);
+                p[0] = 2.0 * i - 20;
+                p[1] = 2.0 * j - 20;
+                p[2] = side ? 0 : 2;
+            }
+    for (int side = 0; side < 2; side++)
+        for (int j = 0; j < N; j++)
+            for (int i = 0; i < N; i++) {
+                int32_t a = side * NV + j * (N + 1) + i, b = a + 1, c = a + N + 1, d = c + 1;
+                int32_t q[6] = {a, b, d, a, d, c}; /* counter-clockwise from above */
+                for (int e = 0; e < 6; e += 3) {
+                    t[k++] = q[e];
+                    t[k++] = side ? q[e + 2] : q[e + 1]; /* the bottom faces down */
+                    t[k++] = side ? q[e + 1] : q[e + 2];
+                }
+            }
+    kb_state_mesh m = {2 * NV, k / 3, v, t};
+    kb__dmesh d;
+    kb_error err = {0};
+    KB_ASSERT_OK(kb__dmesh_build(&m, NULL, 0, 200, &d, &err), &err);
+    print_message("%zu triangles after decimation\n", d.n_triangles);
+    assert_true(d.n_triangles >= 60 && d.n_triangles <= 400);
+    size_t up = 0, down = 0;
+    double worst = 0;
+    for (size_t f = 0; f < d.n_triangles; f++)
+        for (int c = 0; c < 3; c++) {
+            float nz = d.normals[9 * f + 3 * c + 2], z = d.positions[9 * f + 3 * c + 2];
+            if (nz > 0.9f) {
+                up++;
+                worst = fmax(worst, fabs(z - 2.0));
+            } else if (nz < -0.9f) {
+                down++;
+                worst = fmax(worst, fabs(z));
+            }
+        }
+    print_message("%zu corners facing up, %zu down, farthest from their side %.3f mm\n", up, down, worst);
+    assert_true(up > 90 && down > 90);
+    assert_true(worst < 0.05);
+    kb__dmesh_free(&d);
+}
+
+/* Back faces are culled only on meshes that are closed and wound outwards:
+ * a tetrahedron wound outwards is, the same inverted or with a face
+ * missing is not. */
+static void test_closed_outward(void **state)
+{
+    (void)state;
+    const double v[12] = {0, 0, 0, 10, 0, 0, 0, 10, 0, 0, 0, 10};
+    const int32_t out[12] = {0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3};
+    const int32_t in[12] = {0, 1, 2, 0, 3, 1, 0, 2, 3, 1, 3, 2};
+    assert_int_equal(kb__mesh_closed_outward(&(kb_state_mesh){4, 4, v, out}), 1);
+    assert_int_equal(kb__mesh_closed_outward(&(kb_state_mesh){4, 4, v, in}), 0);
+    assert_int_equal(kb__mesh_closed_outward(&(kb_state_mesh){4, 3, v, out}), 0);
+}
+
 /* ------------------------------------------------------------ whole runs */
 
 static int probe(const char *path, char *codec, int *w, int *h, int *frames)
@@ -1479,6 +1550,8 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_patella_moves),
         cmocka_unit_test(test_every_view_draws),
         cmocka_unit_test(test_overview_follows_flexion),
+        cmocka_unit_test(test_decimation_keeps_shell_sides),
+        cmocka_unit_test(test_closed_outward),
         cmocka_unit_test(test_videos_and_manifest),
         cmocka_unit_test(test_manifest_rows),
         cmocka_unit_test(test_incomplete_and_no_patella),
