@@ -347,7 +347,7 @@ static const kb_rgb insert_colour = {226, 222, 208};  /* UHMWPE */
 static const kb_rgb patella_colour = {214, 208, 190}; /* UHMWPE button */
 static const kb_rgb tray_colour = {150, 156, 168};    /* titanium tray */
 static const kb_rgb bone_colour = {236, 222, 190};    /* schematic bone, translucent */
-#define BONE_ALPHA 0.4f
+#define BONE_ALPHA 0.55f /* one layer: the far side is culled */
 
 /* Viewport of a panel, scaled by k (the 2x2 supersampled id pass). */
 static void viewport(const kb_renderer *r, const kb__camera *cam, int k)
