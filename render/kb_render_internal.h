@@ -65,8 +65,8 @@ int kb__dmesh_build(const kb_state_mesh *m, const int32_t *first, size_t n_first
  * 55,000 triangles for the parametric design, 160,000 for the GC4 one)
  * cost llvmpipe twice the drawing time for no visible difference at
  * 1280x720. */
-#define KB__OVERVIEW_FEMUR_TRIANGLES 12000
-#define KB__OVERVIEW_INSERT_TRIANGLES 12000
+#define KB__OVERVIEW_FEMUR_TRIANGLES 8000
+#define KB__OVERVIEW_INSERT_TRIANGLES 6000
 /* The design's tray mesh (the state's /mesh/tray) in the overview: a solid
  * part, decimated by vertex clustering to about this many triangles. */
 #define KB__OVERVIEW_TRAY_TRIANGLES 6000
