@@ -443,6 +443,10 @@ static bool ffmpeg_open(kb_cv_video *v, double fps, std::string &why)
         why = std::string("pipe: ") + strerror(errno);
         return false;
     }
+    /* A frame is megabytes: a larger pipe (up to the system's pipe-max-size)
+     * takes it in a few writes instead of one per 64 kB, each a switch
+     * between the two processes. Best effort: the default pipe works too. */
+    fcntl(p[1], F_SETPIPE_SZ, 1 << 20);
     v->log_path = v->tmp_path + ".log";
     char size[32], rate[32];
     snprintf(size, sizeof size, "%dx%d", v->width, v->height);
