@@ -17,9 +17,12 @@
  *   tracking  the femoral component and the moving patella in the femur
  *             frame F: anterior view (left) and skyline view along the
  *             femoral axis (right), with the patella's path so far;
- *   overview  an oblique perspective view of femoral component, insert and
- *             patella in T with the patellar tendon, quadriceps tendon, MCL
- *             and LCL as tubes coloured by force (plasma, N);
+ *   overview  an oblique perspective view of femoral component, insert,
+ *             patella and tibial tray (the state's tray mesh, else a
+ *             parametric one) in T with the patellar tendon, quadriceps
+ *             tendon, MCL and LCL as tubes coloured by force (plasma, N);
+ *             its camera follows the knee: one per step, framed on the
+ *             implant at that step and smoothed over the steps;
  *   vonmises  deformable runs only (kb_run_info.insert_volume): the insert
  *             view's camera and overlays, the faces coloured by the largest
  *             von Mises stress under them (plasma, 0 .. the run's peak von
@@ -162,7 +165,8 @@ int kb_renderer_draw(kb_renderer *r, int view, int step, kb_cv_image *frame, kb_
 
 /* Projects a point given in a body's frame (KB_BODY_FEMUR, _INSERT,
  * _PATELLA of kb_state.h; mm) at step into pixel coordinates of view's
- * panel (0; the tracking view has panel 0 anterior, 1 skyline). Returns
+ * panel (0; the tracking view has panel 0 anterior, 1 skyline), with the
+ * camera of that step (the overview's moves; the others are fixed). Returns
  * KB_OK, or KB_EINPUT for a view, panel, body or step out of range. */
 int kb_renderer_project(const kb_renderer *r, int view, int panel, int body, int step,
                         const double xyz[3], double *px, double *py, kb_error *err);

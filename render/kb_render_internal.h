@@ -22,7 +22,9 @@
  *                    draws only the patella, in its screen rectangle, with
  *                    4x MSAA, tested against the femur's depth, and it is
  *                    blended over the base image (premultiplied alpha).
- *   overview         everything moves: GL draws the panel every step (4x MSAA).
+ *   overview         everything moves: GL draws the panel every step (4x MSAA)
+ *                    with that step's camera (it follows the knee), decimated
+ *                    display meshes, back faces of closed meshes culled.
  * Static overlays (titles, colour bar, legends, labels, footer, marks) are
  * drawn once into the base image; per step only the step lines, the paths
  * and the 3D pixels are drawn.
