@@ -151,9 +151,21 @@ static void judge(rows *r, kb__target *t, int ok)
     }
 }
 
+/* A MEASURED run is one subject at its own body weight and activity: a figure
+ * in N from the seed paper (its standardized HIGH100 loads at 100 kg) is not a
+ * target for it. The row keeps the values, converted to BW on both sides, and
+ * gets no mark. */
+static void not_comparable(kb__target *t)
+{
+    t->mark = KB__MARK_NA;
+    snprintf(t->note, sizeof t->note, "measured subject: seed paper is HIGH100 at 100 kg");
+}
+
 static const char src_trepczynski[] = "Trepczynski et al. 2012 (in vivo, squat)";
 static const char src_kutzner[] = "Kutzner et al. 2017 (in vivo, 42 +- 8 %)";
 static const char src_paper[] = "seed paper, HIGH100 knee bend (their implant)";
+/* The seed paper's loads: the HIGH100 standardized cycles at 100 kg. */
+#define KB__PAPER_BW_N 981.0
 
 int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
 {
@@ -185,12 +197,21 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
         double ref = cycle->paper_peak_pf_N, at = cycle->paper_peak_pf_flexion_deg;
         snprintf(t->source, sizeof t->source, "seed paper, HIGH100 %s (their implant)", run->cycle);
         if (m->n > 0 && KB__MV(m, PEAK_PF_N) > 0) {
-            snprintf(t->value, sizeof t->value, "%.0f N at %.1f deg", KB__MV(m, PEAK_PF_N), KB__MF(m, PEAK_PF_N));
-            judge(&r, t, fabs(KB__MV(m, PEAK_PF_N) - ref) <= 0.25 * ref);
+            if (run->measured) {
+                snprintf(t->value, sizeof t->value, "%.0f N = %.2f BW at %.1f deg", KB__MV(m, PEAK_PF_N),
+                         KB__MV(m, PEAK_PF_N) / bw, KB__MF(m, PEAK_PF_N));
+                not_comparable(t);
+            } else {
+                snprintf(t->value, sizeof t->value, "%.0f N at %.1f deg", KB__MV(m, PEAK_PF_N), KB__MF(m, PEAK_PF_N));
+                judge(&r, t, fabs(KB__MV(m, PEAK_PF_N) - ref) <= 0.25 * ref);
+            }
         } else {
             snprintf(t->value, sizeof t->value, "n/a");
         }
-        snprintf(t->target, sizeof t->target, "%.0f N at %.1f deg", ref, at);
+        if (run->measured)
+            snprintf(t->target, sizeof t->target, "%.0f N = %.2f BW at %.1f deg", ref, ref / KB__PAPER_BW_N, at);
+        else
+            snprintf(t->target, sizeof t->target, "%.0f N at %.1f deg", ref, at);
         snprintf(t->criterion, sizeof t->criterion, "within +-25 %%");
     }
     if ((t = row_add(&r, "Medial share of the TF force at its peak", src_kutzner))) {
@@ -215,12 +236,21 @@ int kb__targets_for_run(const kb__run *run, kb__target *out, int cap)
         if (!(t = row_add(&r, q, src_paper)))
             break;
         double fm, fl;
-        snprintf(t->target, sizeof t->target, "%.0f / %.0f N", med_ref[k], lat_ref[k]);
+        if (run->measured)
+            snprintf(t->target, sizeof t->target, "%.0f / %.0f N = %.2f / %.2f BW", med_ref[k], lat_ref[k],
+                     med_ref[k] / KB__PAPER_BW_N, lat_ref[k] / KB__PAPER_BW_N);
+        else
+            snprintf(t->target, sizeof t->target, "%.0f / %.0f N", med_ref[k], lat_ref[k]);
         snprintf(t->criterion, sizeof t->criterion, "same dominant compartment (%s)",
                  med_ref[k] > lat_ref[k] ? "medial" : "lateral");
         if (forces_at_flexion(run, at_deg[k], &fm, &fl)) {
-            snprintf(t->value, sizeof t->value, "%.0f / %.0f N", fm, fl);
-            judge(&r, t, (fm > fl) == (med_ref[k] > lat_ref[k]));
+            if (run->measured) {
+                snprintf(t->value, sizeof t->value, "%.0f / %.0f N = %.2f / %.2f BW", fm, fl, fm / bw, fl / bw);
+                not_comparable(t);
+            } else {
+                snprintf(t->value, sizeof t->value, "%.0f / %.0f N", fm, fl);
+                judge(&r, t, (fm > fl) == (med_ref[k] > lat_ref[k]));
+            }
         } else {
             snprintf(t->value, sizeof t->value, "not reached");
         }

@@ -12,7 +12,7 @@ PACKAGES=(cmake g++ make pkg-config
   libzip-dev libxml2-dev libxlsxwriter-dev
   clang-14 libclang-rt-14-dev
   ffmpeg poppler-utils hdf5-tools chromium
-  procps)
+  procps python3)
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -23,6 +23,8 @@ kb_add_test(test_csv SOURCES core/test_csv.c)
 
 # --- study ---
 kb_add_test(test_study SOURCES solver/study/test_study.c LIBS kb_study)
+# docs/study.md has a row for every key of `config --defaults`, with its default (python3)
+add_test(NAME test_study_doc COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/solver/study/test_study_doc.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 
 # --- loads ---
 pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)

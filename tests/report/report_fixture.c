@@ -205,6 +205,12 @@ int fixture_write_run(const char *dir, const fixture_desc *d, kb_error *err)
     in.load_source = d->synthetic ? "built-in synthetic" : "tests/K9L_KneeBend.xlsx";
     in.load_hash = 0x00c0ffee12345678ULL;
     in.synthetic = d->synthetic;
+    in.measured = d->measured;
+    if (d->measured) {
+        in.load_provenance = "fixture: MEASURED in vivo, subject FX";
+        in.unmeasured = "Fx_N Fy_N Mx_Nm Mz_Nm";
+        in.fill_note = "fixture fill";
+    }
     in.with_patella = !d->no_patella;
     in.body_weight_N = d->body_weight_N > 0 ? d->body_weight_N : 981.0;
     in.n_steps = n;

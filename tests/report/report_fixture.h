@@ -29,6 +29,8 @@ typedef struct fixture_desc {
     const char *study_name;   /* NULL = "fixture" */
     int no_patella;           /* 1: the no-patella model (walking, stairs): no PF force */
     int deformable;           /* 1: a deformable run (below) */
+    int measured;             /* 1: loads MEASURED in vivo (provenance attributes only; no
+                                 reference columns) */
 } fixture_desc;
 
 /* A deformable run (solver.mode: deformable in the study, a one-hexahedron

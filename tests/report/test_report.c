@@ -446,6 +446,32 @@ static void test_targets(void **state)
     assert_int_equal(t[6].mark, KB__MARK_WARN);
     kb__run_free(&run);
 
+    /* a MEASURED subject at 654.3 N: the seed paper's figures in N (HIGH100
+     * at 100 kg) get no mark, both sides are shown in BW; the in-vivo BW band
+     * and the medial share are still judged */
+    tmp_path(dir, sizeof dir, "run_targets_measured");
+    fixture_desc fm = {.measured = 1, .body_weight_N = 654.3};
+    KB_ASSERT_OK(fixture_write_run(dir, &fm, &err), &err);
+    KB_ASSERT_OK(kb__run_load(dir, &run, &err), &err);
+    n = kb__targets_for_run(run, t, 32);
+    assert_true(n >= 10);
+    /* 2701 / 654.3 = 4.13 BW: outside 2.6-3.7 */
+    KB_ASSERT_CONTAINS(t[0].value, "2701 N = 4.13 BW");
+    assert_int_equal(t[0].mark, KB__MARK_WARN);
+    assert_string_equal(t[1].quantity, "Peak PF force (seed paper)");
+    KB_ASSERT_CONTAINS(t[1].value, "2701 N = 4.13 BW");
+    assert_int_equal(t[1].mark, KB__MARK_NA);
+    KB_ASSERT_CONTAINS(t[1].note, "HIGH100 at 100 kg");
+    assert_int_equal(t[2].mark, KB__MARK_PASS);
+    for (int k = 3; k <= 5; k++) {
+        KB_ASSERT_CONTAINS(t[k].quantity, "TF force medial / lateral at");
+        assert_int_equal(t[k].mark, KB__MARK_NA);
+        KB_ASSERT_CONTAINS(t[k].value, " BW");
+    }
+    /* 90 deg: 1373 / 981 = 1.40, 1700 / 981 = 1.73 BW */
+    KB_ASSERT_CONTAINS(t[5].target, "1373 / 1700 N = 1.40 / 1.73 BW");
+    kb__run_free(&run);
+
     /* an incomplete run: no PASS, every computed value says it is partial */
     tmp_path(dir, sizeof dir, "run_targets_incomplete");
     fixture_desc fi = {.rows = 20};
