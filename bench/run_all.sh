@@ -66,6 +66,8 @@ bench solver 1 "$build/bench/bench_solver" "$runs"
 for i in $(seq "$runs"); do bench render "$i" "$build/bench/bench_render" "$logs/run/kneebend"; done
 for i in $(seq "$runs"); do bench default "$i" "$src/bench/bench_default_job.sh" "$kb"; done
 for i in $(seq "$runs"); do bench sweep "$i" "$src/bench/bench_sweep.sh" "$kb"; done
+for i in $(seq "$runs"); do bench implant "$i" "$build/bench/bench_implant_import" "$src/examples/gc4-implant.yaml" 20000; done
+bench gc4 1 "$src/bench/bench_gc4_cycles.sh" "$build"
 [ "$fe" = 1 ] && bench fe 1 "$build/bench/bench_fe" --knee
 uptime > "$logs/load_end"
 
@@ -82,7 +84,7 @@ def values(name, pattern):
     """Every match of pattern (one float group) over all runs of a bench."""
     vals = []
     for text in outputs(name):
-        found = [float(m) for m in re.findall(pattern, text)]
+        found = [float(m) for m in re.findall(pattern, text, re.M)]
         if not found:
             sys.exit('run_all.sh: %s: no "%s" in its output' % (name, pattern))
         vals += found
@@ -101,11 +103,16 @@ rows = [
     ('bench_solver peak memory', 'solver', r'peak resident memory: ([0-9.]+) MB', 300, '<=', 'MB', 0,
      'build/bench/bench_solver %d' % runs),
     ('all videos of one cycle (4 views, 1280x720)', 'render', r'all videos of one \d+-step cycle: ([0-9.]+) s wall',
-     15, '<=', 's', 1, 'build/bench/bench_render RUN_DIR'),
+     10, '<=', 's', 1, 'build/bench/bench_render RUN_DIR'),
     ('render frame rate over all views', 'render', r'([0-9.]+) frames/s over all views', 60, '>=', 'frames/s', 0,
      'build/bench/bench_render RUN_DIR'),
     ('the default job (`kneebench`: 3 cycles, quick verify, render, report)', 'default',
      r'wall clock of the whole command: ([0-9.]+) s', 60, '<=', 's', 1, 'bench/bench_default_job.sh'),
+    ('the default job\'s render phase (3 cycles)', 'default', r'^time:.* render ([0-9.]+) s', 25, '<=', 's', 1,
+     'bench/bench_default_job.sh'),
+    ('building the GC4 implant (CAD meshes, 80k-triangle femur, distance field)', 'implant',
+     r'kb_implant_create\([^)]*\): ([0-9.]+) s wall', 5, '<=', 's', 2,
+     'build/bench/bench_implant_import examples/gc4-implant.yaml 20000'),
     ('the 28-member patella study, no videos', 'sweep', r'members \(\d+ ok\), \d+ jobs: ([0-9.]+) s wall', 20, '<=',
      's', 1, 'bench/bench_sweep.sh'),
 ]
@@ -144,13 +151,28 @@ for what, name, pattern, target, op, unit, d, cmd in rows:
     lines.append('| %s | %s %s %s | %s %s | %s - %s | %d | %s | %s | `%s` |' % (
         what, op, fmt(target, 0), unit, fmt(med, d), unit, fmt(min(v), d), fmt(max(v), d), len(v),
         ', '.join('%.1f' % x for x in ld), 'met' if met else '**missed**', cmd))
+# Newton iterations per step, GC4 implant / parametric design, per synthetic cycle (bench_gc4_cycles.sh)
+for text in outputs('gc4'):
+    its = {}
+    for m in re.finditer(r'^(\S+)\s+(\S+)\s+(\d+)/(\d+) steps .* ([0-9.]+) iterations/step', text, re.M):
+        its[(m.group(1), m.group(2))] = (float(m.group(5)), m.group(3) == m.group(4))
+    for cyc in ('kneebend', 'sitdown', 'standup'):
+        g, p = its.get(('gc4-implant', cyc)), its.get(('parametric', cyc))
+        if not g or not p:
+            sys.exit('run_all.sh: gc4: no iterations line for %s' % cyc)
+        ratio = g[0] / p[0]
+        met = g[1] and ratio <= 2.0
+        verdicts.append(met)
+        lines.append('| GC4 implant / parametric Newton iterations per step, %s (SYNTHETIC loads)%s | <= 2 | %.2f (%.1f / %.1f) | - | 1 | %s | %s | `bench/bench_gc4_cycles.sh` |' % (
+            cyc, '' if g[1] else ', GC4 NOT CONVERGED AT EVERY STEP', ratio, g[0], p[0],
+            ', '.join('%.1f' % x for x in loads('gc4')), 'met' if met else '**missed**'))
 lines.append('')
 lines.append('%d of %d targets met. The median is over the runs listed; bench_solver repeats its cycle in one '
              'process, the other benches are separate processes.' % (sum(verdicts), len(verdicts)))
 lines.append('')
 lines.append('## Raw output')
 lines.append('')
-for name in ('solver', 'render', 'default', 'sweep', 'fe'):
+for name in ('solver', 'render', 'default', 'sweep', 'implant', 'gc4', 'fe'):
     for i, text in enumerate(outputs(name)):
         lines.append('<details><summary>%s, run %d</summary>' % (name, i + 1))
         lines.append('')
