@@ -491,6 +491,13 @@ static void test_every_view_draws(void **state)
  * without the smoothing). With a tray mesh in the state, the reader gives
  * it back and a pixel on it outside the parametric tray's footprint has
  * the tray's grey-blue instead of the background. */
+/* The lit titanium tray (150, 156, 168 shaded): a light grey with a little
+ * more blue than red, not the background, a tube's colormap or the bone. */
+static int tray_grey(kb_rgb c)
+{
+    return c.r > 80 && c.b > c.r && c.b - c.r < 40 && abs((int)c.g - (int)c.r) < 15;
+}
+
 static void implant_extent(kb_renderer *r, int step, const kb__camera *panel, double *fill_w,
                            double *fill_h, int *inside)
 {
@@ -591,8 +598,7 @@ static void test_overview_follows_flexion(void **state)
         kb_renderer_destroy(&r);
     }
     assert_true(near_rgb(seen[0], kb__background, 6));
-    assert_false(near_rgb(seen[1], kb__background, 40));
-    assert_true(seen[1].b > seen[1].r); /* the titanium tray's grey-blue */
+    assert_true(tray_grey(seen[1]));
     kb_cv_image_destroy(&img);
 }
 
@@ -1456,6 +1462,85 @@ static int run_cli(const char *args, const char *env, char *out, size_t n)
     return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
+/* A real run with a tray mesh (slow-ish: builds the parametric implant and
+ * solves 40 steps, about 6-10 s): `kneebench run` with design.tray (a box
+ * 88 x 52 x 3 mm, wider than the 72 x 48 mm insert, in a file next to the
+ * study, moved 10 mm down by its pose) stores it as /mesh/tray in T with the
+ * pose applied, and the overview has the tray's grey-blue on its front face
+ * outside the insert's footprint. */
+static void test_tray_run(void **state)
+{
+    (void)state;
+    if (!kneebench_exe) {
+        skip();
+        return;
+    }
+    char dir[600], path[700], args[2000], out[8192];
+    fixture_path(dir, sizeof dir, "tray_run");
+    kb_error err = {0};
+    KB_ASSERT_OK(kb_mkdir_p(dir, &err), &err);
+    snprintf(path, sizeof path, "%s/tray.stl", dir);
+    FILE *f = fopen(path, "w");
+    assert_non_null(f);
+    const double lo[3] = {-44, -26, -2}, hi[3] = {44, 26, 1};
+    /* corner c: x = hi if c & 1, y if c & 2, z if c & 4; quads wound outwards */
+    static const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                                    {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+    fprintf(f, "solid tray\n");
+    for (int q = 0; q < 6; q++)
+        for (int t = 0; t < 2; t++) {
+            int c3[3] = {quads[q][0], quads[q][1 + t], quads[q][2 + t]};
+            fprintf(f, " facet normal 0 0 0\n  outer loop\n");
+            for (int k = 0; k < 3; k++)
+                fprintf(f, "   vertex %g %g %g\n", c3[k] & 1 ? hi[0] : lo[0], c3[k] & 2 ? hi[1] : lo[1],
+                        c3[k] & 4 ? hi[2] : lo[2]);
+            fprintf(f, "  endloop\n endfacet\n");
+        }
+    fprintf(f, "endsolid tray\n");
+    fclose(f);
+    snprintf(path, sizeof path, "%s/study.yaml", dir);
+    f = fopen(path, "w");
+    assert_non_null(f);
+    fprintf(f, "name: tray-run\ndesign:\n  tray:\n    file: tray.stl\n    translation_mm: [0, 0, -10]\n"
+               "loads:\n  steps: 40\n");
+    fclose(f);
+    snprintf(args, sizeof args, "run '%s' --cycle kneebend --out '%s/out' --no-render -q", path, dir);
+    int rc = run_cli(args, NULL, out, sizeof out);
+    if (rc != 0)
+        print_error("%s\n", out);
+    assert_int_equal(rc, 0);
+    snprintf(path, sizeof path, "%s/out/kneebend", dir);
+    kb_state_reader *rd = NULL;
+    KB_ASSERT_OK(kb_state_reader_open(path, &rd, &err), &err);
+    const kb_state_mesh *tray = &kb_state_reader_info(rd)->tray;
+    assert_int_equal(tray->n_vertices, 8);
+    assert_int_equal(tray->n_triangles, 12);
+    double zlo = 1e9, zhi = -1e9, xhi = -1e9;
+    for (size_t i = 0; i < tray->n_vertices; i++) {
+        zlo = fmin(zlo, tray->vertices[3 * i + 2]);
+        zhi = fmax(zhi, tray->vertices[3 * i + 2]);
+        xhi = fmax(xhi, tray->vertices[3 * i]);
+    }
+    KB_ASSERT_NEAR(zlo, -12, 1e-9);
+    KB_ASSERT_NEAR(zhi, -9, 1e-9);
+    KB_ASSERT_NEAR(xhi, 44, 1e-9);
+    kb_state_reader_destroy(&rd);
+
+    kb_render_desc d = {.width = 640, .height = 360, .views = KB_VIEW_BIT(KB_VIEW_OVERVIEW)};
+    kb_renderer *r = NULL;
+    KB_ASSERT_OK(kb_renderer_create(path, &d, &r, &err), &err);
+    kb_cv_image *img = NULL;
+    KB_ASSERT_OK(kb_cv_image_create(640, 360, (kb_rgb){0, 0, 0}, &img, &err), &err);
+    KB_ASSERT_OK(kb_renderer_draw(r, KB_VIEW_OVERVIEW, 0, img, &err), &err);
+    double p[3] = {41, 26, -10.5}, px, py; /* the tray's front face, lateral of the insert */
+    KB_ASSERT_OK(kb_renderer_project(r, KB_VIEW_OVERVIEW, 0, KB_BODY_INSERT, 0, p, &px, &py, &err), &err);
+    kb_rgb c = kb_cv_image_pixel(img, (int)lround(px), (int)lround(py));
+    print_message("tray front face at (%.1f, %.1f): %d %d %d\n", px, py, c.r, c.g, c.b);
+    assert_true(tray_grey(c));
+    kb_cv_image_destroy(&img);
+    kb_renderer_destroy(&r);
+}
+
 static void test_command_line(void **state)
 {
     (void)state;
@@ -1566,6 +1651,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_montage),
         cmocka_unit_test(test_button_scale_is_its_own),
         cmocka_unit_test(test_command_line),
+        cmocka_unit_test(test_tray_run),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
