@@ -525,6 +525,7 @@ static void smooth(double *v, int n, int stride, double sigma, double *scratch)
 static int overview_cameras(kb_renderer *r, const kb__camera *panel_cam, pointset *ps, kb_error *err)
 {
     int n = r->n_steps;
+    /* par: 7 per step: the centre (3), distance, near and far planes, flexion (deg) */
     r->overview_cam = kb_calloc((size_t)n, sizeof *r->overview_cam);
     double *par = kb_calloc((size_t)n * 7 + (size_t)n, sizeof(double)), *scratch = par + (size_t)n * 7;
     if (!r->overview_cam || !par) {
