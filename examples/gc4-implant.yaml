@@ -4,7 +4,9 @@
 # frames (docs/geometry.md). No landmarks: every one is found from the
 # meshes by the rules of docs/geometry.md; `kneebench geometry` lists them
 # with their sources. Relative paths are resolved against this file's
-# directory (examples/). The loads are the built-in SYNTHETIC cycles.
+# directory (examples/). The loads are the built-in SYNTHETIC cycles. The
+# tibial tray is for the pictures only (the overview video): the contact
+# model does not use it.
 name: gc4-implant
 
 design:
