@@ -124,12 +124,14 @@ typedef struct kb__xdmf_volume {
  * form (state.xdmf, the Xdmf3 readers) or explicit HyperSlab items
  * (state-xdmf2.xmf, the legacy XDMF reader). */
 typedef enum kb__xdmf_form { KB__XDMF3, KB__XDMF2 } kb__xdmf_form;
-/* Writes an XDMF description of h5_name (relative to the XDMF file): one
- * temporal collection per body (per block: femur, insert_contact, insert,
- * patella_contact, patella, insert_volume, those that exist), one time per
- * snapshot, snap_steps[k] (rows of /steps and /fields, n_rows in all; times
- * per row) with moved-mesh row k (n_snaps rows). KB_EFAIL when the file
- * cannot be written. */
+/* Writes an XDMF description of h5_name (relative to the XDMF file) with the
+ * blocks femur, insert_contact, insert, patella_contact, patella,
+ * insert_volume (those that exist), each a grid named by the block at every
+ * time: KB__XDMF3 one temporal collection of unnamed spatial collections (one
+ * per snapshot, holding the blocks' grids), KB__XDMF2 one temporal collection
+ * per block. One time per snapshot, snap_steps[k] (rows of /steps and
+ * /fields, n_rows in all; times per row) with moved-mesh row k (n_snaps rows).
+ * KB_EFAIL when the file cannot be written. */
 int kb__xdmf_write(const char *path, const char *h5_name, kb__xdmf_form form,
                    const kb__xdmf_body bodies[KB_BODY_COUNT], const kb__xdmf_volume *volume,
                    int n_rows, const double *times, int n_snaps, const int *snap_steps, kb_error *err);

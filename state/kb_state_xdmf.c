@@ -1,6 +1,6 @@
 /* kb_state_xdmf.c - state.xdmf and state-xdmf2.xmf: XDMF descriptions of
- * state.h5 for ParaView, one temporal collection per body so that each body
- * is one block, named and in the same place, at every time:
+ * state.h5 for ParaView in which each body is one block, named and in the same
+ * place, at every time:
  *   femur            /mesh/femur/triangles on /xdmf/femur_vertices[snapshot]
  *   insert_contact   /xdmf/insert_pressure_triangles on /mesh/insert/vertices,
  *                    Cell attribute pressure_MPa = /fields/insert_pressure[step]
@@ -14,15 +14,26 @@
  * outputs.xdmf_every_steps-th step and the last): the moved meshes are stored
  * for those only, the fields keep every step and a snapshot picks its row.
  *
- * The two files differ only in how a row is selected, because no form is read
- * by every XDMF reader of ParaView 5.11: state.xdmf uses the Xdmf3 form
+ * The two files differ in how a row is selected, because no form is read by
+ * every XDMF reader of ParaView 5.11: state.xdmf uses the Xdmf3 form
  * "state.h5:/path|start:stride:count:dims" (the Xdmf3 readers; they skip
  * ItemType="HyperSlab" items as "unrecognized array type"), state-xdmf2.xmf
  * explicit HyperSlab items (the legacy XDMF reader, which cannot parse the
- * Xdmf3 form). In state.xdmf each time of a body is a spatial collection
- * holding the body's grid: that is what makes the Xdmf3 readers keep the
- * grid's name on the block; the legacy reader names the block from a grid
- * directly under the temporal collection.
+ * Xdmf3 form). They also differ in layout, each the one its readers keep the
+ * block names in (docs/state.md has the table of layouts tried):
+ *   state.xdmf       one temporal collection; per snapshot an UNNAMED spatial
+ *                    collection carrying the time and holding one grid per
+ *                    block, named by the block. vtkXdmf3Reader makes a grid's
+ *                    name unique ("femur[5]") only when a named collection
+ *                    is above it, and names a block only after a grid (a
+ *                    collection's block is "BlockN"), so this is the one
+ *                    layout in which Xdmf3ReaderT gives /Root/femur, ... at
+ *                    every time. Xdmf3ReaderS flattens any layout into the
+ *                    unnamed pieces of one block (in this order).
+ *   state-xdmf2.xmf  one temporal collection per block with the block's grid,
+ *                    named by the block, per snapshot: the legacy reader names
+ *                    a top-level block after its temporal collection and
+ *                    numbers the grids of the layout above ("femur[10]").
  * The pressure fields cover only some triangles of a body, so each body is
  * split into the triangles that carry a value and the others: together they
  * are the whole mesh, with no coincident faces. */
@@ -71,21 +82,16 @@ static void put_row(const xdmf_ctx *x, int row, int n_rows, const char *rest, in
             rest, rest_rank + 1, row, zeros, ones, rest, n_rows, rest, type, precision, x->h5, dataset);
 }
 
-/* Opens the grid of one body at this snapshot: in state.xdmf inside a
- * spatial collection that carries the time. */
+/* Opens the grid of one block at this snapshot; in state-xdmf2.xmf the grid
+ * carries the time (in state.xdmf the spatial collection around it does). */
 static void open_grid(const xdmf_ctx *x, const char *grid_name, double time)
 {
-    if (x->form == KB__XDMF3)
-        fprintf(x->f,
-                "<Grid Name=\"step_%d\" GridType=\"Collection\" CollectionType=\"Spatial\">\n"
-                "<Time Value=\"%.17g\"/>\n<Grid Name=\"%s\" GridType=\"Uniform\">\n",
-                x->row, time, grid_name);
-    else
-        fprintf(x->f, "<Grid Name=\"%s\" GridType=\"Uniform\">\n<Time Value=\"%.17g\"/>\n", grid_name,
-                time);
+    fprintf(x->f, "<Grid Name=\"%s\" GridType=\"Uniform\">\n", grid_name);
+    if (x->form == KB__XDMF2)
+        fprintf(x->f, "<Time Value=\"%.17g\"/>\n", time);
 }
 
-static void close_grid(const xdmf_ctx *x) { fputs(x->form == KB__XDMF3 ? "</Grid>\n</Grid>\n" : "</Grid>\n", x->f); }
+static void close_grid(const xdmf_ctx *x) { fputs("</Grid>\n", x->f); }
 
 /* One body's (or body part's) grid at this snapshot. */
 static void put_grid(const xdmf_ctx *x, const char *body, const char *grid_name, double time,
@@ -215,13 +221,29 @@ int kb__xdmf_write(const char *path, const char *h5_name, kb__xdmf_form form,
             "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
             "<Xdmf xmlns:xi=\"http://www.w3.org/2001/XInclude\" Version=\"%s\">\n<Domain>\n",
             form == KB__XDMF3 ? "3.0" : "2.0");
-    for (int k = 0; k < n_blocks; k++) {
-        fprintf(f, "<Grid Name=\"%s\" GridType=\"Collection\" CollectionType=\"Temporal\">\n", blocks[k].name);
+    if (form == KB__XDMF3) {
+        /* the spatial collection must stay unnamed: a name above the grids
+         * makes the Xdmf3 readers number them as the time advances */
+        fputs("<Grid Name=\"bodies\" GridType=\"Collection\" CollectionType=\"Temporal\">\n", f);
         for (x.snap = 0; x.snap < n_snaps; x.snap++) {
             x.row = snap_steps[x.snap];
-            put_block(&x, bodies, &blocks[k], times[x.row]);
+            fprintf(f, "<Grid GridType=\"Collection\" CollectionType=\"Spatial\">\n<Time Value=\"%.17g\"/>\n",
+                    times[x.row]);
+            for (int k = 0; k < n_blocks; k++)
+                put_block(&x, bodies, &blocks[k], times[x.row]);
+            fputs("</Grid>\n", f);
         }
         fputs("</Grid>\n", f);
+    } else {
+        for (int k = 0; k < n_blocks; k++) {
+            fprintf(f, "<Grid Name=\"%s\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
+                    blocks[k].name);
+            for (x.snap = 0; x.snap < n_snaps; x.snap++) {
+                x.row = snap_steps[x.snap];
+                put_block(&x, bodies, &blocks[k], times[x.row]);
+            }
+            fputs("</Grid>\n", f);
+        }
     }
     fputs("</Domain>\n</Xdmf>\n", f);
     int bad = ferror(f);

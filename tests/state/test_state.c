@@ -687,16 +687,28 @@ static void check_xdmf(int with_patella)
         assert_int_equal(system(cmd), 0);
     }
     KB_ASSERT_CONTAINS(xml, "<Xdmf xmlns:xi=\"http://www.w3.org/2001/XInclude\" Version=\"3.0\">");
-    /* one temporal collection per body, in the documented order, each holding
-     * per snapshot a spatial collection (the time) with the body's grid */
+    /* one temporal collection holding per snapshot an unnamed spatial
+     * collection (the time) with the blocks' grids, named by the block, in
+     * the documented order */
     const int n_blocks = with_patella ? 4 : 3;
-    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), n_blocks);
-    const char *femur = strstr(xml, "<Grid Name=\"femur\" GridType=\"Collection\" CollectionType=\"Temporal\">");
-    const char *contact = strstr(xml, "<Grid Name=\"insert_contact\" GridType=\"Collection\" CollectionType=\"Temporal\">");
-    const char *insert = strstr(xml, "<Grid Name=\"insert\" GridType=\"Collection\" CollectionType=\"Temporal\">");
-    assert_true(femur && contact && insert && femur < contact && contact < insert);
-    assert_int_equal(count(xml, "<Grid Name=\"step_"), n_blocks * N_ROWS);
-    assert_int_equal(count(xml, "<Time Value="), n_blocks * N_ROWS);
+    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), 1);
+    KB_ASSERT_CONTAINS(xml, "<Grid Name=\"bodies\" GridType=\"Collection\" CollectionType=\"Temporal\">\n"
+                            "<Grid GridType=\"Collection\" CollectionType=\"Spatial\">\n<Time Value=");
+    assert_int_equal(count(xml, "<Grid GridType=\"Collection\" CollectionType=\"Spatial\">\n<Time Value="), N_ROWS);
+    assert_int_equal(count(xml, "CollectionType=\"Spatial\""), N_ROWS);
+    assert_int_equal(count(xml, "<Time Value="), N_ROWS);
+    for (const char *snap = strstr(xml, "CollectionType=\"Spatial\""); snap;
+         snap = strstr(snap + 1, "CollectionType=\"Spatial\"")) {
+        const char *next = strstr(snap + 1, "CollectionType=\"Spatial\"");
+        const char *femur = strstr(snap, "<Grid Name=\"femur\" GridType=\"Uniform\">");
+        const char *contact = strstr(snap, "<Grid Name=\"insert_contact\" GridType=\"Uniform\">");
+        const char *insert = strstr(snap, "<Grid Name=\"insert\" GridType=\"Uniform\">");
+        const char *patella = strstr(snap, "<Grid Name=\"patella_contact\" GridType=\"Uniform\">");
+        assert_true(femur && contact && insert && femur < contact && contact < insert);
+        assert_true(!next || insert < next);
+        if (with_patella)
+            assert_true(patella && insert < patella && (!next || patella < next));
+    }
     assert_int_equal(count(xml, "<Grid Name=\"femur\" GridType=\"Uniform\">"), N_ROWS);
     assert_int_equal(count(xml, "<Grid Name=\"insert_contact\" GridType=\"Uniform\">"), N_ROWS);
     assert_int_equal(count(xml, "<Grid Name=\"insert\" GridType=\"Uniform\">"), N_ROWS);
@@ -710,13 +722,18 @@ static void check_xdmf(int with_patella)
     assert_int_equal(refs, (with_patella ? 10 : 7) * N_ROWS);
     kb_free(xml);
 
-    /* state-xdmf2.xmf: the same blocks with grids straight in the temporal
-     * collections and every row an explicit HyperSlab of an existing dataset */
+    /* state-xdmf2.xmf: the same blocks, one temporal collection per block,
+     * in the documented order, with the grids (and times) straight in them
+     * and every row an explicit HyperSlab of an existing dataset */
     snprintf(path, sizeof path, "%s/state-xdmf2.xmf", dir);
     KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
     expect_well_formed(xml);
     KB_ASSERT_CONTAINS(xml, "Version=\"2.0\">");
     assert_int_equal(count(xml, "CollectionType=\"Temporal\""), n_blocks);
+    const char *femur = strstr(xml, "<Grid Name=\"femur\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    const char *contact = strstr(xml, "<Grid Name=\"insert_contact\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    const char *insert = strstr(xml, "<Grid Name=\"insert\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    assert_true(femur && contact && insert && femur < contact && contact < insert);
     assert_int_equal(count(xml, "CollectionType=\"Spatial\""), 0);
     assert_int_equal(count(xml, "<Time Value="), n_blocks * N_ROWS);
     assert_int_equal(count(xml, "<Grid Name=\"femur\" GridType=\"Uniform\">"), N_ROWS);
@@ -811,10 +828,23 @@ static void test_deformable_fields(void **state)
     char *xml = NULL;
     KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
     expect_well_formed(xml);
-    /* femur, insert_contact, insert, patella_contact and the volume, 3 snapshots each */
-    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), 5);
-    KB_ASSERT_CONTAINS(xml, "<Grid Name=\"insert_volume\" GridType=\"Collection\" CollectionType=\"Temporal\">");
-    assert_int_equal(count(xml, "<Time Value="), 5 * 3);
+    /* femur, insert_contact, insert, patella_contact and the volume in each of
+     * the 3 snapshots, the volume last */
+    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), 1);
+    assert_int_equal(count(xml, "<Time Value="), 3);
+    assert_int_equal(count(xml, "<Grid Name=\"insert_volume\" GridType=\"Uniform\">"), 3);
+    assert_int_equal(count(xml, "<Grid Name=\"insert_volume\" GridType=\"Uniform\">\n"
+                                "<Topology TopologyType=\"Hexahedron\""), 3);
+    assert_int_equal(count(xml, "<Grid Name=\"insert_volume\" GridType=\"Uniform\">\n"
+                                "<Topology TopologyType=\"Hexahedron\" NumberOfElements=\"2\">\n"
+                                "<DataItem Dimensions=\"2 8\" NumberType=\"Int\" Precision=\"4\" Format=\"HDF\">"
+                                "state.h5:/mesh/insert_volume/hexahedra</DataItem>\n"), 3);
+    for (const char *vol = strstr(xml, "<Grid Name=\"insert_volume\""); vol;
+         vol = strstr(vol + 1, "<Grid Name=\"insert_volume\"")) {
+        const char *end = strstr(vol, "</Grid>\n</Grid>\n"); /* the volume closes its snapshot */
+        assert_non_null(end);
+        assert_true(!strstr(vol + 1, "<Grid Name=") || strstr(vol + 1, "<Grid Name=") > end);
+    }
     assert_int_equal(count(xml, "TopologyType=\"Hexahedron\" NumberOfElements=\"2\""), 3);
     assert_int_equal(count(xml, "Name=\"displacement_mm\" AttributeType=\"Vector\" Center=\"Node\""), 3);
     assert_int_equal(count(xml, "<Attribute Name=\"von_mises_MPa\""), 6); /* volume + insert_contact */
@@ -875,22 +905,23 @@ static void test_xdmf_snapshot_stride(void **state)
     char *xml = NULL;
     KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
     expect_well_formed(xml);
-    assert_int_equal(count(xml, "<Time Value="), 4 * 3); /* 4 blocks, 3 snapshots */
+    assert_int_equal(count(xml, "<Time Value="), 3); /* 3 snapshots */
     const int want_steps[3] = {0, 3, 4};
     for (int k = 0; k < 3; k++) {
         step_data d;
         fill_step(&d, want_steps[k], 1);
         char tag[96], vrow[96], prow[96];
-        snprintf(tag, sizeof tag, "<Grid Name=\"step_%d\"", want_steps[k]);
+        snprintf(tag, sizeof tag, "CollectionType=\"Spatial\">\n<Time Value=\"%.17g\"/>", d.s.time_s);
         snprintf(vrow, sizeof vrow, "/xdmf/femur_vertices|%d 0 0:1 1 1:1 4 3:3 4 3", k);
         snprintf(prow, sizeof prow, "/fields/insert_pressure|%d 0:1 1:1 %d:%d %d", want_steps[k],
                  N_INSERT_FACES, N_ROWS, N_INSERT_FACES);
-        KB_ASSERT_CONTAINS(xml, tag);
-        KB_ASSERT_CONTAINS(xml, vrow);
-        KB_ASSERT_CONTAINS(xml, prow);
-        char time[64];
-        snprintf(time, sizeof time, "<Time Value=\"%.17g\"/>", d.s.time_s);
-        KB_ASSERT_CONTAINS(xml, time);
+        /* snapshot k: its time, then its femur row and its step's pressure row
+         * before the next snapshot */
+        const char *snap = strstr(xml, tag);
+        assert_non_null(snap);
+        const char *next = strstr(snap + 1, "CollectionType=\"Spatial\"");
+        const char *v = strstr(snap, vrow), *pr = strstr(snap, prow);
+        assert_true(v && pr && (!next || (v < next && pr < next)));
     }
     hid_t file = H5Fopen(h5, H5F_ACC_RDONLY, H5P_DEFAULT);
     assert_true(file >= 0);
