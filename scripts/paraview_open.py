@@ -12,10 +12,13 @@ time step:
     the first and the last step of the run among them;
   - the blocks: femur, insert_contact, insert, patella_contact, patella (those
     that exist) and, with --expect-volume (deformable runs), insert_volume, in
-    that order at every time: by name with the XDMF Reader, by position with the
-    Xdmf3 readers (Xdmf3ReaderT keeps the grid's name inside each block, with a
-    "[k]" suffix after the first times; Xdmf3ReaderS gives the bodies as the
-    pieces of one block); the same cell counts in all three;
+    that order, declared so in both files; in ParaView top-level blocks NAMED so
+    at every time with the XDMF Reader and Xdmf3ReaderT (a name that changes
+    with time, such as "femur[5]", fails), and
+    ExtractBlock(Selectors=['/Root/insert_contact']) gives that block's cells at
+    every checked time; with Xdmf3ReaderS (which flattens every layout into the
+    unnamed pieces of one block) the pieces in that order; the same cell counts
+    in all three;
   - the pressure: at the snapshot with the highest peak pressure, the largest
     pressure_MPa of insert_contact equals max(p_max_medial_MPa,
     p_max_lateral_MPa) of that step in timeseries.csv (float32, relative 1e-6;
@@ -71,23 +74,31 @@ def read_timeseries(path):
 
 
 def blocks_of(data):
-    """(name, leaf dataset) for each top-level block; for a block holding one
-    dataset (Xdmf3ReaderT) the dataset's name; for a partitioned block
-    (Xdmf3ReaderS) its pieces, unnamed."""
+    """(name, dataset) for each top-level block, None for an unnamed one; for a
+    partitioned block (Xdmf3ReaderS) its pieces, unnamed."""
     out = []
     for i in range(data.GetNumberOfBlocks()):
         b = data.GetBlock(i)
         name = data.GetMetaData(i).Get(data.NAME()) if data.HasMetaData(i) else None
-        if b is None:
-            out.append((name, None))
-        elif b.IsA("vtkMultiPieceDataSet"):
+        if b is not None and b.IsA("vtkMultiPieceDataSet"):
             out += [(None, b.GetPiece(k)) for k in range(b.GetNumberOfPieces())]
-        elif b.IsA("vtkMultiBlockDataSet") and b.GetNumberOfBlocks() == 1:
-            inner = b.GetMetaData(0).Get(b.NAME()) if b.HasMetaData(0) else None
-            out.append((inner, b.GetBlock(0)))
         else:
             out.append((name, b))
     return out
+
+
+def declared_blocks(xdmf3, xdmf2):
+    """The block names state.xdmf declares (its snapshots' grids, which must
+    be the same in every snapshot) and those state-xdmf2.xmf declares (its
+    temporal collections)."""
+    snaps = []
+    for temporal in ET.parse(xdmf3).getroot().find("Domain").findall("Grid"):
+        for snap in temporal.findall("Grid"):
+            snaps.append([g.get("Name") for g in snap.findall("Grid")])
+    check(len(snaps) >= 2 and all(s == snaps[0] for s in snaps),
+          "state.xdmf: %d snapshots, each with the grids %s" % (len(snaps), snaps[0] if snaps else None))
+    legacy = [g.get("Name") for g in ET.parse(xdmf2).getroot().find("Domain").findall("Grid")]
+    return snaps[0] if snaps else [], legacy
 
 
 def h5_row(h5, dataset, row, n):
@@ -136,9 +147,10 @@ def main(argv):
     rows = read_timeseries(ts_path)
     times = [r["time_s"] for r in rows]
     # the blocks the files declare, in file order, must follow BODY_ORDER
-    declared = [g.get("Name") for g in ET.parse(xdmf3).getroot().find("Domain").findall("Grid")]
+    declared, declared2 = declared_blocks(xdmf3, xdmf2)
     expected = [b for b in BODY_ORDER if b in declared]
     check(declared == expected, "state.xdmf declares the blocks %s in the order %s" % (declared, BODY_ORDER))
+    check(declared2 == declared, "state-xdmf2.xmf declares the same blocks %s" % declared2)
     check(("insert_volume" in declared) == expect_volume,
           "insert_volume block %s" % ("present (deformable run)" if expect_volume else "absent (rigid run)"))
     for b in ("femur", "insert_contact", "insert"):
@@ -174,6 +186,8 @@ def main(argv):
     k_peak = max(range(len(steps)), key=lambda k: peak(snap_rows[k]))
     probe = sorted({0, len(steps) // 2, len(steps) - 1, k_peak})
 
+    # a block selection made once must match the same body at every time
+    selections = {label: ExtractBlock(Input=r, Selectors=["/Root/insert_contact"]) for label, r in readers if r is not s3}
     cells = {}
     for k in probe:
         t = steps[k]
@@ -182,15 +196,19 @@ def main(argv):
             blocks = blocks_of(servermanager.Fetch(r))
             names = [n for n, _ in blocks]
             counts = [d.GetNumberOfCells() if d else -1 for _, d in blocks]
-            if r is legacy:
-                check(names == expected, "%s, t = %g s: blocks named %s" % (label, t, names))
-            elif r is t3:
-                stripped = [re.sub(r"\[\d+\]$", "", n or "") for n in names]
-                check(stripped == expected, "%s, t = %g s: blocks in order %s (grid names %s)" % (label, t, expected, names))
-            else:
+            if r is s3:
                 check(len(blocks) == len(expected), "%s, t = %g s: %d pieces" % (label, t, len(blocks)))
+            else:
+                check(names == expected, "%s, t = %g s: blocks named %s" % (label, t, names))
             ref = cells.setdefault("counts", counts)
             check(counts == ref, "%s, t = %g s: cell counts %s" % (label, t, counts))
+            if r is not s3 and "insert_contact" in expected:
+                picked = selections[label]
+                picked.UpdatePipeline(t)
+                n = picked.GetDataInformation().GetNumberOfCells()
+                want = ref[expected.index("insert_contact")] if len(ref) == len(expected) else -1
+                check(n == want, "%s, t = %g s: ExtractBlock('/Root/insert_contact') gives %d cells (%d expected)"
+                      % (label, t, n, want))
             if len(blocks) != len(expected):
                 continue
             by_name = dict(zip(expected, [d for _, d in blocks]))
@@ -224,6 +242,8 @@ def main(argv):
                 check(hexes and arrays, "%s, t = %g s: insert_volume has %d hexahedra with von_mises_MPa, eqps, "
                       "displacement_mm" % (label, t, v.GetNumberOfCells()))
 
+    for e in selections.values():
+        Delete(e)
     if not picture:
         print("skipped: --no-png: no picture of the insert")
         return finish(readers)

@@ -22,31 +22,37 @@ work=$(mktemp -d "$PWD/paraview-test.XXXXXX")
 xpid=""
 trap 'stop_display; rm -rf "$work"' EXIT
 # Debian's ParaView is built for X only: pvbatch needs a display, --force-offscreen aborts. The test
-# runs its own Xvfb per case, started after the case's kneebench run, on a free display number, and
-# stops it by its pid (on this shared machine pvbatch lost xvfb-run displays and displays started
-# before the run).
+# runs its own Xvfb per case (not xvfb-run: under load pvbatch lost xvfb-run's displays, "bad X server
+# connection"), on a display number that is free, without TCP, started after the case's kneebench run,
+# and stops it by its pid. The display is ready when its socket exists and, with xdpyinfo installed,
+# when a client can connect.
 start_display() {
     local n k
     for n in $(seq $((100 + RANDOM % 800)) 999); do
-        [ -e "/tmp/.X$n-lock" ] && continue
+        [ -e "/tmp/.X$n-lock" ] || [ -e "/tmp/.X11-unix/X$n" ] && continue
         Xvfb ":$n" -screen 0 1280x1024x24 -nolisten tcp > "$work/xvfb.log" 2>&1 &
         xpid=$!
-        for k in $(seq 40); do # ready when its socket exists (up to 20 s on a loaded machine)
-            [ -S "/tmp/.X11-unix/X$n" ] && break
-            kill -0 "$xpid" 2> /dev/null || break
-            sleep 0.5
+        for k in $(seq 120); do # up to 30 s on a loaded machine
+            kill -0 "$xpid" 2> /dev/null || break # display taken after all: the next number
+            if [ -S "/tmp/.X11-unix/X$n" ]; then
+                if ! command -v xdpyinfo > /dev/null 2>&1 || xdpyinfo -display ":$n" > /dev/null 2>&1; then
+                    export DISPLAY=":$n"
+                    return 0
+                fi
+            fi
+            sleep 0.25
         done
-        sleep 1 # the socket comes a little before the server accepts clients
-        if [ -S "/tmp/.X11-unix/X$n" ] && kill -0 "$xpid" 2> /dev/null; then
-            export DISPLAY=":$n"
-            return 0
-        fi
-        kill "$xpid" 2> /dev/null
-        xpid=""
+        stop_display
     done
     return 1
 }
-stop_display() { [ -n "$xpid" ] && kill "$xpid" 2> /dev/null; xpid=""; }
+stop_display() {
+    if [ -n "$xpid" ]; then
+        kill "$xpid" 2> /dev/null
+        wait "$xpid" 2> /dev/null
+    fi
+    xpid=""
+}
 fail=0
 run_case() { # name, expect-volume flag, study lines...
     local name="$1" flag="$2"; shift 2
@@ -56,22 +62,16 @@ run_case() { # name, expect-volume flag, study lines...
         echo "FAIL: $name: kneebench run failed:"; tail -20 "$work/$name.log"; fail=1; return
     fi
     # a display per case, started after the run; a lost X connection (the display, not a check)
-    # is retried once on a new display
+    # is retried on a new display, twice at most
     local try rc=1
-    for try in 1 2; do
+    for try in 1 2 3; do
         start_display || { echo "FAIL: no Xvfb display could be started"; cat "$work/xvfb.log"; break; }
         pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag > "$work/$name.pv" 2>&1
         rc=$?
         stop_display
         grep -q "bad X server connection" "$work/$name.pv" || break
-        echo "note: $name: pvbatch could not open its X display (try $try)"
+        echo "note: $name: pvbatch could not use its X display $DISPLAY (try $try)"
     done
-    if [ $rc -ne 0 ] && grep -q "bad X server connection" "$work/$name.pv"; then
-        # the display, not a check, failed twice: run the checks without the picture
-        echo "note: $name: the picture is NOT checked (no usable X display); the reader checks run without it"
-        pvbatch "$src/scripts/paraview_open.py" "$work/$name/kneebend" $flag --no-png > "$work/$name.pv" 2>&1
-        rc=$?
-    fi
     if [ $rc -eq 0 ]; then
         grep -E '^(ok|skipped):' "$work/$name.pv"
         echo "PASS: $name: ParaView reads the run as described"
