@@ -1,13 +1,14 @@
 """Open a kneebench run in ParaView and check what ParaView reads.
 
-Usage (ParaView's Python; Debian's ParaView needs an X display, so under xvfb-run):
+Usage (ParaView's Python; Debian's ParaView needs an X display: under xvfb-run or
+with DISPLAY set to an Xvfb of one's own, as tests/state/test_paraview.sh does):
     xvfb-run -a pvbatch scripts/paraview_open.py RUN_DIR [--png FILE | --no-png] [--expect-volume]
 (pvpython works the same way).
 
 RUN_DIR is a cycle's run directory (state.h5, state.xdmf, state-xdmf2.xmf,
 timeseries.csv). The script opens state-xdmf2.xmf with the legacy "XDMF Reader"
-and state.xdmf with both Xdmf3 readers and checks, at the first, middle and last
-time step:
+and state.xdmf with both Xdmf3 readers and checks, at the first, middle, last and
+peak-pressure time step:
   - the time steps: one per snapshot, each equal to a time_s of timeseries.csv,
     the first and the last step of the run among them;
   - the blocks: femur, insert_contact, insert, patella_contact, patella (those
@@ -28,7 +29,8 @@ time step:
     it (when h5dump is installed);
   - deformable runs: insert_volume holds hexahedra with the cell arrays
     von_mises_MPa and eqps and the point array displacement_mm;
-then writes a PNG of the insert coloured by pressure at that snapshot (default
+then writes a PNG of the insert (insert_contact and insert, selected by name in
+Xdmf3ReaderT) coloured by pressure at that snapshot (default
 RUN_DIR/insert_pressure.png) and checks that the picture shows the colour map;
 --no-png leaves the picture out (no X display needed).
 Exit status: 0 all checks pass, 1 a check failed (each failure is printed),
@@ -247,11 +249,12 @@ def main(argv):
     if not picture:
         print("skipped: --no-png: no picture of the insert")
         return finish(readers)
-    # the picture: the insert (both of its blocks) coloured by pressure at the peak snapshot
+    # the picture: the insert (both of its blocks, selected by name in Xdmf3ReaderT) coloured by
+    # pressure at the peak snapshot
     t = steps[k_peak]
-    for _, r in readers[1:]:
+    for _, r in (readers[0], readers[2]):
         Delete(r)
-    insert = ExtractBlock(Input=legacy, Selectors=["/Root/insert_contact", "/Root/insert"])
+    insert = ExtractBlock(Input=t3, Selectors=["/Root/insert_contact", "/Root/insert"])
     view.ViewSize = [1000, 700]
     view.OrientationAxesVisibility = 0
     view.Background = [1, 1, 1]
@@ -282,7 +285,7 @@ def main(argv):
     Delete(shown)
     Delete(insert)
     Delete(view)
-    return finish(readers[:1])
+    return finish(readers[1:2])
 
 
 def finish(readers):
