@@ -1,8 +1,10 @@
 """Open a kneebench run in ParaView and check what ParaView reads.
 
 Usage (ParaView's Python; Debian's ParaView needs an X display: under xvfb-run or
-with DISPLAY set to an Xvfb of one's own, as tests/state/test_paraview.sh does):
-    xvfb-run -a pvbatch scripts/paraview_open.py RUN_DIR [--png FILE | --no-png] [--expect-volume]
+with DISPLAY set to an Xvfb of one's own, as tests/state/test_paraview.sh does;
+-noreset, or pvbatch aborts now and then with "bad X server connection"):
+    xvfb-run -a -s "-screen 0 1280x1024x24 -noreset" \
+        pvbatch scripts/paraview_open.py RUN_DIR [--png FILE | --no-png] [--expect-volume]
 (pvpython works the same way).
 
 RUN_DIR is a cycle's run directory (state.h5, state.xdmf, state-xdmf2.xmf,

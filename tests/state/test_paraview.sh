@@ -22,15 +22,17 @@ work=$(mktemp -d "$PWD/paraview-test.XXXXXX")
 xpid=""
 trap 'stop_display; rm -rf "$work"' EXIT
 # Debian's ParaView is built for X only: pvbatch needs a display, --force-offscreen aborts. The test
-# runs its own Xvfb per case (not xvfb-run: under load pvbatch lost xvfb-run's displays, "bad X server
-# connection"), on a display number that is free, without TCP, started after the case's kneebench run,
-# and stops it by its pid. The display is ready when its socket exists and, with xdpyinfo installed,
-# when a client can connect.
+# runs its own Xvfb per case, on a display number that is free, without TCP, started after the case's
+# kneebench run, and stops it by its pid. -noreset: by default Xvfb resets when its last client
+# disconnects, and a client connecting during the reset is refused; pvbatch connects to the display
+# three times in a row (strace), and so aborted with "bad X server connection" now and then (7 of 20 starts
+# under load without -noreset, 0 of 20 with it; xvfb-run starts Xvfb without it). The display is ready
+# when its socket exists and, with xdpyinfo installed, when a client can connect.
 start_display() {
     local n k
     for n in $(seq $((100 + RANDOM % 800)) 999); do
         [ -e "/tmp/.X$n-lock" ] || [ -e "/tmp/.X11-unix/X$n" ] && continue
-        Xvfb ":$n" -screen 0 1280x1024x24 -nolisten tcp > "$work/xvfb.log" 2>&1 &
+        Xvfb ":$n" -screen 0 1280x1024x24 -nolisten tcp -noreset > "$work/xvfb.log" 2>&1 &
         xpid=$!
         for k in $(seq 120); do # up to 30 s on a loaded machine
             kill -0 "$xpid" 2> /dev/null || break # display taken after all: the next number
