@@ -48,7 +48,7 @@ kb_add_test(test_state SOURCES state/test_state.c LIBS kb_state)
 kb_add_test(test_metrics SOURCES state/test_metrics.c LIBS kb_state
             ARGS ${CMAKE_SOURCE_DIR}/docs/model.md)
 # ParaView opens a rigid and a deformable run (skipped, exit 77, without pvbatch or Xvfb;
-# 2-4 minutes when ParaView is installed)
+# 40-100 s when ParaView is installed, measured on a loaded 2-core machine)
 add_test(NAME test_paraview COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/state/test_paraview.sh
          $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_paraview PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)

@@ -7,7 +7,7 @@
 # Skipped (exit 77, CTest SKIP_RETURN_CODE) when ParaView's pvbatch or Xvfb is
 # not installed: ParaView is not part of scripts/setup.sh (too big for CI).
 # Both runs are 40-step knee bends (the deformable one on a coarse FE mesh):
-# about 2-4 minutes on a loaded 2-core machine.
+# 40-100 s on a loaded 2-core machine (11 runs measured).
 # Usage: test_paraview.sh KNEEBENCH SOURCE_DIR
 set -u
 kb="$1"; src="$2"
