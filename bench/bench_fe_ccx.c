@@ -45,6 +45,7 @@ static const bench_case g_cases[] = {
     {"hertz", 500.0, 0.5, 3.0, 0.0, 0.0, 0.0},
     {"dish", 500.0, 0.5, 6.0, 22.0, 0.0, 0.0},
     {"plastic", 2000.0, 0.5, 5.0, 0.0, 25.0, 30.0},
+    {"plastic25", 2000.0, 0.25, 5.0, 0.0, 25.0, 30.0},
 };
 
 static const double g_R = 20.0, g_E = 600.0, g_nu = 0.45, g_L = 60.0;
@@ -190,6 +191,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "bench_fe_ccx: case '%s', expected hertz, dish or plastic\n", argv[1]);
         return 2;
     }
+    if (getenv("KB_FE_DEBUG"))
+        kb_log_set_level(KB_LOG_DEBUG);
     kb_error err = {0};
     kb_fe_mesh mesh;
     if (build_mesh(c, &mesh, &err) != KB_OK) {
@@ -200,6 +203,8 @@ int main(int argc, char **argv)
     kb_fe_options o;
     kb_fe_options_default(&o);
     o.friction = 0.0;
+    if (getenv("KB_FE_METHOD_FULL"))
+        o.method = KB_FE_FULL;
     kb_fe *fe = NULL;
     double t0 = kb_now();
     if (kb_fe_create(&mesh, &mat, &o, &fe, &err) != KB_OK) {
@@ -222,6 +227,12 @@ int main(int argc, char **argv)
     double wall = kb_now() - t0;
     kb_fe_stats st;
     kb_fe_get_stats(fe, &st);
+    fprintf(stderr, "bench_fe_ccx %s: %ld unknowns, %ld solves, %ld Newton iterations, %ld sparse "
+            "factorizations (%ld of the tangent), sparse method %s, largest condensed system %ld "
+            "blocks, setup %.2f s, solve %.2f s, solver memory peak %.0f MB\n",
+            c->name, st.unknowns, st.solves, st.newton_iterations, st.sparse_factorizations,
+            st.tangent_factorizations, st.switched_to_sparse ? "switched on" : "not used",
+            st.max_working_set, st.t_setup_s, st.t_solve_s, st.peak_bytes / 1e6);
     kb_fe_destroy(&fe);
     if (rc != KB_OK || res.reason != KB_FE_CONVERGED) {
         fprintf(stderr, "bench_fe_ccx: %s: %s\n", c->name, rc != KB_OK ? err.message : kb_fe_reason_name(res.reason));

@@ -22,6 +22,7 @@ void kb_fe_options_default(kb_fe_options *o)
     o->compute_derivative = 1;
     o->yield_check = KB_FE_YIELD_EVERY_SOLVE;
     o->yield_screen_fraction = 0.6;
+    o->max_condensed_blocks = 1200;
 }
 
 const char *kb_fe_reason_name(int reason)
@@ -91,12 +92,12 @@ static void nodal_areas(kb_fe *fe, double *face_count)
 
 static int check_options(const kb_fe_options *o, kb_error *err)
 {
-    KB_CHECK(err, (o->method == KB_FE_CONDENSED || o->method == KB_FE_FULL) && o->friction >= 0 &&
+    KB_CHECK(err, (o->method == KB_FE_CONDENSED || o->method == KB_FE_FULL || o->method == KB_FE_SPARSE) && o->friction >= 0 &&
              o->slip_regularization_mm > 0 && o->penalty_scale > 0 && o->max_iterations > 0 &&
              o->force_tolerance_N > 0 && o->max_plastic_rounds >= 0 && o->yield_screen_fraction >= 0 &&
              (o->yield_check == KB_FE_YIELD_EVERY_SOLVE || o->yield_check == KB_FE_YIELD_AT_VALIDATE),
              KB_EINPUT,
-             "FE options: method %d (0 or 1), friction %g (>= 0), slip_regularization_mm %g (> 0), "
+             "FE options: method %d (0, 1 or 2), friction %g (>= 0), slip_regularization_mm %g (> 0), "
              "penalty_scale %g (> 0), max_iterations %d (> 0), force_tolerance_N %g (> 0), "
              "max_plastic_rounds %d (>= 0), yield_screen_fraction %g (>= 0)", o->method, o->friction, o->slip_regularization_mm,
              o->penalty_scale, o->max_iterations, o->force_tolerance_N, o->max_plastic_rounds,
@@ -411,6 +412,10 @@ void kb_fe_destroy(kb_fe **p)
                       fe->dzdq, fe->geom, fe->geom_state};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; k++)
         kb_free(arrays[k]);
+    kb_free(fe->Kt_x);
+    kb_free(fe->f_eig);
+    kb_free(fe->Ajac);
+    kb_free(fe->Apiv);
     if (fe->cm_started) {
         cholmod_l_free_dense(&fe->Xw, &fe->cm);
         cholmod_l_free_dense(&fe->Yw, &fe->cm);

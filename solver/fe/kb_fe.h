@@ -212,8 +212,17 @@ void kb_fe_femur_indenter(const kb_implant *implant, const double R[9], const do
 /* --------------------------------------------------------------- solver */
 
 typedef enum kb_fe_method {
-    KB_FE_CONDENSED = 0,  /* elastic insert condensed onto the contact and plastic nodes (default) */
-    KB_FE_FULL = 1        /* reference: Newton on all unknowns, UMFPACK per iteration (slow) */
+    KB_FE_CONDENSED = 0,  /* elastic insert condensed onto the contact and plastic nodes (default;
+                             it hands over to KB_FE_SPARSE when the plastic zone grows past
+                             options.max_condensed_blocks) */
+    KB_FE_FULL = 1,       /* reference: Newton on all unknowns, UMFPACK per iteration (slow) */
+    KB_FE_SPARSE = 2      /* Newton on all unknowns with the plastic zone in the sparse system:
+                             the tangent stiffness K + dK_plastic refactorized by CHOLMOD (K's
+                             analysis, same pattern) at every iteration, the contact forces
+                             condensed through its trailing block (the surface Schur complement).
+                             Memory: two sparse factors and a 3m x 3m surface compliance, however
+                             large the plastic zone. Needs the dense-surface mode (else it runs
+                             as KB_FE_FULL) */
 } kb_fe_method;
 
 /* When a solve looks for elements that start to yield (a full-field check:
@@ -248,6 +257,12 @@ typedef struct kb_fe_options {
                                       and nothing near the contact has yielded before, default 0.6
                                       (a Hertz-like contact reaches von Mises 0.554 p0 at
                                       nu 0.45: yield needs p0 ~ 1.8 sy; 0: check every solve). */
+    int max_condensed_blocks;      /* KB_FE_CONDENSED: when a yield check would grow the condensed
+                                      system past this many blocks (3 unknowns each; its dense
+                                      matrices take 4 (3 N)^2 doubles), the solver switches to
+                                      KB_FE_SPARSE for this and every later solve
+                                      (stats.switched_to_sparse). Default (and 0) 1200 blocks,
+                                      ~400 MB; < 0: never switch */
 } kb_fe_options;
 
 /* Fills every option with its default (documented at the field). */
@@ -315,6 +330,8 @@ typedef struct kb_fe_stats {
     long yield_checks;             /* full-field yield checks (solves, validate, commit) */
     long yield_checks_skipped;     /* skipped by the pressure screen or as unchanged */
     long commit_corrections;       /* commits that found new yielding and re-solved */
+    long switched_to_sparse;       /* 1 once the condensed method handed over to KB_FE_SPARSE */
+    long tangent_factorizations;   /* CHOLMOD refactorizations of the tangent (KB_FE_SPARSE) */
     double t_setup_s;              /* mesh check, assembly, symbolic + numeric factorization */
     double t_columns_s;            /* compliance columns (sparse solves) */
     double t_dense_s;              /* condensed Jacobian, LU, triangular solves */
@@ -384,7 +401,8 @@ int kb_fe_solve_load(kb_fe *fe, kb_fe_indenter *ind, const double d[3], double l
  * own Newton has converged on a step. *changed = 1 means elements yield that
  * the solve did not treat as plastic: they are now included, the last
  * result is void, and the caller should solve the step again (its Newton
- * restarts from the current pose). Linear material or KB_FE_FULL: never
+ * restarts from the current pose). Linear material, KB_FE_FULL or
+ * KB_FE_SPARSE (every element is checked in every iteration there): never
  * changed. Fails with KB_EINPUT when there is no converged solve. */
 int kb_fe_validate(kb_fe *fe, int *changed, kb_error *err);
 

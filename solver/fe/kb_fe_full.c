@@ -1,8 +1,19 @@
-/* kb_fe_full.c - the reference method (KB_FE_FULL): Newton on all
- * displacement components and the contact forces together, the unsymmetric
- * Jacobian (friction, augmented Lagrangian) factorized with UMFPACK
- * (umfpack_dl_*) at every iteration. Slow by design; it checks the
- * condensed method and measures what condensation saves. */
+/* kb_fe_full.c - Newton on all displacement components and the contact
+ * forces together, two ways of solving its linear systems:
+ *  - KB_FE_FULL (reference): the unsymmetric Jacobian (friction, augmented
+ *    Lagrangian) assembled as triplets and factorized with UMFPACK
+ *    (umfpack_dl_*) at every iteration. Slow by design; it checks the
+ *    condensed method and measures what condensation saves.
+ *  - KB_FE_SPARSE (large plastic zones): the displacement block of the
+ *    Jacobian is the tangent stiffness Kt = K + sum dK_e (symmetric positive
+ *    definite: associative plasticity with hardening), in K's pattern, so it
+ *    is refactorized by CHOLMOD with K's analysis; with the surface numbered
+ *    last the factor's trailing block is the Cholesky factor of Kt's surface
+ *    Schur complement, whose inverse S is the surface compliance of Kt. The
+ *    contact rows are then condensed exactly:
+ *        w = Kt^-1 r_u,  (Dx S + DF) dF = r_c - Dx w_c,  du = Kt^-1 (r_u + E dF)
+ *    (a dense LU of 3 x contact blocks), so the plastic zone never enters a
+ *    dense matrix. Same Newton iterates as KB_FE_FULL. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,6 +24,10 @@
 #include "kb_log.h"
 #include "kb_util.h"
 #include "kb_vec.h"
+
+/* A chord step (old tangent) must cut the residual 2-norm to this fraction,
+ * else the tangent is refactorized. */
+#define KB__FE_SPARSE_CHORD_RATE 0.3
 
 typedef struct triplets {
     SuiteSparse_long *i, *j;
@@ -89,8 +104,27 @@ static int ensure_block(kb_fe *fe, int32_t c)
 
 /* Residual of the full system at (u free, F) and optionally its Jacobian as
  * triplets; plastic elements detected at every point. */
+/* binary search of row i in column j of K's pattern (upper, sorted rows) */
+static long pattern_entry(const cholmod_sparse *K, long i, long j)
+{
+    const SuiteSparse_long *Kp = K->p, *Ki = K->i;
+    long lo = Kp[j], hi = Kp[j + 1] - 1;
+    while (lo <= hi) {
+        long mid = (lo + hi) / 2;
+        if (Ki[mid] == i)
+            return mid;
+        if (Ki[mid] < i)
+            lo = mid + 1;
+        else
+            hi = mid - 1;
+    }
+    return -1;
+}
+
+/* Ktx (when not NULL): receives the tangent stiffness values in K's
+ * pattern (K plus the plastic elements' dK). */
 static double full_residual(kb_fe *fe, const kb_fe_indenter *ind, const double *uf, double *R,
-                            triplets *T, int want_q, int *n_plastic_el)
+                            triplets *T, int want_q, int *n_plastic_el, double *Ktx)
 {
     const kb_fe_mesh *m = &fe->mesh;
     long n = fe->n;
@@ -105,13 +139,19 @@ static double full_residual(kb_fe *fe, const kb_fe_indenter *ind, const double *
     memset(w, 0, sizeof(double) * (size_t)(n + 3 * fe->nb));
     const SuiteSparse_long *Kp = fe->K->p, *Ki = fe->K->i;
     const double *Kx = fe->K->x;
+    if (Ktx)
+        memcpy(Ktx, Kx, sizeof(double) * (size_t)Kp[n]);
+    const double *u0 = fe->f_eig ? NULL : fe->u0; /* K (u - u0) or K u - f_eig */
+    if (fe->f_eig)
+        for (long i = 0; i < n; i++)
+            w[i] = -fe->f_eig[i];
     for (long j = 0; j < n; j++)
         for (SuiteSparse_long q = Kp[j]; q < Kp[j + 1]; q++) {
             long i = Ki[q];
             double a = Kx[q];
-            w[i] += a * (uf[j] - fe->u0[j]);
+            w[i] += a * (uf[j] - (u0 ? u0[j] : 0.0));
             if (i != j)
-                w[j] += a * (uf[i] - fe->u0[i]);
+                w[j] += a * (uf[i] - (u0 ? u0[i] : 0.0));
             if (T) {
                 if (tri_add(T, i, j, a) || (i != j && tri_add(T, j, i, a)))
                     return -1;
@@ -120,18 +160,17 @@ static double full_residual(kb_fe *fe, const kb_fe_indenter *ind, const double *
     /* plastic corrections of every yielding element */
     int nel = 0;
     for (size_t e = 0; e < m->n_elements; e++) {
-        double X[24], u[24], g[24], dK[576];
+        double u[24], g[24], dK[576];
         const int32_t *en = m->elements + 8 * e;
-        kb__fe_element_coords(m, e, X);
         for (int a = 0; a < 8; a++)
             memcpy(u + 3 * a, fe->u_full + 3 * (size_t)en[a], 3 * sizeof(double));
-        kb__fe_hex_geom geom;
-        if (kb__fe_hex_setup(X, &geom) != 0)
+        const kb__fe_hex_geom *geom = kb__fe_element_geom(fe, e);
+        if (!geom)
             return -1;
         if (!fe->plastic_material)
             continue;
-        int np = kb__fe_hex_plastic(&geom, u, &fe->mat, fe->D, fe->hist + 8 * e, g, T ? dK : NULL,
-                                    NULL, NULL);
+        int np = kb__fe_hex_plastic(geom, u, &fe->mat, fe->D, fe->hist + 8 * e, g,
+                                    (T || Ktx) ? dK : NULL, NULL, NULL);
         if (np == 0)
             continue;
         nel++;
@@ -140,6 +179,16 @@ static double full_residual(kb_fe *fe, const kb_fe_indenter *ind, const double *
             if (da < 0)
                 continue;
             w[da] += g[a];
+            if (Ktx)
+                for (int c = 0; c < 24; c++) {
+                    long dc = fe->dof[3 * (size_t)en[c / 3] + c % 3];
+                    if (dc < da)
+                        continue;
+                    long q = pattern_entry(fe->K, da, dc);
+                    if (q < 0)
+                        return -1;
+                    Ktx[q] += dK[24 * a + c];
+                }
             if (!T)
                 continue;
             for (int c = 0; c < 24; c++) {
@@ -251,6 +300,301 @@ static double full_contact_area(kb_fe *fe, const kb_fe_indenter *ind, int *rc, k
     return area;
 }
 
+/* KB_FE_SPARSE: refactorizes fe->L in place with the tangent values
+ * (K's analysis; the elastic factor is not needed any more: the residual
+ * uses f_eig) and inverts its surface block into Cdense. Returns -1 when the
+ * tangent is not positive definite (a reason for the caller), else a
+ * status. */
+static int tangent_factor(kb_fe *fe, kb_error *err)
+{
+    cholmod_sparse Kt = *fe->K;
+    Kt.x = fe->Kt_x;
+    fe->tangent_valid = 0;
+    fe->A_nb = -1;
+    cholmod_l_factorize(&Kt, fe->L, &fe->cm);
+    fe->stats.sparse_factorizations++;
+    fe->stats.tangent_factorizations++;
+    if (fe->cm.status == CHOLMOD_NOT_POSDEF)
+        return -1;
+    KB_CHECK(err, fe->cm.status >= CHOLMOD_OK, KB_EFAIL, "FE sparse: CHOLMOD factorization of the "
+             "tangent failed (status %d)", fe->cm.status);
+    KB_CALL(kb__fe_surface_inverse(fe, fe->L, fe->Cdense, err));
+    fe->tangent_valid = 1;
+    return KB_OK;
+}
+
+/* The contact Schur complement A = Dx S + DF (column-major, 3 nb square)
+ * at the blocks' last contact evaluation, LU-factorized. Returns -1 when it
+ * is singular, else a status. */
+static int contact_schur_factor(kb_fe *fe, kb_error *err)
+{
+    int NA = 3 * fe->nb;
+    size_t M3 = 3 * (size_t)fe->m;
+    if (NA > fe->cap_A) {
+        int cap = NA + NA / 2 + 48;
+        kb_free(fe->Ajac);
+        kb_free(fe->Apiv);
+        fe->Ajac = kb_malloc(sizeof(double) * (size_t)cap * cap);
+        fe->Apiv = kb_malloc(sizeof(int) * (size_t)cap);
+        fe->cap_A = fe->Ajac && fe->Apiv ? cap : 0;
+        KB_CHECK(err, fe->cap_A > 0, KB_EFAIL, "FE sparse: out of memory for %d contact unknowns", NA);
+    }
+    double *A = fe->Ajac;
+    const double *S = fe->Cdense;
+    for (int c = 0; c < fe->nb; c++) {
+        size_t cc = 3 * (size_t)fe->blocks[c].cand;
+        for (int s = 0; s < 3; s++) {
+            double *col = A + (size_t)(3 * c + s) * NA;
+            const double *Scol = S + (cc + s) * M3;
+            for (int b = 0; b < fe->nb; b++) {
+                const kb__fe_contact_eval *ce = &fe->ce[b];
+                size_t cb = 3 * (size_t)fe->blocks[b].cand;
+                for (int r = 0; r < 3; r++) {
+                    double a = b == c ? ce->DF[3 * r + s] : 0.0;
+                    if (ce->active)
+                        for (int t = 0; t < 3; t++)
+                            a += ce->Dx[3 * r + t] * Scol[cb + t];
+                    col[3 * b + r] = a;
+                }
+            }
+        }
+    }
+    int info = 0;
+    if (NA > 0)
+        dgetrf_(&NA, &NA, A, &NA, fe->Apiv, &info);
+    fe->A_nb = info == 0 ? fe->nb : -1;
+    return info == 0 ? KB_OK : -1;
+}
+
+/* The Newton step of the full system [Kt, -E; Dx E^T, DF] [du; dF] = rhs
+ * with the contact forces condensed (the file comment), with the current
+ * tangent factor and contact LU; rhs and x hold nrhs columns of
+ * N = n + 3 nb. */
+static int sparse_step(kb_fe *fe, const double *rhs, double *x, int nrhs, kb_error *err)
+{
+    long n = fe->n;
+    int NA = 3 * fe->nb, info = 0;
+    size_t N = (size_t)n + (size_t)NA;
+    double *B = kb_malloc(sizeof(double) * (size_t)n * nrhs);
+    double *dF = kb_malloc(sizeof(double) * (size_t)(NA > 0 ? NA : 1) * nrhs);
+    if (!B || !dF) {
+        kb_free(B);
+        kb_free(dF);
+        KB_FAIL(err, KB_EFAIL, "FE sparse: out of memory");
+    }
+    for (int q = 0; q < nrhs; q++)
+        memcpy(B + (size_t)q * n, rhs + q * N, sizeof(double) * (size_t)n);
+    int rc = kb__fe_sparse_solve(fe, B, nrhs, err);
+    for (int q = 0; rc == KB_OK && q < nrhs; q++) {
+        const double *w = B + (size_t)q * n;
+        double *f = dF + (size_t)q * NA;
+        for (int b = 0; b < fe->nb; b++) {
+            const kb__fe_contact_eval *ce = &fe->ce[b];
+            int c = fe->blocks[b].cand;
+            double wc[3];
+            for (int t = 0; t < 3; t++) {
+                long d = fe->cand_dof[3 * (size_t)c + t];
+                wc[t] = d >= 0 ? w[d] : 0.0;
+            }
+            for (int r = 0; r < 3; r++) {
+                double a = rhs[q * N + (size_t)n + 3 * b + r];
+                if (ce->active)
+                    for (int t = 0; t < 3; t++)
+                        a -= ce->Dx[3 * r + t] * wc[t];
+                f[3 * b + r] = a;
+            }
+        }
+    }
+    if (rc == KB_OK && NA > 0)
+        dgetrs_("N", &NA, &nrhs, fe->Ajac, &NA, fe->Apiv, dF, &NA, &info);
+    /* du = Kt^-1 (r_u + E dF) */
+    for (int q = 0; rc == KB_OK && q < nrhs; q++) {
+        double *b2 = B + (size_t)q * n;
+        memcpy(b2, rhs + q * N, sizeof(double) * (size_t)n);
+        for (int b = 0; b < fe->nb; b++) {
+            int c = fe->blocks[b].cand;
+            for (int s = 0; s < 3; s++) {
+                long d = fe->cand_dof[3 * (size_t)c + s];
+                if (d >= 0)
+                    b2[d] += dF[(size_t)q * NA + 3 * b + s];
+            }
+        }
+    }
+    if (rc == KB_OK)
+        rc = kb__fe_sparse_solve(fe, B, nrhs, err);
+    for (int q = 0; rc == KB_OK && q < nrhs; q++) {
+        memcpy(x + q * N, B + (size_t)q * n, sizeof(double) * (size_t)n);
+        memcpy(x + q * N + n, dF + (size_t)q * NA, sizeof(double) * (size_t)NA);
+    }
+    kb_free(B);
+    kb_free(dF);
+    return rc;
+}
+
+/* y = J x for one column: the full Jacobian at the last residual with
+ * the tangent (Kt_x) and the blocks' contact derivatives. */
+static void jacobian_times(const kb_fe *fe, const double *x, double *y)
+{
+    long n = fe->n;
+    const SuiteSparse_long *Kp = fe->K->p, *Ki = fe->K->i;
+    memset(y, 0, sizeof(double) * (size_t)(n + 3 * fe->nb));
+    for (long j = 0; j < n; j++)
+        for (SuiteSparse_long q = Kp[j]; q < Kp[j + 1]; q++) {
+            long i = Ki[q];
+            double a = fe->Kt_x[q];
+            y[i] += a * x[j];
+            if (i != j)
+                y[j] += a * x[i];
+        }
+    for (int b = 0; b < fe->nb; b++) {
+        const kb__fe_contact_eval *ce = &fe->ce[b];
+        int c = fe->blocks[b].cand;
+        long d[3];
+        for (int s = 0; s < 3; s++) {
+            d[s] = fe->cand_dof[3 * (size_t)c + s];
+            if (d[s] >= 0)
+                y[d[s]] -= x[n + 3 * b + s];
+        }
+        for (int r = 0; r < 3; r++) {
+            double a = 0.0;
+            for (int s = 0; s < 3; s++) {
+                a += ce->DF[3 * r + s] * x[n + 3 * b + s];
+                if (ce->active && d[s] >= 0)
+                    a += ce->Dx[3 * r + s] * x[d[s]];
+            }
+            y[n + 3 * b + r] = a;
+        }
+    }
+}
+
+/* Solves J X = B (nrhs columns) at the last residual exactly: steps with
+ * the current tangent factor (possibly of an earlier iterate, a chord) and
+ * a fresh contact LU, refined against the exact J until the residual is
+ * 1e-12 of the right-hand side; a fresh tangent when that stalls. */
+static int sparse_exact_solve(kb_fe *fe, const double *B, double *X, long N, int nrhs, int *failed,
+                              kb_error *err)
+{
+    *failed = 0;
+    double *Rr = kb_malloc(sizeof(double) * (size_t)N * nrhs), *D = kb_malloc(sizeof(double) * (size_t)N * nrhs);
+    double *Jx = kb_malloc(sizeof(double) * (size_t)N);
+    int rc = Rr && D && Jx ? KB_OK : kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "FE sparse: out of memory");
+    for (int attempt = 0; rc == KB_OK && attempt < 2; attempt++) {
+        if (attempt == 1 || !fe->tangent_valid)
+            rc = tangent_factor(fe, err);
+        if (rc == KB_OK && fe->A_nb != fe->nb)
+            rc = contact_schur_factor(fe, err);
+        if (rc == -1) {
+            *failed = 1;
+            rc = KB_OK;
+            break;
+        }
+        if (rc == KB_OK)
+            rc = sparse_step(fe, B, X, nrhs, err);
+        double bmax = 0.0;
+        for (long i = 0; i < N * nrhs; i++)
+            bmax = fmax(bmax, fabs(B[i]));
+        int done = 0;
+        for (int it = 0; rc == KB_OK && it < 40; it++) {
+            double rmax = 0.0;
+            for (int q = 0; q < nrhs; q++) {
+                jacobian_times(fe, X + (size_t)q * N, Jx);
+                for (long i = 0; i < N; i++) {
+                    Rr[(size_t)q * N + i] = B[(size_t)q * N + i] - Jx[i];
+                    rmax = fmax(rmax, fabs(Rr[(size_t)q * N + i]));
+                }
+            }
+            if (!(rmax > 1e-12 * bmax)) {
+                done = 1;
+                break;
+            }
+            rc = sparse_step(fe, Rr, D, nrhs, err);
+            for (long i = 0; rc == KB_OK && i < N * nrhs; i++)
+                X[i] += D[i];
+        }
+        if (rc != KB_OK || done)
+            break;
+        *failed = attempt == 1;
+    }
+    kb_free(Rr);
+    kb_free(D);
+    kb_free(Jx);
+    return rc;
+}
+
+/* One linear solve of the Newton system (either method): a status;
+ * *failed = 1 when a factorization failed (a numerical reason). The sparse
+ * method keeps its tangent factor and contact LU while the steps contract
+ * well (fe->tangent_stale decides; a modified Newton, like the condensed
+ * method's chord steps). */
+static int newton_linear_solve(kb_fe *fe, int sparse, const triplets *T, long N, const double *rhs,
+                               double *x, int nrhs, int *failed, kb_error *err)
+{
+    *failed = 0;
+    if (!sparse) {
+        fe->stats.sparse_factorizations++;
+        *failed = umf_solve(T, N, rhs, x, nrhs) != 0;
+        return KB_OK;
+    }
+    int rc = KB_OK;
+    if (!fe->tangent_valid || fe->tangent_stale)
+        rc = tangent_factor(fe, err);
+    if (rc == KB_OK && (fe->A_nb != fe->nb || fe->tangent_stale))
+        rc = contact_schur_factor(fe, err);
+    if (rc == KB_OK)
+        rc = sparse_step(fe, rhs, x, nrhs, err);
+    if (rc == -1) {
+        *failed = 1;
+        rc = KB_OK;
+    }
+    return rc;
+}
+
+/* Step length along (du, dF) from (uf, z): the first of 1, 1/2, ... 1/32
+ * that lowers the residual 2-norm by the Armijo fraction (the last one
+ * otherwise). mR: minus the residual at alpha = 0 (N). */
+static int line_search(kb_fe *fe, const kb_fe_indenter *ind, const double *uf, const double *mR,
+                       const double *dx, long N, double *alpha, double *ratio, kb_error *err)
+{
+    long n = fe->n;
+    int NA = 3 * fe->nb;
+    double *ut = kb_malloc(sizeof(double) * (size_t)n), *Rt = kb_malloc(sizeof(double) * (size_t)N);
+    double *z0 = kb_malloc(sizeof(double) * (size_t)(NA > 0 ? NA : 1));
+    if (!ut || !Rt || !z0) {
+        kb_free(ut);
+        kb_free(Rt);
+        kb_free(z0);
+        KB_FAIL(err, KB_EFAIL, "FE sparse: out of memory");
+    }
+    memcpy(z0, fe->z, sizeof(double) * (size_t)NA);
+    double r0 = 0.0;
+    for (long i = 0; i < N; i++)
+        r0 += mR[i] * mR[i];
+    r0 = sqrt(r0);
+    double a = 1.0, rt = 0.0;
+    for (int ls = 0; ls < 6; ls++, a *= 0.5) {
+        for (long i = 0; i < n; i++)
+            ut[i] = uf[i] + a * dx[i];
+        for (int k = 0; k < NA; k++)
+            fe->z[k] = z0[k] + a * dx[n + k];
+        double rmax = full_residual(fe, ind, ut, Rt, NULL, 0, NULL, NULL);
+        rt = 0.0;
+        for (long i = 0; rmax >= 0 && i < N; i++)
+            rt += Rt[i] * Rt[i];
+        rt = rmax >= 0 ? sqrt(rt) : INFINITY;
+        if (rmax >= 0 && (rt < (1.0 - 1e-4 * a) * r0 || rmax <= fe->opt.force_tolerance_N))
+            break;
+        if (ls == 5)
+            break;
+    }
+    memcpy(fe->z, z0, sizeof(double) * (size_t)NA);
+    *alpha = a;
+    *ratio = r0 > 0 ? rt / r0 : 0.0;
+    kb_free(ut);
+    kb_free(Rt);
+    kb_free(z0);
+    return KB_OK;
+}
+
 int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err);
 int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err)
 {
@@ -266,8 +610,41 @@ int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, k
         }
     double *R = NULL, *dx = NULL;
     triplets T = {0};
-    int rc = KB_OK, reason = KB_FE_MAX_ITERATIONS, it = 0;
+    int rc = KB_OK, reason = KB_FE_MAX_ITERATIONS, it = 0, failed = 0;
+    int sparse = fe->opt.method == KB_FE_SPARSE && fe->dense_surface;
+    triplets *Tp = sparse ? NULL : &T;
     double r = 0.0;
+    if (sparse && !fe->Kt_x) {
+        fe->Kt_x = kb__fe_alloc(fe, sizeof(double) * (size_t)((SuiteSparse_long *)fe->K->p)[n]);
+        if (!fe->Kt_x) {
+            kb_free(uf);
+            KB_FAIL(err, KB_EFAIL, "FE sparse: out of memory for the tangent stiffness");
+        }
+    }
+    if (sparse && !fe->f_eig) {
+        /* the residual's eigenstrain load f_eig = K u0 (u0: the committed plastic
+         * strain's displacement by the elastic factor, which is now
+         * refactorized with the tangent); the elastic factor and compliance
+         * are the first chord matrices */
+        fe->f_eig = kb__fe_calloc(fe, (size_t)n, sizeof(double));
+        if (!fe->f_eig) {
+            kb_free(uf);
+            KB_FAIL(err, KB_EFAIL, "FE sparse: out of memory");
+        }
+        const SuiteSparse_long *Kp = fe->K->p, *Ki = fe->K->i;
+        const double *Kx = fe->K->x;
+        for (long j = 0; j < n; j++)
+            for (SuiteSparse_long q = Kp[j]; q < Kp[j + 1]; q++) {
+                long i = Ki[q];
+                fe->f_eig[i] += Kx[q] * fe->u0[j];
+                if (i != j)
+                    fe->f_eig[j] += Kx[q] * fe->u0[i];
+            }
+        fe->tangent_valid = 1;
+        fe->tangent_stale = 0;
+        fe->A_nb = -1;
+    }
+    double *Ktx = sparse ? fe->Kt_x : NULL;
     for (;;) {
         /* contact blocks for every penetrating surface node */
         for (size_t v = 0; v < fe->mesh.n_nodes; v++)
@@ -297,7 +674,7 @@ int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, k
             break;
         }
         T.n = 0;
-        r = full_residual(fe, ind, uf, R, &T, 0, NULL);
+        r = full_residual(fe, ind, uf, R, Tp, 0, NULL, Ktx);
         if (r < 0) {
             reason = KB_FE_DIVERGED;
             break;
@@ -306,21 +683,36 @@ int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, k
             reason = KB_FE_CONVERGED;
             break;
         }
+        kb_log_debug("FE %s Newton: iteration %d, residual %.3e N, %d contact blocks", sparse ? "sparse" : "full", it, r, fe->nb);
         if (it >= fe->opt.max_iterations)
             break;
         it++;
         fe->stats.newton_iterations++;
         for (long i = 0; i < N; i++)
             R[i] = -R[i];
-        if (umf_solve(&T, N, R, dx, 1) != 0) {
+        int fresh = !fe->tangent_valid || fe->tangent_stale;
+        rc = newton_linear_solve(fe, sparse, &T, N, R, dx, 1, &failed, err);
+        if (rc != KB_OK)
+            break;
+        if (failed) {
             reason = KB_FE_LINEAR_SOLVE_FAILED;
             break;
         }
-        fe->stats.sparse_factorizations++;
+        double alpha = 1.0;
+        if (sparse) {
+            /* backtracking on the residual 2-norm (plasticity and the contact
+             * active set make full steps overshoot from a distant start) */
+            double ratio = 1.0;
+            rc = line_search(fe, ind, uf, R, dx, N, &alpha, &ratio, err);
+            if (rc != KB_OK)
+                break;
+            /* a chord step that did not cut the residual well: refactor next time */
+            fe->tangent_stale = !fresh && !(alpha == 1.0 && ratio <= KB__FE_SPARSE_CHORD_RATE);
+        }
         for (long i = 0; i < n; i++)
-            uf[i] += dx[i];
+            uf[i] += alpha * dx[i];
         for (int b = 0; b < 3 * fe->nb; b++)
-            fe->z[b] += dx[n + b];
+            fe->z[b] += alpha * dx[n + b];
     }
     if (rc == KB_OK) {
         res->reason = reason;
@@ -329,7 +721,7 @@ int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, k
         long N = n + 3 * fe->nb;
         int nplel = 0;
         T.n = 0;
-        full_residual(fe, ind, uf, R, &T, 1, &nplel);
+        full_residual(fe, ind, uf, R, Tp, 1, &nplel, Ktx);
         res->plastic_elements = nplel;
         double F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
         for (int b = 0; b < fe->nb; b++) {
@@ -359,7 +751,11 @@ int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, k
                     for (int q = 0; q < 3; q++)
                         for (int c = 0; c < 6; c++)
                             R[(size_t)c * N + n + 3 * b + q] = -fe->ce[b].Dq[6 * q + c];
-            if (umf_solve(&T, N, R, dx, 6) != 0) {
+            if (rc == KB_OK && sparse)
+                rc = sparse_exact_solve(fe, R, dx, N, 6, &failed, err);
+            else if (rc == KB_OK)
+                rc = newton_linear_solve(fe, sparse, &T, N, R, dx, 6, &failed, err);
+            if (rc != KB_OK || failed) {
                 res->reason = KB_FE_LINEAR_SOLVE_FAILED;
             } else {
                 double dW[36] = {0};

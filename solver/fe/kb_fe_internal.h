@@ -30,6 +30,11 @@
 
 #include "kb_fe.h"
 
+/* Internal status of the condensed solve (never returned to a caller): a
+ * yield check would grow the condensed system past
+ * options.max_condensed_blocks; the solver hands over to KB_FE_SPARSE. */
+#define KB__FE_SWITCH 100
+
 /* Gauss point data of a hexahedron: shape function gradients (8 x 3) and
  * weight x det J per point, the element-mean gradients (8 x 3) and volume. */
 typedef struct kb__fe_hex_geom {
@@ -195,6 +200,18 @@ struct kb_fe {
     kb__fe_hex_geom *geom;
     unsigned char *geom_state;
 
+    /* the sparse method (KB_FE_SPARSE): the tangent stiffness in K's
+     * pattern (values only, K's p and i), its factor (K's analysis, copied
+     * on first use) and the surface compliance of the tangent (3m x 3m) */
+    double *Kt_x;
+    double *f_eig;              /* n: eigenstrain load of the committed plastic strain (replaces
+                                   u0 = K^-1 f_eig: the factor holds the tangent) */
+    int tangent_valid;          /* fe->L / Cdense hold a tangent factor and its compliance */
+    int tangent_stale;          /* the last chord step contracted poorly: refactor */
+    double *Ajac;               /* 3 nb x 3 nb contact Schur complement (LU), its pivots */
+    int *Apiv;
+    int cap_A, A_nb;            /* A_nb: blocks of the factored Ajac, -1 none */
+
     kb_fe_stats stats;
     size_t own_bytes;
 };
@@ -219,6 +236,12 @@ int kb__fe_add_volume_nodes(kb_fe *fe, const int32_t *nodes, int count, kb_error
 /* 3 x 3 compliance block C(node of a, node of b) (row-major out). */
 void kb__fe_compliance(const kb_fe *fe, int32_t cand_a, int32_t vol_a, int32_t cand_b, int32_t vol_b,
                        double out[9]);
+/* Inverts the surface Schur complement held in the trailing block of the
+ * supernodal factor L (surface components last) into C (3m x 3m,
+ * column-major, zero rows and columns for held components). */
+int kb__fe_surface_inverse(kb_fe *fe, const cholmod_factor *L, double *C, kb_error *err);
+/* Solves with factor L (fe->L or the tangent's) for nrhs columns in place. */
+int kb__fe_factor_solve(kb_fe *fe, cholmod_factor *L, double *B, int nrhs, kb_error *err);
 /* Pointer to the 3 x 3m candidate-row columns of a block's node. */
 const double *kb__fe_block_columns(const kb_fe *fe, const kb__fe_block *b);
 

@@ -136,19 +136,15 @@ static int factorize(kb_fe *fe, kb_error *err)
 /* The trailing block of the factor is the Cholesky factor of the surface
  * Schur complement S; its inverse is the surface compliance C = S^-1,
  * expanded to all 3m surface slots (zero rows/columns for held ones). */
-static int surface_compliance(kb_fe *fe, kb_error *err)
+int kb__fe_surface_inverse(kb_fe *fe, const cholmod_factor *L, double *C, kb_error *err)
 {
-    cholmod_factor *L = fe->L;
     long n = fe->n, ni = fe->n_interior, ns = n - ni;
     size_t M3 = 3 * (size_t)fe->m;
-    double *C = kb__fe_calloc(fe, M3 * M3, sizeof(double));
-    KB_CHECK(err, C != NULL, KB_EFAIL, "FE: out of memory for the %zu x %zu surface compliance", M3, M3);
     int direct = (size_t)ns == M3; /* no held surface component: work in place */
     double *W = direct ? C : kb_calloc((size_t)ns * ns, sizeof(double));
-    if (!W) {
-        kb__fe_free(fe, C, M3 * M3 * sizeof(double));
-        KB_FAIL(err, KB_EFAIL, "FE: out of memory for the surface factor");
-    }
+    KB_CHECK(err, W != NULL, KB_EFAIL, "FE: out of memory for the surface factor");
+    if (direct)
+        memset(C, 0, sizeof(double) * M3 * M3);
     const SuiteSparse_long *super = L->super, *pi = L->pi, *px = L->px, *Ls = L->s;
     const double *Lx = L->x;
     for (size_t sn = 0; sn < L->nsuper; sn++) {
@@ -169,7 +165,6 @@ static int surface_compliance(kb_fe *fe, kb_error *err)
     if (info != 0) {
         if (!direct)
             kb_free(W);
-        kb__fe_free(fe, C, M3 * M3 * sizeof(double));
         KB_FAIL(err, KB_EFAIL, "FE: inverting the surface Schur complement failed (LAPACK info %d)", info);
     }
     if (direct) {
@@ -177,6 +172,7 @@ static int surface_compliance(kb_fe *fe, kb_error *err)
             for (size_t i = j + 1; i < M3; i++)
                 C[i * M3 + j] = C[j * M3 + i];
     } else {
+        memset(C, 0, sizeof(double) * M3 * M3);
         for (size_t j = 0; j < M3; j++) {
             long dj = fe->cand_dof[j];
             if (dj < 0)
@@ -190,6 +186,19 @@ static int surface_compliance(kb_fe *fe, kb_error *err)
             }
         }
         kb_free(W);
+    }
+    return KB_OK;
+}
+
+static int surface_compliance(kb_fe *fe, kb_error *err)
+{
+    size_t M3 = 3 * (size_t)fe->m;
+    double *C = kb__fe_calloc(fe, M3 * M3, sizeof(double));
+    KB_CHECK(err, C != NULL, KB_EFAIL, "FE: out of memory for the %zu x %zu surface compliance", M3, M3);
+    int rc = kb__fe_surface_inverse(fe, fe->L, C, err);
+    if (rc != KB_OK) {
+        kb__fe_free(fe, C, M3 * M3 * sizeof(double));
+        return rc;
     }
     fe->Cdense = C;
     for (int c = 0; c < fe->m; c++)
@@ -415,6 +424,11 @@ int kb__fe_assemble_factor(kb_fe *fe, kb_error *err)
 
 int kb__fe_sparse_solve(kb_fe *fe, double *B, int nrhs, kb_error *err)
 {
+    return kb__fe_factor_solve(fe, fe->L, B, nrhs, err);
+}
+
+int kb__fe_factor_solve(kb_fe *fe, cholmod_factor *L, double *B, int nrhs, kb_error *err)
+{
     if (nrhs <= 0)
         return KB_OK;
     cholmod_dense Bd;
@@ -426,7 +440,7 @@ int kb__fe_sparse_solve(kb_fe *fe, double *B, int nrhs, kb_error *err)
     Bd.x = B;
     Bd.xtype = CHOLMOD_REAL;
     Bd.dtype = CHOLMOD_DOUBLE;
-    int ok = cholmod_l_solve2(CHOLMOD_A, fe->L, &Bd, NULL, &fe->Xw, NULL, &fe->Yw, &fe->Ew, &fe->cm);
+    int ok = cholmod_l_solve2(CHOLMOD_A, L, &Bd, NULL, &fe->Xw, NULL, &fe->Yw, &fe->Ew, &fe->cm);
     KB_CHECK(err, ok && fe->Xw, KB_EFAIL, "FE: CHOLMOD solve failed (status %d)", fe->cm.status);
     memcpy(B, fe->Xw->x, sizeof(double) * Bd.nzmax);
     fe->stats.sparse_solves += nrhs;

@@ -854,6 +854,19 @@ static int yield_check(kb_fe *fe, const double *y, kb_error *err)
                 }
             }
         }
+        int bound = fe->opt.max_condensed_blocks ? fe->opt.max_condensed_blocks : 1200;
+        if (rc == KB_OK && bound > 0 && fe->nb + nvn + ncn > bound) {
+            /* the plastic zone outgrows the dense condensed system */
+            kb_log_debug("FE: %d yielding elements would make %d + %d blocks (bound %d): switching "
+                         "to the sparse method", fe->n_en + nnew, fe->nb, nvn + ncn, bound);
+            kb_free(vn);
+            kb_free(cn);
+            kb_free(newel);
+            fe->stats.t_plastic_s += kb_now() - t0;
+            fe->stats.yield_checks++;
+            fe->ychk_valid = 0;
+            return -2;
+        }
         if (rc == KB_OK)
             rc = kb__fe_ensure_cand_columns(fe, cn, ncn, err);
         if (rc == KB_OK)
@@ -1112,7 +1125,8 @@ static int initial_contact_blocks(kb_fe *fe, const kb_fe_indenter *ind, kb_error
 /* One plastic round's decision after Newton converged on the blocks: the
  * full-field yield check, unless the pressure screen or the last check's
  * margin rule it out. Returns the number of elements that started to
- * yield (0: done), or -1. */
+ * yield (0: done), -2 when the condensed system would outgrow its bound,
+ * or -1. */
 static int plastic_round(kb_fe *fe, const double *y, kb_error *err)
 {
     double pmax = 0.0;
@@ -1265,6 +1279,10 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
             fe->opt.yield_check == KB_FE_YIELD_AT_VALIDATE)
             break;
         int added = plastic_round(fe, w.y, err);
+        if (added == -2) {
+            ws_free(&w);
+            return KB__FE_SWITCH;
+        }
         if (added < 0) {
             rc = err && err->status ? err->status : KB_EFAIL;
             break;
@@ -1323,6 +1341,64 @@ int kb__fe_newton_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res,
 
 int kb__fe_full_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err);
 
+static void compact_blocks(kb_fe *fe, const unsigned char *keep);
+
+/* The hand-over from the condensed to the sparse method: the working set
+ * keeps its contact blocks (their forces start the sparse Newton, the last
+ * full field its displacements), the dense condensed matrices and the
+ * volume nodes' compliance columns are released, and every later solve is
+ * KB_FE_SPARSE. */
+static int switch_to_sparse(kb_fe *fe, kb_error *err)
+{
+    unsigned char *keep = kb_malloc((size_t)(fe->nb > 0 ? fe->nb : 1));
+    KB_CHECK(err, keep != NULL, KB_EFAIL, "FE: out of memory");
+    for (int b = 0; b < fe->nb; b++)
+        keep[b] = fe->blocks[b].type == KB__FE_CONTACT;
+    compact_blocks(fe, keep);
+    kb_free(keep);
+    size_t M3 = 3 * (size_t)fe->m;
+    for (int v = 0; v < fe->nv; v++) {
+        kb__fe_free(fe, fe->vcol[v], sizeof(double) * 3 * M3);
+        fe->vcol[v] = NULL;
+        fe->node_vol[fe->vnode[v]] = -1;
+    }
+    fe->nv = 0;
+    kb__fe_free(fe, fe->Cvv, sizeof(double) * 9 * (size_t)fe->cap_v * fe->cap_v);
+    kb__fe_free(fe, fe->vnode, sizeof(int32_t) * (size_t)fe->cap_v);
+    kb__fe_free(fe, fe->vcol, sizeof(double *) * (size_t)fe->cap_v);
+    fe->Cvv = NULL;
+    fe->vnode = NULL;
+    fe->vcol = NULL;
+    fe->cap_v = 0;
+    kb__fe_free(fe, fe->Css, mat_bytes(fe->cap_N));
+    kb__fe_free(fe, fe->G, mat_bytes(fe->cap_N));
+    kb__fe_free(fe, fe->J, mat_bytes(fe->cap_N));
+    kb__fe_free(fe, fe->LU, mat_bytes(fe->cap_N));
+    kb__fe_free(fe, fe->ipiv, sizeof(int) * (size_t)fe->cap_N);
+    fe->Css = fe->G = fe->J = fe->LU = NULL;
+    fe->ipiv = NULL;
+    fe->cap_N = fe->css_nb = fe->lu_nb = fe->lu_N = 0;
+    fe->dz_version = -1;
+    fe->ychk_valid = 0;
+    fe->opt.method = KB_FE_SPARSE;
+    fe->stats.switched_to_sparse = 1;
+    return KB_OK;
+}
+
+/* One solve by the current method; the condensed method's hand-over
+ * re-solves the pose with the sparse one. */
+static int solve_pose(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err)
+{
+    if (fe->opt.method != KB_FE_CONDENSED)
+        return kb__fe_full_solve(fe, ind, res, err);
+    int rc = kb__fe_newton_solve(fe, ind, res, err);
+    if (rc != KB__FE_SWITCH)
+        return rc;
+    KB_CALL(switch_to_sparse(fe, err));
+    memset(res, 0, sizeof *res);
+    return kb__fe_full_solve(fe, ind, res, err);
+}
+
 int kb_fe_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_error *err)
 {
     KB_CHECK(err, fe && ind && res && ind->distance, KB_EINPUT,
@@ -1338,8 +1414,7 @@ int kb_fe_solve(kb_fe *fe, const kb_fe_indenter *ind, kb_fe_result *res, kb_erro
     fe->ind = *ind;
     fe->solved = 0;
     fe->u_full_valid = 0;
-    int rc = fe->opt.method == KB_FE_FULL ? kb__fe_full_solve(fe, ind, res, err)
-                                          : kb__fe_newton_solve(fe, ind, res, err);
+    int rc = solve_pose(fe, ind, res, err);
     fe->solved = rc == KB_OK;
     fe->solved_reason = res->reason;
     fe->last_failed = rc != KB_OK || res->reason != KB_FE_CONVERGED;
@@ -1501,6 +1576,10 @@ static int exact_yield_check(kb_fe *fe, int *added, kb_error *err)
         same = y[k] == fe->ychk_y[k];
     if (rc == KB_OK && needed && !same) {
         int n = yield_check(fe, y, err);
+        if (n == -2) {
+            rc = switch_to_sparse(fe, err);
+            n = 1; /* the result is void: solve again (with the sparse method) */
+        }
         if (n < 0)
             rc = err && err->status ? err->status : KB_EFAIL;
         else
@@ -1523,7 +1602,7 @@ static int validate_plastic(kb_fe *fe, kb_error *err)
     kb_fe_indenter ind = fe->ind;
     kb_fe_result res;
     memset(&res, 0, sizeof res);
-    KB_CALL(kb__fe_newton_solve(fe, &ind, &res, err));
+    KB_CALL(solve_pose(fe, &ind, &res, err));
     KB_CHECK(err, res.reason == KB_FE_CONVERGED, KB_ENOCONV,
              "kb_fe_commit: the re-solve with %d new yielding elements did not converge (%s)", added,
              kb_fe_reason_name(res.reason));
@@ -1659,6 +1738,13 @@ static int update_eigenstrain_displacement(kb_fe *fe, kb_error *err)
                     f[d] += fe_e[3 * a + r];
             }
     }
+    if (fe->f_eig) {
+        /* the sparse method: its factor holds the tangent, the residual takes
+         * the load itself */
+        memcpy(fe->f_eig, f, sizeof(double) * (size_t)fe->n);
+        kb_free(f);
+        return KB_OK;
+    }
     int rc = kb__fe_sparse_solve(fe, f, 1, err);
     if (rc == KB_OK) {
         memcpy(fe->u0, f, sizeof(double) * (size_t)fe->n);
@@ -1723,7 +1809,7 @@ int kb_fe_commit(kb_fe *fe, kb_error *err)
         rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "kb_fe_commit: out of memory");
     if (rc == KB_OK && solution_y(fe, y) != KB_OK)
         rc = kb_error_set(err, KB_EFAIL, __FILE__, __LINE__, "kb_fe_commit: out of memory");
-    int full = fe->opt.method == KB_FE_FULL;
+    int full = fe->opt.method != KB_FE_CONDENSED;
     if (rc == KB_OK && full) {
         for (int c = 0; c < fe->m; c++)
             memcpy(u_all + 3 * (size_t)c, fe->u_full + 3 * (size_t)fe->cand_node[c], 3 * sizeof(double));
