@@ -567,6 +567,83 @@ static void test_condensed_vs_full(void **state)
     kb_fe_mesh_free(&m);
 }
 
+/* The sparse method (plastic zone in the sparse system) and the condensed
+ * method solve the same equations: a plastic indentation under load control
+ * (400 N, then 500 N from the committed history, friction 0.1; the
+ * second approach counts from the first one's pose), by the
+ * condensed method that never switches, by KB_FE_SPARSE from the start, and
+ * by the condensed method with a bound of 1 block (it hands over at its
+ * first yield check). Approach within 1e-7 relative (the load is met to
+ * 1e-9, the residual to 1e-7 N), peak pressure, contact area and largest
+ * equivalent plastic strain within 1e-6, the same yielding elements, the
+ * wrench derivative within 1e-6 of its largest entry. */
+static void test_sparse_vs_condensed(void **state)
+{
+    (void)state;
+    size_t live = kb_alloc_live();
+    kb_error err = {0};
+    kb_fe_mesh m;
+    block_mesh(&m, 1.0);
+    sphere sp = {20.0};
+    const double down[3] = {0, 0, -1}, loads[2] = {400.0, 500.0};
+    double approach[3][2], peeq[3][2];
+    kb_fe_result r[3][2];
+    for (int k = 0; k < 3; k++) {
+        kb_fe_options o;
+        kb_fe_options_default(&o);
+        o.friction = 0.1;
+        o.method = k == 1 ? KB_FE_SPARSE : KB_FE_CONDENSED;
+        o.max_condensed_blocks = k == 2 ? 1 : -1;
+        kb_fe *fe = NULL;
+        KB_ASSERT_OK(kb_fe_create(&m, &pe, &o, &fe, &err), &err);
+        for (int step = 0; step < 2; step++) {
+            kb_fe_indenter ind; /* the second step starts from the first one's pose */
+            pose(&ind, sphere_distance, &sp, 0.2, 0.1, 20.0 - (step ? approach[k][0] : 0.0));
+            KB_ASSERT_OK(kb_fe_solve_load(fe, &ind, down, loads[step], &approach[k][step], &r[k][step], &err), &err);
+            if (r[k][step].reason != KB_FE_CONVERGED)
+                print_message("method %d step %d: %s, F %.4f N\n", k, step, kb_fe_reason_name(r[k][step].reason),
+                              -r[k][step].force_N[2]);
+            assert_int_equal(r[k][step].reason, KB_FE_CONVERGED);
+            kb_fe_fields f;
+            KB_ASSERT_OK(kb_fe_fields_get(fe, &f, &err), &err);
+            peeq[k][step] = 0.0;
+            for (size_t e = 0; e < m.n_elements; e++)
+                peeq[k][step] = fmax(peeq[k][step], f.eqps[e]);
+            KB_ASSERT_OK(kb_fe_commit(fe, &err), &err);
+        }
+        kb_fe_stats st;
+        kb_fe_get_stats(fe, &st);
+        print_message("method %d: approach %.8f / %.8f mm, p_max %.5f / %.5f MPa, PEEQ %.6f / %.6f, %d / %d "
+                      "plastic elements, switched %ld, %ld tangent factorizations\n", k, approach[k][0],
+                      approach[k][1], r[k][0].peak_pressure_MPa, r[k][1].peak_pressure_MPa, peeq[k][0],
+                      peeq[k][1], r[k][0].plastic_elements, r[k][1].plastic_elements, st.switched_to_sparse,
+                      st.tangent_factorizations);
+        assert_int_equal(st.switched_to_sparse, k == 2);
+        if (k > 0)
+            assert_true(st.tangent_factorizations > 0);
+        kb_fe_destroy(&fe);
+    }
+    assert_true(r[0][0].plastic_elements > 8 && peeq[0][1] > peeq[0][0] && peeq[0][0] > 1e-3);
+    for (int k = 1; k < 3; k++)
+        for (int step = 0; step < 2; step++) {
+            const kb_fe_result *a = &r[0][step], *b = &r[k][step];
+            KB_ASSERT_REL(approach[k][step], approach[0][step], 1e-7);
+            KB_ASSERT_REL(b->peak_pressure_MPa, a->peak_pressure_MPa, 1e-6);
+            KB_ASSERT_REL(b->contact_area_mm2, a->contact_area_mm2, 1e-6);
+            KB_ASSERT_REL(peeq[k][step], peeq[0][step], 1e-6);
+            assert_int_equal(b->plastic_elements, a->plastic_elements);
+            for (int i = 0; i < 3; i++)
+                KB_ASSERT_NEAR(b->force_N[i], a->force_N[i], 1e-6 * loads[step]);
+            double dmax = 0;
+            for (int i = 0; i < 36; i++)
+                dmax = fmax(dmax, fabs(a->dwrench[i]));
+            for (int i = 0; i < 36; i++)
+                KB_ASSERT_NEAR(b->dwrench[i], a->dwrench[i], 1e-6 * dmax);
+        }
+    kb_fe_mesh_free(&m);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
 /* Friction opposes the slip: dragging the sphere along +x drags the block. */
 static void test_friction_direction(void **state)
 {
@@ -879,6 +956,7 @@ int main(void)
         cmocka_unit_test(test_hertz),
         cmocka_unit_test(test_wrench_derivative),
         cmocka_unit_test(test_condensed_vs_full),
+        cmocka_unit_test(test_sparse_vs_condensed),
         cmocka_unit_test(test_friction_direction),
         cmocka_unit_test(test_friction_history),
         cmocka_unit_test_setup_teardown(test_insert_mesh, setup_implant, teardown_implant),
