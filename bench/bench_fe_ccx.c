@@ -5,7 +5,9 @@
  * the same mesh as a CalculiX input deck that prescribes the approach the
  * solver found (CalculiX then reports the force it needs for it).
  *
- * Usage: bench_fe_ccx CASE DIR   (CASE: hertz | dish | plastic)
+ * Usage: bench_fe_ccx CASE DIR   (CASE: hertz | dish | plastic | plastic25;
+ *        KB_FE_DEBUG=1 logs the Newton iterations, KB_FE_METHOD_FULL=1 uses the
+ *        UMFPACK reference method)
  * Output line: "kneebench F_N approach_mm p_max_MPa area_mm2 wall_s unknowns"
  * (whole-body values: the quarter model's force and area times 4).
  *
@@ -16,6 +18,12 @@
  *            z = 0), 500 N, 0.5 mm elements over [0, 6] mm
  *   plastic  flat block, bilinear plasticity (yield 25 MPa, tangent 30 MPa),
  *            2000 N, 0.5 mm elements over [0, 5] mm
+ *   plastic25  the same at 0.25 mm elements (118,296 unknowns): the large
+ *            plastic zone (the condensed method hands over to KB_FE_SPARSE);
+ *            no CalculiX deck is run for it by the script
+ * On stderr: wall and CPU time, peak RSS (getrusage), CPU model and load,
+ * and the solver's counters (solves, Newton iterations, factorizations,
+ * whether the sparse method took over).
  * CalculiX side: C3D8I elements (incompatible modes: no volumetric locking
  * at nu 0.45, as the B-bar hexahedron here), the sphere as a rigid body
  * (one layer of elements on its surface over the contact zone, 0.05 mm
@@ -28,6 +36,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 
 #include "kb_fe.h"
 #include "kb_log.h"
@@ -177,10 +186,38 @@ static int write_deck(const bench_case *c, const kb_fe_mesh *m, double approach,
     return 0;
 }
 
+/* The run's wall and CPU time, peak RSS (getrusage), the CPU model and
+ * the load average, on stderr. */
+static void print_machine(const char *name, double wall)
+{
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    double cpu = ru.ru_utime.tv_sec + 1e-6 * ru.ru_utime.tv_usec + ru.ru_stime.tv_sec +
+                 1e-6 * ru.ru_stime.tv_usec;
+    char model[256] = "unknown", line[512], load[128] = "unknown";
+    FILE *f = fopen("/proc/cpuinfo", "r");
+    while (f && fgets(line, sizeof line, f))
+        if (!strncmp(line, "model name", 10) && strchr(line, ':')) {
+            snprintf(model, sizeof model, "%s", strchr(line, ':') + 2);
+            model[strcspn(model, "\n")] = 0;
+            break;
+        }
+    if (f)
+        fclose(f);
+    f = fopen("/proc/loadavg", "r");
+    if (f && fgets(load, sizeof load, f))
+        load[strcspn(load, "\n")] = 0;
+    if (f)
+        fclose(f);
+    fprintf(stderr, "bench_fe_ccx %s: wall %.1f s (create + load-controlled solve + commit), CPU %.1f s "
+            "(whole process), peak RSS %.0f MB, %s, load %s\n", name, wall, cpu, ru.ru_maxrss / 1024.0,
+            model, load);
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 3) {
-        fprintf(stderr, "usage: bench_fe_ccx hertz|dish|plastic DIR\n");
+        fprintf(stderr, "usage: bench_fe_ccx hertz|dish|plastic|plastic25 DIR\n");
         return 2;
     }
     const bench_case *c = NULL;
@@ -188,7 +225,7 @@ int main(int argc, char **argv)
         if (!strcmp(argv[1], g_cases[k].name))
             c = &g_cases[k];
     if (!c) {
-        fprintf(stderr, "bench_fe_ccx: case '%s', expected hertz, dish or plastic\n", argv[1]);
+        fprintf(stderr, "bench_fe_ccx: case '%s', expected hertz, dish, plastic or plastic25\n", argv[1]);
         return 2;
     }
     if (getenv("KB_FE_DEBUG"))
@@ -203,7 +240,7 @@ int main(int argc, char **argv)
     kb_fe_options o;
     kb_fe_options_default(&o);
     o.friction = 0.0;
-    if (getenv("KB_FE_METHOD_FULL"))
+    if (getenv("KB_FE_METHOD_FULL")) /* the UMFPACK reference, for comparison */
         o.method = KB_FE_FULL;
     kb_fe *fe = NULL;
     double t0 = kb_now();
@@ -227,6 +264,7 @@ int main(int argc, char **argv)
     double wall = kb_now() - t0;
     kb_fe_stats st;
     kb_fe_get_stats(fe, &st);
+    print_machine(c->name, wall);
     fprintf(stderr, "bench_fe_ccx %s: %ld unknowns, %ld solves, %ld Newton iterations, %ld sparse "
             "factorizations (%ld of the tangent), sparse method %s, largest condensed system %ld "
             "blocks, setup %.2f s, solve %.2f s, solver memory peak %.0f MB\n",
