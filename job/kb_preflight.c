@@ -52,10 +52,11 @@ int kb_preflight_study(const kb_study *s, kb_error *err)
              "of memory (%.3g articular triangles), more than 80 %% of this machine's %.3g GB",
              s->source_path[0] ? s->source_path : "study", d, need / 1e9,
              d * 3.0 * p->insert_width_mm * p->insert_depth_mm, have / 1e9);
-    const kb_mesh_component *parts[3] = {&s->design.femur, &s->design.insert, &s->design.patella};
-    static const char *const keys[3] = {"design.femur.file", "design.insert.file",
-                                        "design.patella.file"};
-    for (int k = 0; k < 3; k++)
+    const kb_mesh_component *parts[4] = {&s->design.femur, &s->design.insert, &s->design.patella,
+                                         &s->design.tray};
+    static const char *const keys[4] = {"design.femur.file", "design.insert.file",
+                                        "design.patella.file", "design.tray.file"};
+    for (int k = 0; k < 4; k++)
         if (parts[k]->file[0])
             KB_CALL(check_readable(s, keys[k], parts[k]->file, err));
     int n = s->loads.n_cycles;

@@ -41,6 +41,7 @@ ck() { # name, study text, expected message fragment
 ck "mesh density 1e-9" 'design:\n  parametric:\n    articular_density_per_mm2: 1e-9\n' "expected at least 0.125 triangles/mm2"
 ck "mesh density 1e6 (memory)" 'design:\n  parametric:\n    articular_density_per_mm2: 1e6\n' "GB of memory"
 ck "missing load file" 'loads:\n  cycles:\n    - {cycle: kneebend, file: /nonexistent/k.csv}\n' "loads.cycles\[0\].file': file /nonexistent/k.csv"
+ck "missing tray mesh" 'design:\n  tray:\n    file: /nonexistent/tray.stl\n' "design.tray.file': file /nonexistent/tray.stl"
 ck "bad load file" "loads:\n  cycles:\n    - {cycle: kneebend, file: $src/tests/data/loads/bad_decimal_comma.csv}\n" "9 fields, the header has 8"
 ck "sweep step 0" 'sweep:\n  grid:\n    materials.friction: {from: 0, to: 0.1, step: 0}\n' "expected a non-zero step"
 ck "unknown sweep key" 'sweep:\n  grid:\n    materials.frction: [0, 0.1]\n' "not a study key"
