@@ -314,6 +314,31 @@ static int lm_step(const kb_model *m, const double *J, const double *R, double *
     return -1;
 }
 
+/* Levenberg-Marquardt step for one damping lambda: minimises
+ * |W (R + J dq)|^2 + lambda |D dq|^2 (W and D as in lm_step). Returns 0,
+ * or -1 if the damped system is singular. */
+static int damped_step(const kb_model *m, const double *J, const double *R, double lambda, double *dq)
+{
+    const int n = m->n;
+    double w[KB_NQ], A[KB_NQ * KB_NQ];
+    for (int i = 0; i < n; i++)
+        w[i] = residual_scale(i) * residual_scale(i);
+    for (int a = 0; a < n; a++) {
+        dq[a] = 0.0;
+        for (int r = 0; r < n; r++)
+            dq[a] -= J[r * n + a] * w[r] * R[r];
+        for (int b = 0; b < n; b++) {
+            double acc = 0.0;
+            for (int r = 0; r < n; r++)
+                acc += J[r * n + a] * w[r] * J[r * n + b];
+            A[a * n + b] = acc;
+        }
+    }
+    for (int a = 0; a < n; a++)
+        A[a * n + a] *= 1.0 + lambda;
+    return dense_solve(n, A, dq);
+}
+
 /* Limits a Newton step to a trust box (mm, rad, N). */
 static void limit_step(const kb_model *m, double *dq)
 {
@@ -372,6 +397,7 @@ static int chord(kb_model *m, int *iters, double *res)
     }
 }
 
+#define KB__STALL_ITERATIONS 5
 static int newton(kb_model *m, int *iters, double *res, int ptc)
 {
     const int n = m->n;
@@ -383,6 +409,8 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
     double tau_inv = 1.0;
     int max_it = ptc ? 4 * m->max_iter : m->max_iter;
     int have = 0; /* R and J hold the evaluation at m->pose (from the line search) */
+    double stall_ref = INFINITY;
+    int stall_it = 0;
     for (int it = 0; it <= max_it; it++) {
         if (!have) {
             if (kb__model_eval(m, &m->pose, R, J, 1) != 0)
@@ -405,7 +433,22 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         }
         if (it == max_it)
             break;
+        /* Stagnation: plain Newton that has not reduced |R| by a quarter in
+         * KB__STALL_ITERATIONS iterations sits in a local minimum of |R|
+         * (an ill-conditioned mode of an imported design's contact); the
+         * caller's step bisection gets there from the last converged step
+         * instead of wasting the remaining iterations here. */
+        if (!ptc && m->have_prev) {
+            if (it == 0 || nr < 0.75 * stall_ref) {
+                stall_ref = nr;
+                stall_it = it;
+            } else if (it - stall_it >= KB__STALL_ITERATIONS) {
+                return KB_STEP_MAX_ITERATIONS;
+            }
+        }
         (*iters)++;
+        double J0[KB_NQ * KB_NQ];
+        memcpy(J0, J, sizeof(double) * (size_t)n * (size_t)n);
         for (int i = 0; i < n; i++)
             dq[i] = -R[i];
         if (ptc) {
@@ -432,6 +475,30 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
                     break;
             }
             alpha *= 0.5;
+        }
+        if (!ptc && alpha < 0.125) {
+            /* the Newton direction is poor (a nearly singular mode): damped
+             * steps, from little damping to much, the first that does better */
+            for (double lambda = 1e-3; lambda <= 1e3; lambda *= 4.0) {
+                double dl[KB_NQ], Rl[KB_NQ], Jl[KB_NQ * KB_NQ];
+                if (damped_step(m, J0, R, lambda, dl) != 0)
+                    continue;
+                limit_step(m, dl);
+                kb_pose tl = m->pose;
+                kb_model_pose_add(m, &tl, dl, 1.0);
+                if (kb__model_eval(m, &tl, Rl, Jl, 1) != 0)
+                    continue;
+                double nl = kb_model_residual_norm(m, Rl);
+                if (getenv("KB_DEBUG_NEWTON"))
+                    fprintf(stderr, "    lm lambda %.1e |R| %.3e (line search %.3e alpha %.2e)\n", lambda, nl, nt, alpha);
+                if (nl < nt && nl < 0.9 * nr) {
+                    trial = tl;
+                    nt = nl;
+                    memcpy(Rt, Rl, sizeof Rl);
+                    memcpy(Jt, Jl, sizeof Jl);
+                    break;
+                }
+            }
         }
         if (!isfinite(nt))
             return KB_STEP_DIVERGED;
