@@ -438,7 +438,7 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
          * (an ill-conditioned mode of an imported design's contact); the
          * caller's step bisection gets there from the last converged step
          * instead of wasting the remaining iterations here. */
-        if (!ptc && m->have_prev) {
+        if (!ptc && m->stall_exit) {
             if (it == 0 || nr < 0.75 * stall_ref) {
                 stall_ref = nr;
                 stall_it = it;
@@ -834,7 +834,10 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
      * continuation first (plain Newton stalls there and wastes its line
      * searches), plain Newton if that fails. */
     int first = !m->have_prev && !m->fe;
+    /* a stagnating Newton gives up early only where step bisection follows */
+    m->stall_exit = m->have_prev;
     int reason = solve_here(m, &st->iterations, &st->residual, first);
+    m->stall_exit = 0;
     if (first && reason == KB_STEP_CONVERGED)
         reason = solve_here(m, &st->iterations, &st->residual, 0);
     else if (first) {
