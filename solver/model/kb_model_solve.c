@@ -847,20 +847,40 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         reason = solve_here(m, &st->iterations, &st->residual, 0);
     }
 
-    /* Step bisection between the last converged and the target values. */
+    /* Adaptive step bisection between the last converged and the target
+     * values: a piece that fails is halved (down to 2^-max_bisections of
+     * the step), one that converges is kept and the next one may be twice
+     * as long (up to half the step), so a hard spot costs a few short
+     * pieces instead of restarting the whole step at every level. Pieces
+     * that can still be halved may give up on stagnation. */
     if (reason != KB_STEP_CONVERGED && m->have_prev) {
-        int pieces = 2;
-        for (int level = 1; level <= m->max_bisect && reason != KB_STEP_CONVERGED; level++, pieces *= 2) {
-            m->pose = start;
-            double fprev = flex0;
-            reason = KB_STEP_CONVERGED;
-            for (int k = 1; k <= pieces && reason == KB_STEP_CONVERGED; k++) {
-                interpolate_prescribed(m, i, (double)k / pieces, FB0, flex0);
-                transport_patella(m, &m->pose, fprev, m->flex);
+        double s = 0.0, ds = 0.5, ds_min = ldexp(1.0, -m->max_bisect), fprev = flex0;
+        m->pose = start;
+        reason = KB_STEP_CONVERGED;
+        st->bisections = 1;
+        while (s < 1.0) {
+            double s1 = s + ds > 1.0 - 1e-12 ? 1.0 : s + ds;
+            kb_pose before = m->pose;
+            interpolate_prescribed(m, i, s1, FB0, flex0);
+            transport_patella(m, &m->pose, fprev, m->flex);
+            m->stall_exit = ds > ds_min;
+            int r = solve_here(m, &st->iterations, &st->residual, 0);
+            m->stall_exit = 0;
+            if (r == KB_STEP_CONVERGED) {
+                s = s1;
                 fprev = m->flex;
-                reason = solve_here(m, &st->iterations, &st->residual, 0);
+                ds = fmin(0.5, 2.0 * ds);
+                continue;
             }
-            st->bisections = level;
+            m->pose = before;
+            if (ds <= ds_min) {
+                reason = r;
+                break;
+            }
+            ds *= 0.5;
+            int level = (int)lround(-log2(ds));
+            if (level > st->bisections)
+                st->bisections = level;
         }
         prescribe(m, i);
     }
