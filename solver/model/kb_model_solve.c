@@ -734,7 +734,9 @@ static double ramp_to_first_step(kb_model *m, kb_step_stats *st)
             transport_patella(m, &m->pose, from, m->flex);
         double res;
         kb_pose before = m->pose;
+        m->stall_exit = 1; /* continuation follows */
         int reason = solve_here(m, &st->iterations, &res, 0);
+        m->stall_exit = 0;
         if (reason != KB_STEP_CONVERGED) {
             m->pose = before;
             if (solve_here(m, &st->iterations, &res, 1) == KB_STEP_CONVERGED)
@@ -866,6 +868,8 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
             m->stall_exit = ds > ds_min;
             int r = solve_here(m, &st->iterations, &st->residual, 0);
             m->stall_exit = 0;
+            if (getenv("KB_DEBUG_BISECT"))
+                fprintf(stderr, "  piece step %d s %.4f ds %.4f -> %d res %.3e iters %d\n", i, s, ds, r, st->residual, st->iterations);
             if (r == KB_STEP_CONVERGED) {
                 s = s1;
                 fprev = m->flex;
