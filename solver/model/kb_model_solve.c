@@ -438,7 +438,7 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
          * (an ill-conditioned mode of an imported design's contact); the
          * caller's step bisection gets there from the last converged step
          * instead of wasting the remaining iterations here. */
-        if (!ptc && m->stall_exit) {
+        if (!ptc && m->stall_exit && !m->fe) {
             if (it == 0 || nr < 0.75 * stall_ref) {
                 stall_ref = nr;
                 stall_it = it;
@@ -476,7 +476,7 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
             }
             alpha *= 0.5;
         }
-        if (!ptc && alpha < 0.125) {
+        if (!ptc && alpha < 0.125 && !m->fe) {
             /* the Newton direction is poor (a nearly singular mode): damped
              * steps, from little damping to much, the first that does better */
             for (double lambda = 1e-3; lambda <= 1e3; lambda *= 4.0) {
@@ -807,6 +807,73 @@ static void interpolate_prescribed(kb_model *m, int i, double s, const double FB
         m->FB[k] = FB0[k] + s * (m->FB[k] - FB0[k]);
 }
 
+/* Step bisection of deformable mode: the step in 2, 4, ... 2^max_bisections
+ * equal pieces, each level restarted from the step's start. Returns the
+ * reason of the last level. */
+static int bisect_uniform(kb_model *m, int i, kb_step_stats *st, const kb_pose *start,
+                          const double FB0[3], double flex0)
+{
+    int reason = KB_STEP_MAX_ITERATIONS, pieces = 2;
+    for (int level = 1; level <= m->max_bisect && reason != KB_STEP_CONVERGED; level++, pieces *= 2) {
+        m->pose = *start;
+        double fprev = flex0;
+        reason = KB_STEP_CONVERGED;
+        for (int k = 1; k <= pieces && reason == KB_STEP_CONVERGED; k++) {
+            interpolate_prescribed(m, i, (double)k / pieces, FB0, flex0);
+            transport_patella(m, &m->pose, fprev, m->flex);
+            fprev = m->flex;
+            reason = solve_here(m, &st->iterations, &st->residual, 0);
+        }
+        st->bisections = level;
+    }
+    prescribe(m, i);
+    return reason;
+}
+
+/* Adaptive step bisection (rigid mode) between the last converged and the
+ * target values: a piece that fails is halved (down to 2^-max_bisections
+ * of the step), one that converges is kept and the next one may be twice
+ * as long (up to half the step), so a hard spot costs a few short pieces
+ * instead of restarting the whole step at every level. Pieces that can
+ * still be halved may give up on stagnation. Returns the reason. */
+static int bisect_adaptive(kb_model *m, int i, kb_step_stats *st, const kb_pose *start,
+                           const double FB0[3], double flex0)
+{
+    double s = 0.0, ds = 0.5, ds_min = ldexp(1.0, -m->max_bisect), fprev = flex0;
+    int reason = KB_STEP_CONVERGED;
+    m->pose = *start;
+    st->bisections = 1;
+    while (s < 1.0) {
+        double s1 = s + ds > 1.0 - 1e-12 ? 1.0 : s + ds;
+        kb_pose before = m->pose;
+        interpolate_prescribed(m, i, s1, FB0, flex0);
+        transport_patella(m, &m->pose, fprev, m->flex);
+        m->stall_exit = ds > ds_min;
+        int r = solve_here(m, &st->iterations, &st->residual, 0);
+        m->stall_exit = 0;
+        if (getenv("KB_DEBUG_BISECT"))
+            fprintf(stderr, "  piece step %d s %.4f ds %.4f -> %d res %.3e iters %d\n", i, s, ds, r,
+                    st->residual, st->iterations);
+        if (r == KB_STEP_CONVERGED) {
+            s = s1;
+            fprev = m->flex;
+            ds = fmin(0.5, 2.0 * ds);
+            continue;
+        }
+        m->pose = before;
+        if (ds <= ds_min) {
+            reason = r;
+            break;
+        }
+        ds *= 0.5;
+        int level = (int)lround(-log2(ds));
+        if (level > st->bisections)
+            st->bisections = level;
+    }
+    prescribe(m, i);
+    return reason;
+}
+
 int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
 {
     KB_CHECK(err, m->cycle && i >= 0 && (size_t)i < m->cycle->n, KB_EINPUT, "step %d out of range", i);
@@ -849,45 +916,9 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         reason = solve_here(m, &st->iterations, &st->residual, 0);
     }
 
-    /* Adaptive step bisection between the last converged and the target
-     * values: a piece that fails is halved (down to 2^-max_bisections of
-     * the step), one that converges is kept and the next one may be twice
-     * as long (up to half the step), so a hard spot costs a few short
-     * pieces instead of restarting the whole step at every level. Pieces
-     * that can still be halved may give up on stagnation. */
-    if (reason != KB_STEP_CONVERGED && m->have_prev) {
-        double s = 0.0, ds = 0.5, ds_min = ldexp(1.0, -m->max_bisect), fprev = flex0;
-        m->pose = start;
-        reason = KB_STEP_CONVERGED;
-        st->bisections = 1;
-        while (s < 1.0) {
-            double s1 = s + ds > 1.0 - 1e-12 ? 1.0 : s + ds;
-            kb_pose before = m->pose;
-            interpolate_prescribed(m, i, s1, FB0, flex0);
-            transport_patella(m, &m->pose, fprev, m->flex);
-            m->stall_exit = ds > ds_min;
-            int r = solve_here(m, &st->iterations, &st->residual, 0);
-            m->stall_exit = 0;
-            if (getenv("KB_DEBUG_BISECT"))
-                fprintf(stderr, "  piece step %d s %.4f ds %.4f -> %d res %.3e iters %d\n", i, s, ds, r, st->residual, st->iterations);
-            if (r == KB_STEP_CONVERGED) {
-                s = s1;
-                fprev = m->flex;
-                ds = fmin(0.5, 2.0 * ds);
-                continue;
-            }
-            m->pose = before;
-            if (ds <= ds_min) {
-                reason = r;
-                break;
-            }
-            ds *= 0.5;
-            int level = (int)lround(-log2(ds));
-            if (level > st->bisections)
-                st->bisections = level;
-        }
-        prescribe(m, i);
-    }
+    if (reason != KB_STEP_CONVERGED && m->have_prev)
+        reason = m->fe ? bisect_uniform(m, i, st, &start, FB0, flex0)
+                       : bisect_adaptive(m, i, st, &start, FB0, flex0);
     /* Pseudo-transient continuation. */
     if (reason != KB_STEP_CONVERGED) {
         m->pose = start;
