@@ -84,7 +84,7 @@ struct kb_model {
     kb_pose prev3;           /* the one before prev2 (quadratic predictor) */
     int have_prev3;
     int clamped;             /* F^Q held at the preload */
-    int stall_exit;      /* newton may give up on stagnation (a bisection follows) */
+    int stall_exit;          /* newton may give up on stagnation (step bisection follows) */
     /* patellar kinematics (flexion, spin, tilt deg, shift mm; kb_step_state)
      * of the loaded extension pose: the first equilibrium of the cycle at
      * |flexion| <= 2 deg (step 0 of a cycle starting extended, the first

@@ -476,9 +476,12 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
             }
             alpha *= 0.5;
         }
-        if (!ptc && alpha < 0.125 && !m->fe) {
+        if (!ptc && alpha < 0.125 && m->stall_exit && !m->fe) {
             /* the Newton direction is poor (a nearly singular mode): damped
-             * steps, from little damping to much, the first that does better */
+             * steps, from little damping to much, the first that does better;
+             * only where bisection follows (in the ramp to a flexed first
+             * step they led the parametric chair rise's fourth stand up
+             * astray) */
             for (double lambda = 1e-3; lambda <= 1e3; lambda *= 4.0) {
                 double dl[KB_NQ], Rl[KB_NQ], Jl[KB_NQ * KB_NQ];
                 if (damped_step(m, J0, R, lambda, dl) != 0)
@@ -734,9 +737,7 @@ static double ramp_to_first_step(kb_model *m, kb_step_stats *st)
             transport_patella(m, &m->pose, from, m->flex);
         double res;
         kb_pose before = m->pose;
-        m->stall_exit = 1; /* continuation follows */
         int reason = solve_here(m, &st->iterations, &res, 0);
-        m->stall_exit = 0;
         if (reason != KB_STEP_CONVERGED) {
             m->pose = before;
             if (solve_here(m, &st->iterations, &res, 1) == KB_STEP_CONVERGED)
@@ -903,8 +904,10 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
      * continuation first (plain Newton stalls there and wastes its line
      * searches), plain Newton if that fails. */
     int first = !m->have_prev && !m->fe;
-    /* a stagnating Newton gives up early only where step bisection follows */
-    m->stall_exit = m->have_prev;
+    /* a stagnating Newton gives up early only where step bisection follows
+     * (not on step 0, even after a ramp: it has no earlier step of the
+     * cycle to bisect from) */
+    m->stall_exit = m->have_prev && i > 0;
     int reason = solve_here(m, &st->iterations, &st->residual, first);
     m->stall_exit = 0;
     if (first && reason == KB_STEP_CONVERGED)
@@ -916,7 +919,7 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         reason = solve_here(m, &st->iterations, &st->residual, 0);
     }
 
-    if (reason != KB_STEP_CONVERGED && m->have_prev)
+    if (reason != KB_STEP_CONVERGED && m->have_prev && m->max_bisect > 0)
         reason = m->fe ? bisect_uniform(m, i, st, &start, FB0, flex0)
                        : bisect_adaptive(m, i, st, &start, FB0, flex0);
     /* Pseudo-transient continuation. */
