@@ -314,6 +314,31 @@ static int lm_step(const kb_model *m, const double *J, const double *R, double *
     return -1;
 }
 
+/* Levenberg-Marquardt step for one damping lambda: minimises
+ * |W (R + J dq)|^2 + lambda |D dq|^2 (W and D as in lm_step). Returns 0,
+ * or -1 if the damped system is singular. */
+static int damped_step(const kb_model *m, const double *J, const double *R, double lambda, double *dq)
+{
+    const int n = m->n;
+    double w[KB_NQ], A[KB_NQ * KB_NQ];
+    for (int i = 0; i < n; i++)
+        w[i] = residual_scale(i) * residual_scale(i);
+    for (int a = 0; a < n; a++) {
+        dq[a] = 0.0;
+        for (int r = 0; r < n; r++)
+            dq[a] -= J[r * n + a] * w[r] * R[r];
+        for (int b = 0; b < n; b++) {
+            double acc = 0.0;
+            for (int r = 0; r < n; r++)
+                acc += J[r * n + a] * w[r] * J[r * n + b];
+            A[a * n + b] = acc;
+        }
+    }
+    for (int a = 0; a < n; a++)
+        A[a * n + a] *= 1.0 + lambda;
+    return dense_solve(n, A, dq);
+}
+
 /* Limits a Newton step to a trust box (mm, rad, N). */
 static void limit_step(const kb_model *m, double *dq)
 {
@@ -372,6 +397,7 @@ static int chord(kb_model *m, int *iters, double *res)
     }
 }
 
+#define KB__STALL_ITERATIONS 5
 static int newton(kb_model *m, int *iters, double *res, int ptc)
 {
     const int n = m->n;
@@ -383,6 +409,8 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
     double tau_inv = 1.0;
     int max_it = ptc ? 4 * m->max_iter : m->max_iter;
     int have = 0; /* R and J hold the evaluation at m->pose (from the line search) */
+    double stall_ref = INFINITY;
+    int stall_it = 0;
     for (int it = 0; it <= max_it; it++) {
         if (!have) {
             if (kb__model_eval(m, &m->pose, R, J, 1) != 0)
@@ -405,7 +433,22 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
         }
         if (it == max_it)
             break;
+        /* Stagnation: plain Newton that has not reduced |R| by a quarter in
+         * KB__STALL_ITERATIONS iterations sits in a local minimum of |R|
+         * (an ill-conditioned mode of an imported design's contact); the
+         * caller's step bisection gets there from the last converged step
+         * instead of wasting the remaining iterations here. */
+        if (!ptc && m->stall_exit && !m->fe) {
+            if (it == 0 || nr < 0.75 * stall_ref) {
+                stall_ref = nr;
+                stall_it = it;
+            } else if (it - stall_it >= KB__STALL_ITERATIONS) {
+                return KB_STEP_MAX_ITERATIONS;
+            }
+        }
         (*iters)++;
+        double J0[KB_NQ * KB_NQ];
+        memcpy(J0, J, sizeof(double) * (size_t)n * (size_t)n);
         for (int i = 0; i < n; i++)
             dq[i] = -R[i];
         if (ptc) {
@@ -432,6 +475,33 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
                     break;
             }
             alpha *= 0.5;
+        }
+        if (!ptc && alpha < 0.125 && m->stall_exit && !m->fe) {
+            /* the Newton direction is poor (a nearly singular mode): damped
+             * steps, from little damping to much, the first that does better;
+             * only where bisection follows (in the ramp to a flexed first
+             * step they led the parametric chair rise's fourth stand up
+             * astray) */
+            for (double lambda = 1e-3; lambda <= 1e3; lambda *= 4.0) {
+                double dl[KB_NQ], Rl[KB_NQ], Jl[KB_NQ * KB_NQ];
+                if (damped_step(m, J0, R, lambda, dl) != 0)
+                    continue;
+                limit_step(m, dl);
+                kb_pose tl = m->pose;
+                kb_model_pose_add(m, &tl, dl, 1.0);
+                if (kb__model_eval(m, &tl, Rl, Jl, 1) != 0)
+                    continue;
+                double nl = kb_model_residual_norm(m, Rl);
+                if (getenv("KB_DEBUG_NEWTON"))
+                    fprintf(stderr, "    lm lambda %.1e |R| %.3e (line search %.3e alpha %.2e)\n", lambda, nl, nt, alpha);
+                if (nl < nt && nl < 0.9 * nr) {
+                    trial = tl;
+                    nt = nl;
+                    memcpy(Rt, Rl, sizeof Rl);
+                    memcpy(Jt, Jl, sizeof Jl);
+                    break;
+                }
+            }
         }
         if (!isfinite(nt))
             return KB_STEP_DIVERGED;
@@ -738,6 +808,73 @@ static void interpolate_prescribed(kb_model *m, int i, double s, const double FB
         m->FB[k] = FB0[k] + s * (m->FB[k] - FB0[k]);
 }
 
+/* Step bisection of deformable mode: the step in 2, 4, ... 2^max_bisections
+ * equal pieces, each level restarted from the step's start. Returns the
+ * reason of the last level. */
+static int bisect_uniform(kb_model *m, int i, kb_step_stats *st, const kb_pose *start,
+                          const double FB0[3], double flex0)
+{
+    int reason = KB_STEP_MAX_ITERATIONS, pieces = 2;
+    for (int level = 1; level <= m->max_bisect && reason != KB_STEP_CONVERGED; level++, pieces *= 2) {
+        m->pose = *start;
+        double fprev = flex0;
+        reason = KB_STEP_CONVERGED;
+        for (int k = 1; k <= pieces && reason == KB_STEP_CONVERGED; k++) {
+            interpolate_prescribed(m, i, (double)k / pieces, FB0, flex0);
+            transport_patella(m, &m->pose, fprev, m->flex);
+            fprev = m->flex;
+            reason = solve_here(m, &st->iterations, &st->residual, 0);
+        }
+        st->bisections = level;
+    }
+    prescribe(m, i);
+    return reason;
+}
+
+/* Adaptive step bisection (rigid mode) between the last converged and the
+ * target values: a piece that fails is halved (down to 2^-max_bisections
+ * of the step), one that converges is kept and the next one may be twice
+ * as long (up to half the step), so a hard spot costs a few short pieces
+ * instead of restarting the whole step at every level. Pieces that can
+ * still be halved may give up on stagnation. Returns the reason. */
+static int bisect_adaptive(kb_model *m, int i, kb_step_stats *st, const kb_pose *start,
+                           const double FB0[3], double flex0)
+{
+    double s = 0.0, ds = 0.5, ds_min = ldexp(1.0, -m->max_bisect), fprev = flex0;
+    int reason = KB_STEP_CONVERGED;
+    m->pose = *start;
+    st->bisections = 1;
+    while (s < 1.0) {
+        double s1 = s + ds > 1.0 - 1e-12 ? 1.0 : s + ds;
+        kb_pose before = m->pose;
+        interpolate_prescribed(m, i, s1, FB0, flex0);
+        transport_patella(m, &m->pose, fprev, m->flex);
+        m->stall_exit = ds > ds_min;
+        int r = solve_here(m, &st->iterations, &st->residual, 0);
+        m->stall_exit = 0;
+        if (getenv("KB_DEBUG_BISECT"))
+            fprintf(stderr, "  piece step %d s %.4f ds %.4f -> %d res %.3e iters %d\n", i, s, ds, r,
+                    st->residual, st->iterations);
+        if (r == KB_STEP_CONVERGED) {
+            s = s1;
+            fprev = m->flex;
+            ds = fmin(0.5, 2.0 * ds);
+            continue;
+        }
+        m->pose = before;
+        if (ds <= ds_min) {
+            reason = r;
+            break;
+        }
+        ds *= 0.5;
+        int level = (int)lround(-log2(ds));
+        if (level > st->bisections)
+            st->bisections = level;
+    }
+    prescribe(m, i);
+    return reason;
+}
+
 int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
 {
     KB_CHECK(err, m->cycle && i >= 0 && (size_t)i < m->cycle->n, KB_EINPUT, "step %d out of range", i);
@@ -767,7 +904,12 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
      * continuation first (plain Newton stalls there and wastes its line
      * searches), plain Newton if that fails. */
     int first = !m->have_prev && !m->fe;
+    /* a stagnating Newton gives up early only where step bisection follows
+     * (not on step 0, even after a ramp: it has no earlier step of the
+     * cycle to bisect from) */
+    m->stall_exit = m->have_prev && i > 0;
     int reason = solve_here(m, &st->iterations, &st->residual, first);
+    m->stall_exit = 0;
     if (first && reason == KB_STEP_CONVERGED)
         reason = solve_here(m, &st->iterations, &st->residual, 0);
     else if (first) {
@@ -777,23 +919,9 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         reason = solve_here(m, &st->iterations, &st->residual, 0);
     }
 
-    /* Step bisection between the last converged and the target values. */
-    if (reason != KB_STEP_CONVERGED && m->have_prev) {
-        int pieces = 2;
-        for (int level = 1; level <= m->max_bisect && reason != KB_STEP_CONVERGED; level++, pieces *= 2) {
-            m->pose = start;
-            double fprev = flex0;
-            reason = KB_STEP_CONVERGED;
-            for (int k = 1; k <= pieces && reason == KB_STEP_CONVERGED; k++) {
-                interpolate_prescribed(m, i, (double)k / pieces, FB0, flex0);
-                transport_patella(m, &m->pose, fprev, m->flex);
-                fprev = m->flex;
-                reason = solve_here(m, &st->iterations, &st->residual, 0);
-            }
-            st->bisections = level;
-        }
-        prescribe(m, i);
-    }
+    if (reason != KB_STEP_CONVERGED && m->have_prev && m->max_bisect > 0)
+        reason = m->fe ? bisect_uniform(m, i, st, &start, FB0, flex0)
+                       : bisect_adaptive(m, i, st, &start, FB0, flex0);
     /* Pseudo-transient continuation. */
     if (reason != KB_STEP_CONVERGED) {
         m->pose = start;
