@@ -14,8 +14,8 @@ peak-pressure time step:
   - the time steps: one per snapshot, each equal to a time_s of timeseries.csv,
     the first and the last step of the run among them;
   - the blocks: femur, insert_contact, insert, patella_contact, patella (those
-    that exist) and, with --expect-volume (deformable runs), insert_volume, in
-    that order, declared so in both files; in ParaView top-level blocks NAMED so
+    that exist), with --expect-volume (deformable runs) insert_volume, and tray
+    when the design has a tray mesh (static), in that order, declared so in both files; in ParaView top-level blocks NAMED so
     at every time with the XDMF Reader and Xdmf3ReaderT (a name that changes
     with time, such as "femur[5]", fails), and
     ExtractBlock(Selectors=['/Root/insert_contact']) gives that block's cells at
@@ -51,7 +51,7 @@ from paraview.simple import (ColorBy, CreateView, Delete, ExtractBlock, GetColor
                              GetScalarBar, SaveScreenshot, Show, XDMFReader, Xdmf3ReaderS, Xdmf3ReaderT,
                              servermanager)
 
-BODY_ORDER = ["femur", "insert_contact", "insert", "patella_contact", "patella", "insert_volume"]
+BODY_ORDER = ["femur", "insert_contact", "insert", "patella_contact", "patella", "insert_volume", "tray"]
 failures = []
 
 

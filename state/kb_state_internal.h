@@ -119,6 +119,7 @@ typedef struct kb__xdmf_body {
  * of pressure faces, for the XDMF. */
 typedef struct kb__xdmf_volume {
     size_t n_nodes, n_elements, n_faces;
+    size_t tray_vertices, tray_triangles; /* the static /mesh/tray (0: none) */
 } kb__xdmf_volume;
 /* How a file selects a row of a dataset: the Xdmf3 "path|start:stride:count:dims"
  * form (state.xdmf, the Xdmf3 readers) or explicit HyperSlab items
@@ -126,7 +127,8 @@ typedef struct kb__xdmf_volume {
 typedef enum kb__xdmf_form { KB__XDMF3, KB__XDMF2 } kb__xdmf_form;
 /* Writes an XDMF description of h5_name (relative to the XDMF file) with the
  * blocks femur, insert_contact, insert, patella_contact, patella,
- * insert_volume (those that exist), each a grid named by the block at every
+ * insert_volume, tray (those that exist; the volume's counts and the tray's
+ * in volume), each a grid named by the block at every
  * time: KB__XDMF3 one temporal collection of unnamed spatial collections (one
  * per snapshot, holding the blocks' grids), KB__XDMF2 one temporal collection
  * per block. One time per snapshot, snap_steps[k] (rows of /steps and

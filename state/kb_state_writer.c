@@ -27,6 +27,7 @@ struct kb_state_writer {
      * step), /fields/insert_volume/{displacement,von_mises,eqps} (snapshots) */
     hid_t face_vm, face_eqps, vol_u, vol_vm, vol_eqps;
     size_t n_faces, n_nodes, n_elements;
+    size_t tray_vertices, tray_triangles; /* /mesh/tray (0: none) */
     FILE *csv;
     int n_steps, n_rows, finished;
     double *times;                 /* time_s of every row, for the XDMF */
@@ -187,6 +188,8 @@ static int write_meshes(kb_state_writer *w, const kb_run_info *info, kb_error *e
             H5Gclose(g);
     }
     if (rc >= 0 && info->tray.n_triangles > 0) {
+        w->tray_vertices = info->tray.n_vertices;
+        w->tray_triangles = info->tray.n_triangles;
         hid_t g = H5Gcreate2(mesh, "tray", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
         rc = g < 0 ? -1 : write_mesh(g, &info->tray);
         if (g >= 0)
@@ -620,7 +623,7 @@ static int finish_impl(kb_state_writer *w, int complete, double wall_time_s, kb_
     int bad = fclose(w->csv) != 0;
     w->csv = NULL;
     KB_CHECK(err, !bad, KB_EFAIL, "%s: write failed: %s", w->csv_path, strerror(errno));
-    kb__xdmf_volume vol = {w->n_nodes, w->n_elements, w->n_faces};
+    kb__xdmf_volume vol = {w->n_nodes, w->n_elements, w->n_faces, w->tray_vertices, w->tray_triangles};
     KB_CALL(kb__xdmf_write(w->xdmf_path, "state.h5", KB__XDMF3, w->bodies, &vol, w->n_rows, w->times,
                            w->n_snaps, w->snap_steps, err));
     return kb__xdmf_write(w->xdmf2_path, "state.h5", KB__XDMF2, w->bodies, &vol, w->n_rows, w->times,

@@ -9,6 +9,8 @@
  *   insert_volume    deformable runs: hexahedra on /mesh/insert_volume/nodes,
  *                    Node attribute displacement_mm, Cell attributes
  *                    von_mises_MPa, eqps of that snapshot
+ *   tray             the design's tibial tray mesh when it has one (display
+ *                    only): /mesh/tray/triangles on /mesh/tray/vertices, in T
  * (a deformable run's insert_contact also carries the per-face von_mises_MPa
  * and eqps). The times are the snapshot steps (/xdmf/snapshot_steps: every
  * outputs.xdmf_every_steps-th step and the last): the moved meshes are stored
@@ -152,17 +154,35 @@ static void put_volume(const xdmf_ctx *x, double time)
     close_grid(x);
 }
 
+/* The tibial tray at this snapshot: static, in T (the insert's frame). */
+static void put_tray(const xdmf_ctx *x, double time)
+{
+    const kb__xdmf_volume *v = x->volume;
+    char dims[64];
+    open_grid(x, "tray", time);
+    fprintf(x->f, "<Topology TopologyType=\"Triangle\" NumberOfElements=\"%zu\">\n", v->tray_triangles);
+    snprintf(dims, sizeof dims, "%zu 3", v->tray_triangles);
+    put_hdf(x, dims, "Int", 4, "/mesh/tray/triangles");
+    fputs("</Topology>\n<Geometry GeometryType=\"XYZ\">\n", x->f);
+    snprintf(dims, sizeof dims, "%zu 3", v->tray_vertices);
+    put_hdf(x, dims, "Float", 8, "/mesh/tray/vertices");
+    fputs("</Geometry>\n", x->f);
+    close_grid(x);
+}
+
 /* The blocks of the files, in their order: the grids of body b (part 0 the
- * pressure triangles or the whole body, part 1 the others), or the volume. */
+ * pressure triangles or the whole body, part 1 the others), the volume or
+ * the tray. */
+enum { BLOCK_VOLUME = -1, BLOCK_TRAY = -2 };
 typedef struct block {
     const char *name;
-    int body, part; /* body -1: the insert volume */
+    int body, part; /* body BLOCK_VOLUME, BLOCK_TRAY: not a body */
 } block;
 
 /* Fills blocks[] with the blocks that exist (a body without triangles or
  * without the other part, no volume in a rigid run, are left out). */
 static int list_blocks(const kb__xdmf_body bodies[KB_BODY_COUNT], const kb__xdmf_volume *volume,
-                       block blocks[2 * KB_BODY_COUNT + 1], char names[2 * KB_BODY_COUNT][64])
+                       block blocks[2 * KB_BODY_COUNT + 2], char names[2 * KB_BODY_COUNT][64])
 {
     int n = 0;
     for (int b = 0; b < KB_BODY_COUNT; b++) {
@@ -180,15 +200,21 @@ static int list_blocks(const kb__xdmf_body bodies[KB_BODY_COUNT], const kb__xdmf
             blocks[n++] = (block){kb__body_names[b], b, 1};
     }
     if (volume->n_elements > 0)
-        blocks[n++] = (block){"insert_volume", -1, 0};
+        blocks[n++] = (block){"insert_volume", BLOCK_VOLUME, 0};
+    if (volume->tray_triangles > 0 && volume->tray_vertices > 0)
+        blocks[n++] = (block){"tray", BLOCK_TRAY, 0};
     return n;
 }
 
 static void put_block(const xdmf_ctx *x, const kb__xdmf_body bodies[KB_BODY_COUNT], const block *bl,
                       double time)
 {
-    if (bl->body < 0) {
+    if (bl->body == BLOCK_VOLUME) {
         put_volume(x, time);
+        return;
+    }
+    if (bl->body == BLOCK_TRAY) {
+        put_tray(x, time);
         return;
     }
     const char *name = kb__body_names[bl->body];
@@ -214,7 +240,7 @@ int kb__xdmf_write(const char *path, const char *h5_name, kb__xdmf_form form,
     FILE *f = fopen(path, "w");
     KB_CHECK(err, f, KB_EFAIL, "%s: cannot create: %s", path, strerror(errno));
     xdmf_ctx x = {f, h5_name, form, n_rows, 0, n_snaps, 0, volume};
-    block blocks[2 * KB_BODY_COUNT + 1];
+    block blocks[2 * KB_BODY_COUNT + 2];
     char names[2 * KB_BODY_COUNT][64];
     int n_blocks = list_blocks(bodies, volume, blocks, names);
     fprintf(f,

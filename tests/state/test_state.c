@@ -39,6 +39,7 @@ static const char *const required_header =
     "area_lateral_mm2,area_pf_mm2,p_max_medial_MPa,p_max_lateral_MPa,p_max_pf_MPa";
 
 static int xdmf_every = 0; /* kb_run_info.xdmf_every of the runs written */
+static int with_tray = 0;  /* 1: the runs written have a tray mesh (the insert's shape) */
 
 static kb_run_info make_info(int with_patella)
 {
@@ -59,6 +60,8 @@ static kb_run_info make_info(int with_patella)
     in.mesh[KB_BODY_INSERT] = (kb_state_mesh){5, 4, insert_v, insert_tri};
     in.n_insert_faces = N_INSERT_FACES;
     in.insert_faces = insert_faces;
+    if (with_tray)
+        in.tray = (kb_state_mesh){5, 4, insert_v, insert_tri};
     if (with_patella) {
         in.mesh[KB_BODY_PATELLA] = (kb_state_mesh){3, 1, patella_v, patella_tri};
         in.n_patella_faces = N_PATELLA_FACES;
@@ -764,6 +767,51 @@ static void test_xdmf_without_patella(void **state)
     check_xdmf(0);
 }
 
+/* A run with a tray mesh: both XDMF files end with a static `tray` block
+ * (its triangles on its vertices, /mesh/tray, the same at every time), as
+ * one more grid of every snapshot in state.xdmf and as one more temporal
+ * collection in state-xdmf2.xmf; every reference exists with its shape. */
+static void test_xdmf_tray(void **state)
+{
+    (void)state;
+    char dir[64], path[128], h5[128];
+    make_dir(dir, sizeof dir);
+    with_tray = 1;
+    write_run(dir, 1, N_ROWS, 1);
+    with_tray = 0;
+    snprintf(h5, sizeof h5, "%s/state.h5", dir);
+    hid_t file = H5Fopen(h5, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(file >= 0);
+    kb_error err = {0};
+    char *xml = NULL;
+    snprintf(path, sizeof path, "%s/state.xdmf", dir);
+    KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
+    expect_well_formed(xml);
+    assert_int_equal(count(xml, "<Grid Name=\"tray\" GridType=\"Uniform\">"), N_ROWS);
+    for (const char *snap = strstr(xml, "CollectionType=\"Spatial\""); snap;
+         snap = strstr(snap + 1, "CollectionType=\"Spatial\"")) {
+        const char *next = strstr(snap + 1, "CollectionType=\"Spatial\"");
+        const char *patella = strstr(snap, "<Grid Name=\"patella_contact\"");
+        const char *tray = strstr(snap, "<Grid Name=\"tray\"");
+        assert_true(patella && tray && patella < tray && (!next || tray < next)); /* last block */
+    }
+    assert_int_equal(count(xml, "state.h5:/mesh/tray/triangles</DataItem>"), N_ROWS);
+    assert_int_equal(count(xml, "state.h5:/mesh/tray/vertices</DataItem>"), N_ROWS);
+    assert_int_equal(expect_references_exist(xml, file), 12 * N_ROWS); /* 10 without the tray */
+    kb_free(xml);
+    snprintf(path, sizeof path, "%s/state-xdmf2.xmf", dir);
+    KB_ASSERT_OK(kb_read_file(path, &xml, NULL, &err), &err);
+    expect_well_formed(xml);
+    assert_int_equal(count(xml, "CollectionType=\"Temporal\""), 5);
+    const char *coll = strstr(xml, "<Grid Name=\"tray\" GridType=\"Collection\" CollectionType=\"Temporal\">");
+    assert_non_null(coll);
+    assert_int_equal(count(coll, "<Grid Name=\"tray\" GridType=\"Uniform\">"), N_ROWS);
+    assert_int_equal(expect_references_exist(xml, file), 12 * N_ROWS);
+    kb_free(xml);
+    H5Fclose(file);
+    remove_dir(dir);
+}
+
 /* A deformable run: the reader returns the volume mesh and the per-face von
  * Mises and plastic strain of every step; the volume fields are stored at
  * the snapshots; the XDMF has one hexahedral grid per snapshot and every
@@ -1076,6 +1124,7 @@ int main(void)
         cmocka_unit_test(test_csv),
         cmocka_unit_test(test_xdmf),
         cmocka_unit_test(test_xdmf_without_patella),
+        cmocka_unit_test(test_xdmf_tray),
         cmocka_unit_test(test_xdmf_snapshot_stride),
         cmocka_unit_test(test_deformable_fields),
         cmocka_unit_test(test_deformable_bad_volume),
