@@ -63,23 +63,31 @@ static double insert_v[(GRID + 1) * (GRID + 1) * 3];
 static int32_t insert_tri[N_INSERT_TRI * 3];
 static int32_t insert_faces[N_INSERT_TRI];
 
-static void build_insert(void)
+/* A flat 40 x 40 mm plate at z = 0 (x, y in [-20, 20]) of n x n squares, two
+ * triangles each, counter-clockwise from above: (n + 1)^2 vertices, 2 n^2
+ * triangles. */
+static void build_plate(int n, double *v, int32_t *tri)
 {
-    for (int j = 0; j <= GRID; j++)
-        for (int i = 0; i <= GRID; i++) {
-            double *v = insert_v + 3 * (j * (GRID + 1) + i);
-            v[0] = -20 + 40.0 * i / GRID;
-            v[1] = -20 + 40.0 * j / GRID;
-            v[2] = 0;
+    for (int j = 0; j <= n; j++)
+        for (int i = 0; i <= n; i++) {
+            double *q = v + 3 * (j * (n + 1) + i);
+            q[0] = -20 + 40.0 * i / n;
+            q[1] = -20 + 40.0 * j / n;
+            q[2] = 0;
         }
     int t = 0;
-    for (int j = 0; j < GRID; j++)
-        for (int i = 0; i < GRID; i++) {
-            int a = j * (GRID + 1) + i, b = a + 1, c = a + GRID + 1, d = c + 1;
-            int32_t *f = insert_tri + 6 * t++;
-            f[0] = a, f[1] = b, f[2] = d; /* counter-clockwise from above */
+    for (int j = 0; j < n; j++)
+        for (int i = 0; i < n; i++) {
+            int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+            int32_t *f = tri + 6 * t++;
+            f[0] = a, f[1] = b, f[2] = d;
             f[3] = a, f[4] = d, f[5] = c;
         }
+}
+
+static void build_insert(void)
+{
+    build_plate(GRID, insert_v, insert_tri);
     /* pressure faces in reverse triangle order: the field order is not the mesh order */
     for (int k = 0; k < N_INSERT_TRI; k++)
         insert_faces[k] = N_INSERT_TRI - 1 - k;
@@ -932,21 +940,7 @@ static int write_hertz_fixture(const char *dir)
     static double v[(HGRID + 1) * (HGRID + 1) * 3];
     static int32_t tri[H_TRI * 3], faces[H_TRI];
     static float p[H_TRI];
-    for (int j = 0; j <= HGRID; j++)
-        for (int i = 0; i <= HGRID; i++) {
-            double *q = v + 3 * (j * (HGRID + 1) + i);
-            q[0] = -20 + 40.0 * i / HGRID;
-            q[1] = -20 + 40.0 * j / HGRID;
-            q[2] = 0;
-        }
-    int t = 0;
-    for (int j = 0; j < HGRID; j++)
-        for (int i = 0; i < HGRID; i++) {
-            int a = j * (HGRID + 1) + i, b = a + 1, c = a + HGRID + 1, d = c + 1;
-            int32_t *f = tri + 6 * t++;
-            f[0] = a, f[1] = b, f[2] = d;
-            f[3] = a, f[4] = d, f[5] = c;
-        }
+    build_plate(HGRID, v, tri);
     for (int k = 0; k < H_TRI; k++) {
         faces[k] = k;
         const int32_t *f = tri + 3 * k;
