@@ -216,6 +216,14 @@ int kb__mesh_subdivide(kb_mesh *m, kb_error *err);
 typedef struct kb__mesh_sdf kb__mesh_sdf;
 int kb__mesh_sdf_create(const kb_mesh *m, kb__mesh_sdf **out, kb_error *err);
 double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3]);
+/* The signed distance to the smooth (Phong) surface through the mesh's
+ * vertices with their angle-weighted normals, for the femur's distance
+ * field: the distance along the interpolated vertex normal at the nearest
+ * point, from that point lifted onto the vertices' tangent planes; grad the
+ * interpolated normal. Blends to the exact distance where the vertex
+ * normals and the nearest direction disagree by more than ~18-37 deg
+ * (sharp edges). */
+double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[3]);
 void kb__mesh_sdf_destroy(kb__mesh_sdf **s);
 
 #endif

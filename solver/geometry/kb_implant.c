@@ -152,7 +152,7 @@ static int build_field(kb_implant *imp, const kb__femur_geom *g, kb__mesh_sdf *m
         hi[a] += band + 0.5;
     }
     if (msdf)
-        return kb__distance_build_ex(kb__mesh_sdf_eval, msdf, lo, hi, KB__FIELD_H_MESH_MM, band,
+        return kb__distance_build_ex(kb__mesh_sdf_eval_smooth, msdf, lo, hi, KB__FIELD_H_MESH_MM, band,
                                      KB__FIELD_THREADS, 1, &imp->femur_distance, err);
     return kb__distance_build(femur_sdf, g, lo, hi, KB__FIELD_H_PARAMETRIC_MM, band,
                               KB__FIELD_THREADS, &imp->femur_distance, err);

@@ -253,11 +253,12 @@ static double box_dist2(const bvh_node *n, const double *p)
 static _Thread_local const kb__mesh_sdf *g_hint_sdf;
 static _Thread_local int32_t g_hint = -1;
 
-double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
+/* The nearest point bq of the mesh to p: its triangle (-1 for an empty
+ * mesh), the feature (as closest_on_triangle) and the squared distance. */
+static int32_t nearest(const kb__mesh_sdf *s, const double p[3], double bq[3], int *feat, double *dist2)
 {
-    const kb__mesh_sdf *s = sdf;
     const kb_mesh *m = s->m;
-    double best = INFINITY, bq[3] = {0, 0, 0};
+    double best = INFINITY;
     int32_t bt = -1;
     int bf = 6;
     if (g_hint_sdf == s && g_hint >= 0 && (size_t)g_hint < m->n_triangles) {
@@ -286,7 +287,7 @@ double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
                     best = d2;
                     bt = t;
                     bf = f;
-                    memcpy(bq, q, sizeof q);
+                    memcpy(bq, q, 3 * sizeof(double));
                 }
             }
             continue;
@@ -302,23 +303,45 @@ double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
             if (dr < best) stack[sp++] = n->right;
         }
     }
-    if (bt < 0) {
-        if (grad)
-            grad[0] = grad[1] = grad[2] = 0;
-        return INFINITY;
+    if (bt >= 0) {
+        g_hint_sdf = s;
+        g_hint = bt;
     }
-    g_hint_sdf = s;
-    g_hint = bt;
+    *feat = bf;
+    *dist2 = best;
+    return bt;
+}
+
+/* Sign of p's distance from the nearest point bq on feature bf of triangle
+ * bt: the side of that feature's angle-weighted pseudonormal. */
+static double side(const kb__mesh_sdf *s, int32_t bt, int bf, const double p[3], const double bq[3])
+{
     const double *pn;
     if (bf < 3)
-        pn = s->vert_n + 3 * m->triangles[3 * bt + bf];
+        pn = s->vert_n + 3 * s->m->triangles[3 * bt + bf];
     else if (bf < 6)
         pn = s->edge_n + 9 * bt + 3 * (bf - 3);
     else
         pn = s->face_n + 3 * bt;
     double d[3];
     sub(p, bq, d);
-    double dist = sqrt(best), sign = dot(d, pn) >= 0 ? 1.0 : -1.0;
+    return dot(d, pn) >= 0 ? 1.0 : -1.0;
+}
+
+double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
+{
+    const kb__mesh_sdf *s = sdf;
+    double bq[3] = {0, 0, 0}, best;
+    int bf;
+    int32_t bt = nearest(s, p, bq, &bf, &best);
+    if (bt < 0) {
+        if (grad)
+            grad[0] = grad[1] = grad[2] = 0;
+        return INFINITY;
+    }
+    double d[3];
+    sub(p, bq, d);
+    double dist = sqrt(best), sign = side(s, bt, bf, p, bq);
     if (grad) {
         if (dist > 1e-12)
             for (int a = 0; a < 3; a++)
@@ -327,4 +350,98 @@ double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
             memcpy(grad, s->face_n + 3 * bt, 3 * sizeof(double));
     }
     return sign * dist;
+}
+
+/* Barycentric coordinates of q (a point of triangle abc's plane). */
+static void barycentric(const double *q, const double *a, const double *b, const double *c, double u[3])
+{
+    double v0[3], v1[3], v2[3];
+    sub(b, a, v0);
+    sub(c, a, v1);
+    sub(q, a, v2);
+    double d00 = dot(v0, v0), d01 = dot(v0, v1), d11 = dot(v1, v1), d20 = dot(v2, v0), d21 = dot(v2, v1);
+    double den = d00 * d11 - d01 * d01;
+    if (!(den > 0)) {
+        u[0] = 1.0;
+        u[1] = u[2] = 0.0;
+        return;
+    }
+    u[1] = (d11 * d20 - d01 * d21) / den;
+    u[2] = (d00 * d21 - d01 * d20) / den;
+    for (int k = 1; k < 3; k++)
+        u[k] = fmin(1.0, fmax(0.0, u[k]));
+    if (u[1] + u[2] > 1.0) {
+        double t = u[1] + u[2];
+        u[1] /= t;
+        u[2] /= t;
+    }
+    u[0] = 1.0 - u[1] - u[2];
+}
+
+double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[3])
+{
+    const kb__mesh_sdf *s = sdf;
+    const kb_mesh *m = s->m;
+    double bq[3] = {0, 0, 0}, best;
+    int bf;
+    int32_t bt = nearest(s, p, bq, &bf, &best);
+    if (bt < 0) {
+        if (grad)
+            grad[0] = grad[1] = grad[2] = 0;
+        return INFINITY;
+    }
+    double d[3];
+    sub(p, bq, d);
+    double dist = sqrt(best), sign = side(s, bt, bf, p, bq);
+    double ge[3];
+    if (dist > 1e-12)
+        for (int a = 0; a < 3; a++)
+            ge[a] = sign * d[a] / dist;
+    else
+        memcpy(ge, s->face_n + 3 * bt, sizeof ge);
+    /* Phong surface over the nearest triangle: the interpolated unit vertex
+     * normal ns at the nearest point and the point P lifted onto the
+     * vertices' tangent planes (Phong tessellation, shape factor 1: the
+     * sagitta of a circle through the vertices, to 4th order in the edge's
+     * angle). The distance is measured along ns from P. */
+    double u[3], ns[3] = {0, 0, 0}, P[3] = {0, 0, 0};
+    barycentric(bq, V(m, bt, 0), V(m, bt, 1), V(m, bt, 2), u);
+    for (int k = 0; k < 3; k++) {
+        const double *v = V(m, bt, k), *nk = s->vert_n + 3 * m->triangles[3 * bt + k];
+        double ln = sqrt(dot(nk, nk));
+        if (!(ln > 0))
+            nk = s->face_n + 3 * bt, ln = 1.0;
+        double n[3] = {nk[0] / ln, nk[1] / ln, nk[2] / ln}, w[3];
+        sub(bq, v, w);
+        double h = dot(w, n);
+        for (int a = 0; a < 3; a++) {
+            ns[a] += u[k] * n[a];
+            P[a] += u[k] * (bq[a] - h * n[a]);
+        }
+    }
+    double ln = sqrt(dot(ns, ns));
+    /* where the vertex normals disagree strongly (a sharp CAD edge) or p
+     * lies well off the smooth normal (outside a convex edge), blend back
+     * to the exact distance: weight 1 for cos >= 0.95, 0 below 0.8 */
+    double wgt = 0.0;
+    if (ln > 0.5) {
+        for (int a = 0; a < 3; a++)
+            ns[a] /= ln;
+        double c = dist > 1e-9 ? fabs(dot(ge, ns)) : 1.0;
+        double t = fmin(1.0, fmax(0.0, (c - 0.8) / 0.15));
+        wgt = t * t * (3.0 - 2.0 * t);
+    }
+    double ex = sign * dist;
+    if (wgt <= 0.0) {
+        if (grad)
+            memcpy(grad, ge, sizeof ge);
+        return ex;
+    }
+    double dp[3];
+    sub(p, P, dp);
+    double sm = dot(dp, ns);
+    if (grad)
+        for (int a = 0; a < 3; a++)
+            grad[a] = wgt * ns[a] + (1.0 - wgt) * ge[a];
+    return wgt * sm + (1.0 - wgt) * ex;
 }
