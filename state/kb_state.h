@@ -105,6 +105,8 @@ typedef struct kb_step_state {
     int iterations;
     double residual;             /* final residual norm (N, N*mm scaled) */
     int tendon_clamped;          /* 1: F_z^P would be < 0, set to 0 (docs/model.md section 5) */
+    int relaxed;                 /* 1: solved by pseudo-time relaxation: the equilibrium path
+                                    folded and the pose jumped to another equilibrium */
     double unknowns[12];         /* tibia x,y,z (mm); femur varus-valgus, int-ext (deg);
                                     patella x,y,z (mm, F frame), rotations (deg); F^Q (N) */
     /* poses in T: x_T = R x_body + t; R row-major */

@@ -68,6 +68,7 @@ static const column columns[] = {
     {"reason", COL_REASON, OFF(reason)},
     CI("reason_code", reason),
     CI("tendon_clamped", tendon_clamped),
+    CI("relaxed", relaxed),
     CD("varus_valgus_deg", varus_valgus_deg),
     CD("ap_flexion_axis_mm", ap_flexion_axis_mm),
     CD("tibial_rotation_deg", tibial_rotation_deg),

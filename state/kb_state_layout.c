@@ -19,6 +19,7 @@ const kb__state_quantity kb__state_quantities[] = {
     I(iterations),
     D(residual, "N"),
     I(tendon_clamped),
+    I(relaxed),
     /* per component: tibia x,y,z; femur varus-valgus, int-ext; patella
      * x,y,z (F frame); patella rotations; quadriceps force */
     V(unknowns, 12, "mm,mm,mm,deg,deg,mm,mm,mm,deg,deg,deg,N"),

@@ -75,6 +75,8 @@ set_tests_properties(test_imported_cli PROPERTIES TIMEOUT 900)
 # the GC4 implant with only its pose (LONG, ~1-3 min): repair, mesh rules, the knee bend 601/601
 add_test(NAME test_gc4_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_gc4_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_gc4_cli PROPERTIES TIMEOUT 900)
+add_test(NAME test_relax_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_relax_cli.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
+set_tests_properties(test_relax_cli PROPERTIES TIMEOUT 600)
 # failure modes end to end: --force, config --check, two runs into one --out, killed runs, a full disk
 add_test(NAME test_reliability COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_reliability.sh $<TARGET_FILE:kneebench> ${CMAKE_SOURCE_DIR})
 set_tests_properties(test_reliability PROPERTIES TIMEOUT 600)

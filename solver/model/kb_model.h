@@ -63,6 +63,7 @@ typedef struct kb_step_stats {
     int reason;           /* kb_step_reason */
     int iterations;       /* Newton iterations incl. sub-steps */
     int bisections;       /* sub-steps used */
+    int relaxed;          /* 1: solved by the pseudo-time relaxation (kb_model_solve.c relax) */
     double residual;      /* scaled residual norm at the end */
 } kb_step_stats;
 

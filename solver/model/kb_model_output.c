@@ -65,6 +65,7 @@ void kb_model_step_state(kb_model *m, int i, const kb_step_stats *st, kb_step_st
      * F_z^B - F^G - F_z^C (which is negative or below what the preload
      * gives) and F_z^r takes the difference */
     s->tendon_clamped = m->with_patella && m->clamped;
+    s->relaxed = st->relaxed;
 
     double Rf[9];
     kb__femur_rotation(Rf, m->flex, p->vv, p->ie);

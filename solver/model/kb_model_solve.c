@@ -537,6 +537,108 @@ static int newton(kb_model *m, int *iters, double *res, int ptc)
     return KB_STEP_MAX_ITERATIONS;
 }
 
+/* Pseudo-time relaxation (rigid mode), the last resort of a step whose
+ * equilibrium branch ended (a fold: the AP/IE mode held only by friction
+ * slipped): implicit Euler steps of the damped flow D dq/dtau = -R(q) at
+ * the step's fixed prescribed values, each pseudo-step solved to
+ * convergence by Newton on R(q) - D (q - q_k) / dtau = 0, D = |diag J| at
+ * the start (subtracted as in the continuation of newton: R sums forces, so
+ * its Jacobian is the negative stiffness; J - D / dtau is well conditioned
+ * where J is nearly singular).
+ * A pseudo-step that Newton cannot solve is retried shorter; one that
+ * converges lets the next be twice as long. Ends when |R| itself is below
+ * the tolerance (a true equilibrium: the damping force vanishes with the
+ * flow), or after KB__RELAX_ITERATIONS Newton iterations. Returns
+ * KB_STEP_CONVERGED with m->pose the equilibrium, else a failure reason
+ * with m->pose unchanged. */
+#define KB__RELAX_ITERATIONS 1500
+#define KB__RELAX_NEWTON 12
+static int relax(kb_model *m, int *iters, double *res)
+{
+    const int n = m->n;
+    double R[KB_NQ], J[KB_NQ * KB_NQ], D[KB_NQ], A[KB_NQ * KB_NQ], dq[KB_NQ];
+    kb_pose q0 = m->pose;
+    if (kb__model_eval(m, &m->pose, R, J, 1) != 0)
+        return KB_STEP_DIVERGED;
+    for (int i = 0; i < n; i++)
+        D[i] = fabs(J[i * n + i]) + 1e-6;
+    double inv_dt = 1.0;
+    int used = 0, debug = getenv("KB_DEBUG_RELAX") != NULL;
+    double nr = kb_model_residual_norm(m, R);
+    while (used < KB__RELAX_ITERATIONS) {
+        *res = nr;
+        if (nr < m->tol)
+            return KB_STEP_CONVERGED;
+        if (inv_dt > 1e8)
+            break;
+        /* one pseudo-step from q_k = m->pose */
+        kb_pose qk = m->pose, trial = m->pose;
+        double delta[KB_NQ] = {0}, Rt[KB_NQ], Jt[KB_NQ * KB_NQ], Rs[KB_NQ];
+        memcpy(Rt, R, sizeof R);
+        memcpy(Jt, J, sizeof J);
+        int ok = 0;
+        for (int it = 0; it < KB__RELAX_NEWTON && used < KB__RELAX_ITERATIONS; it++) {
+            for (int i = 0; i < n; i++)
+                Rs[i] = Rt[i] - D[i] * inv_dt * delta[i];
+            double ns = kb_model_residual_norm(m, Rs);
+            if (ns < 0.25 * m->tol) {
+                ok = 1;
+                break;
+            }
+            memcpy(A, Jt, sizeof(double) * (size_t)n * (size_t)n);
+            for (int i = 0; i < n; i++) {
+                A[i * n + i] -= D[i] * inv_dt;
+                dq[i] = -Rs[i];
+            }
+            if (dense_solve(n, A, dq) != 0)
+                break;
+            limit_step(m, dq);
+            /* backtracking on the damped residual */
+            double alpha = 1.0, nt = INFINITY;
+            kb_pose t2;
+            double R2[KB_NQ], J2[KB_NQ * KB_NQ];
+            for (int ls = 0; ls < 8; ls++) {
+                t2 = trial;
+                kb_model_pose_add(m, &t2, dq, alpha);
+                if (kb__model_eval(m, &t2, R2, J2, 1) == 0) {
+                    double s2[KB_NQ];
+                    for (int i = 0; i < n; i++)
+                        s2[i] = R2[i] - D[i] * inv_dt * (delta[i] + alpha * dq[i]);
+                    nt = kb_model_residual_norm(m, s2);
+                    if (nt <= (1.0 - 1e-4 * alpha) * ns)
+                        break;
+                }
+                nt = INFINITY;
+                alpha *= 0.5;
+            }
+            used++;
+            (*iters)++;
+            if (!isfinite(nt))
+                break;
+            trial = t2;
+            for (int i = 0; i < n; i++)
+                delta[i] += alpha * dq[i];
+            memcpy(Rt, R2, sizeof R2);
+            memcpy(Jt, J2, sizeof J2);
+        }
+        if (debug)
+            fprintf(stderr, "  relax 1/dt %.2e -> %s |R| %.3e (from %.3e) iters %d\n", inv_dt,
+                    ok ? "ok" : "fail", ok ? kb_model_residual_norm(m, Rt) : nr, nr, used);
+        if (!ok) {
+            m->pose = qk;
+            inv_dt *= 4.0;
+            continue;
+        }
+        m->pose = trial;
+        memcpy(R, Rt, sizeof R);
+        memcpy(J, Jt, sizeof J);
+        nr = kb_model_residual_norm(m, R);
+        inv_dt = fmax(inv_dt * 0.5, 1e-8);
+    }
+    m->pose = q0;
+    return KB_STEP_MAX_ITERATIONS;
+}
+
 /* Carries the patella along with the femur when the flexion changes. */
 static void transport_patella(const kb_model *m, kb_pose *p, double flex_from, double flex_to)
 {
@@ -925,6 +1027,28 @@ static double ramp_to_first_step(kb_model *m, kb_step_stats *st)
         if (getenv("KB_DEBUG_RAMP"))
             fprintf(stderr, "  ramp flex %.3f deg (increment %.3f) -> %d res %.3e iters %d\n",
                     m->flex / deg2rad(1.0), (s1 - s) * K, reason, res, st->iterations);
+        if (reason != KB_STEP_CONVERGED && k > 0 && !m->fe &&
+            ds <= KB__RAMP_MIN_FRACTION * d_max * (1 + 1e-9) && !getenv("KB_NO_RELAX")) {
+            /* the shortest increment failed too: the pseudo-time
+             * relaxation from the last converged increment */
+            kb_pose failed = m->pose;
+            int clamped_failed = m->clamped;
+            m->pose = m->prev;
+            transport_patella(m, &m->pose, from, m->flex);
+            m->clamped = clamped_before;
+            reason = relax(m, &st->iterations, &res);
+            if (reason == KB_STEP_CONVERGED)
+                reason = solve_here(m, &st->iterations, &res, 0);
+            if (reason != KB_STEP_CONVERGED) { /* as if it had not been tried */
+                m->pose = failed;
+                m->clamped = clamped_failed;
+            } else {
+                st->relaxed = 1; /* the ramp's path jumped: the first step carries the flag */
+            }
+            if (getenv("KB_DEBUG_RAMP"))
+                fprintf(stderr, "  ramp relax at %.3f deg -> %d res %.3e iters %d\n", m->flex / deg2rad(1.0),
+                        reason, res, st->iterations);
+        }
         if (reason != KB_STEP_CONVERGED) {
             if (k == 0 || m->fe || ds <= KB__RAMP_MIN_FRACTION * d_max * (1 + 1e-9))
                 break;
@@ -1138,6 +1262,19 @@ int kb_model_solve_step(kb_model *m, int i, kb_step_stats *st, kb_error *err)
         reason = solve_here(m, &st->iterations, &st->residual, 1);
         if (reason == KB_STEP_CONVERGED)
             reason = solve_here(m, &st->iterations, &st->residual, 0);
+    }
+    /* Rigid mode, a step after the first that nothing above solved: the
+     * pseudo-time relaxation from the step's start (relax). */
+    if (reason != KB_STEP_CONVERGED && m->have_prev && !m->fe && !getenv("KB_NO_RELAX")) {
+        m->pose = start;
+        transport_patella(m, &m->pose, flex0, m->flex);
+        m->clamped = 0;
+        reason = relax(m, &st->iterations, &st->residual);
+        if (reason == KB_STEP_CONVERGED)
+            reason = solve_here(m, &st->iterations, &st->residual, 0);
+        st->relaxed |= reason == KB_STEP_CONVERGED;
+        if (getenv("KB_DEBUG_BISECT"))
+            fprintf(stderr, "  relax step %d -> %d res %.3e iters %d\n", i, reason, st->residual, st->iterations);
     }
     /* The first step has nothing converged to bisect from: when continuation
      * failed too, a load ramp from the neutral pose, F^B in ten increments at

@@ -23,6 +23,7 @@ static void summary_add(kb_cycle_summary *s, const kb_step_state *st)
     if (vnorm(e) > s->max_equilibrium_error_N)
         s->max_equilibrium_error_N = vnorm(e);
     s->clamped_steps += st->tendon_clamped;
+    s->relaxed_steps += st->relaxed;
 }
 
 static int write_incomplete_marker(const char *dir, int step, const char *reason, kb_error *err)
@@ -148,6 +149,10 @@ int kb_run_cycle(const kb_study *study, const kb_implant *imp, const kb_cycle_sp
                          st.iterations);
             break;
         }
+        if (st.relaxed)
+            kb_log_info("%s: step %zu (flexion %.1f deg): the equilibrium path folded; solved by "
+                        "pseudo-time relaxation (the pose jumped; column 'relaxed' = 1)",
+                        name, i, cycle.flexion_deg[i]);
         kb_step_state state;
         kb_model_step_state(model, (int)i, &st, &state);
         s->converged++;

@@ -38,6 +38,7 @@ typedef struct kb_cycle_summary {
     kb_model_counters counters;   /* the solver's work (kb_model.h) */
     double mean_iterations;
     int clamped_steps;
+    int relaxed_steps;            /* steps solved by pseudo-time relaxation (kb_step_state.relaxed) */
 } kb_cycle_summary;
 
 /* Options of kb_run_cycle. */

@@ -161,6 +161,7 @@ static void fill_step(step_data *d, int i, int with_patella)
     s->reason = reasons[i % N_ROWS];
     s->iterations = 10 + i;
     s->tendon_clamped = i % 2;
+    s->relaxed = (i + 1) % 2;
     int k = 0;
 #define FILL(name, n)                                              \
     for (int j = 0; j < (n); j++)                                  \
@@ -181,6 +182,7 @@ static void expect_step_equal(const kb_step_state *got, const kb_step_state *wan
     assert_int_equal(got->reason, want->reason);
     assert_int_equal(got->iterations, want->iterations);
     assert_int_equal(got->tendon_clamped, want->tendon_clamped);
+    assert_int_equal(got->relaxed, want->relaxed);
 #define SAME(name, n)                                                                  \
     for (int j = 0; j < (n); j++) {                                                    \
         double g = ((const double *)(const void *)&got->name)[j];                      \
@@ -543,7 +545,7 @@ static void test_csv(void **state)
         {"patella_shift_mm", s->patella_shift_mm}, {"F_lcl_N", s->F_lcl}, {"Fr_x_N", s->Fr[0]},
         {"area_pf_mm2", s->area_mm2[2]}, {"p_max_pf_MPa", s->p_max_MPa[2]},
         {"p_mean_lateral_MPa", s->p_mean_MPa[1]}, {"cop_pf_z_mm", s->cop_mm[2][2]},
-        {"cop_medial_y_mm", s->cop_mm[0][1]}, {"FG_N", s->FG}, {"tendon_clamped", 0},
+        {"cop_medial_y_mm", s->cop_mm[0][1]}, {"FG_N", s->FG}, {"tendon_clamped", 0}, {"relaxed", 1},
         {"varus_valgus_deg", s->varus_valgus_deg}, {"u_quadriceps_N", s->unknowns[11]},
         {"reaction_flexion_moment_Nm", s->reaction_flexion_moment_Nm},
     };

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# The pseudo-time relaxation (solver/model/kb_model_solve.c relax; docs/model.md
+# "Solver") on a case that needs it: the GC4 implant (examples/gc4-implant.yaml,
+# CAD meshes with only their pose) on the third knee bend of subject JW's
+# MEASURED squat (data/gc4/; AP shear not measured, applied as 0). Its
+# equilibrium path folds at step 217 (69.6 deg): without the relaxation
+# (KB_NO_RELAX=1) Newton, continuation and step bisection all stall there and
+# the cycle stops (exit 3); with it every step converges, the relaxed steps are
+# flagged in the state (column relaxed) and in the log, and each is a true
+# equilibrium: its residual is below the solver tolerance (0.1 N) and the
+# tibiofemoral contact force equals -F^B (docs/model.md section 5), checked
+# here from timeseries.csv to 0.5 N. ~20 s on 2 cores.
+# Usage: test_relax_cli.sh KNEEBENCH SOURCE_DIR
+set -u
+kb="$1"; src="$2"
+work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+pass=0; fail=0
+check() { # name, condition (command string)
+  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
+}
+"$kb" loads convert "$src/data/gc4/jw_2legsquat1_knee_forces.csv" --format etibia --cycle kneebend \
+  --out "$work/loads" -q
+check "the squat converts" "[ -s $work/loads/kneebend-3.csv ]"
+{ echo "name: relax"; sed -n '/^design:/,$p' "$src/examples/gc4-implant.yaml" | sed "s#\.\./data/gc4#$src/data/gc4#"
+  echo "loads:"; echo "  cycles:"
+  echo "    - {cycle: kneebend, file: $work/loads/kneebend-3.csv, label: kneebend-3}"; } > "$work/study.yaml"
+
+KB_NO_RELAX=1 "$kb" run "$work/study.yaml" --out "$work/norelax" --no-render -q > "$work/o1" 2> "$work/e1"
+rc=$?
+check "without the relaxation the cycle stops (exit 3, got $rc)" "[ $rc -eq 3 ]"
+check "without it: INCOMPLETE is written" "[ -e $work/norelax/kneebend-3/INCOMPLETE ]"
+stop=$(sed -n 's/^step \([0-9]*\) did not converge.*/\1/p' "$work/norelax/kneebend-3/INCOMPLETE" 2>/dev/null)
+echo "without the relaxation: stopped at step ${stop:-?}"
+
+"$kb" run "$work/study.yaml" --out "$work/relax" --no-render > "$work/o2" 2> "$work/e2"
+rc=$?
+check "with the relaxation the cycle converges (exit 0, got $rc)" "[ $rc -eq 0 ]"
+f="$work/relax/kneebend-3/timeseries.csv"
+check "601/601 steps" "grep -q 'kneebend-3 *601/601' $work/o2"
+read -r n_relaxed first_relaxed bad_res bad_eq <<< "$(awk -F, '
+  NR == 2 { for (i = 1; i <= NF; i++) c[$i] = i; next }
+  NR > 2 { if ($c["relaxed"] == 1) { n++; if (first == "") first = $c["step"]
+             if ($c["residual"] >= 0.1) br++
+             dx = $c["F_tf_x_N"] - $c["FB_x_N"]; dy = $c["F_tf_y_N"] - $c["FB_y_N"]; dz = $c["F_tf_z_N"] - $c["FB_z_N"]
+             if (dx * dx + dy * dy + dz * dz > 0.25) be++ } }
+  END { printf "%d %s %d %d\n", n, first == "" ? -1 : first, br, be }' "$f")"
+echo "relaxed steps: $n_relaxed (first: step $first_relaxed)"
+check "at least one step is flagged relaxed" "[ $n_relaxed -ge 1 ]"
+check "the first relaxed step is where the run without it stopped (step $first_relaxed vs ${stop:-?})" "[ \"$first_relaxed\" = \"$stop\" ]"
+check "every relaxed step has residual < 0.1 N" "[ $bad_res -eq 0 ]"
+check "every relaxed step: |F_tf - F^B| <= 0.5 N" "[ $bad_eq -eq 0 ]"
+check "the log says which step was relaxed" "grep -q \"step $first_relaxed (flexion .* deg): the equilibrium path folded; solved by pseudo-time relaxation\" $work/e2"
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
