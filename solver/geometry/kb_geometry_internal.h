@@ -214,16 +214,45 @@ int kb__mesh_subdivide(kb_mesh *m, kb_error *err);
 
 /* ---- triangle-mesh signed distance (imported femur) ---- */
 typedef struct kb__mesh_sdf kb__mesh_sdf;
+/* Builds the distance structure of m (a bounding-volume hierarchy and the
+ * angle-weighted face, edge and vertex pseudonormals). m is borrowed: it
+ * must stay alive and unchanged until kb__mesh_sdf_destroy. Fails with
+ * KB_EFAIL (out of memory) only; *out is then untouched. Not thread-safe
+ * (the tree's sort reaches the mesh through a file-level pointer): build
+ * one at a time; the queries below are. */
 int kb__mesh_sdf_create(const kb_mesh *m, kb__mesh_sdf **out, kb_error *err);
+/* The exact signed distance (mm, the mesh's units) from p to the faceted
+ * mesh, positive outside (on the side of the nearest feature's
+ * pseudonormal: exact for a closed, consistently oriented mesh; for an open
+ * one the side of the facets' normals); grad (may be NULL) its gradient,
+ * the unit direction from the nearest point (the face normal on the
+ * surface). Returns INFINITY and a zero grad for a mesh without triangles.
+ * sdf is a kb__mesh_sdf (void for kb__sdf_fn). Thread-safe: a query only
+ * reads sdf; each thread keeps its own last nearest triangle as a first
+ * bound (a hint: the result does not depend on it). */
 double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3]);
-/* The signed distance to the smooth (Phong) surface through the mesh's
- * vertices with their angle-weighted normals, for the femur's distance
- * field: the distance along the interpolated vertex normal at the nearest
- * point, from that point lifted onto the vertices' tangent planes; grad the
- * interpolated normal. Blends to the exact distance where the vertex
- * normals and the nearest direction disagree by more than ~18-37 deg
- * (sharp edges). */
+/* The signed distance (mm) from p to the smooth surface through the mesh's
+ * vertices with their angle-weighted normals, which the imported femur's
+ * field samples: at the exact nearest point q of the nearest triangle,
+ * with barycentric weights u, the normal ns = sum u_k n_k (normalized) and
+ * the point P = q - 1/2 sum u_k ((q - v_k) . n_k) n_k (Phong tessellation,
+ * shape factor 1/2: exact to fourth order in the angle between
+ * neighbouring vertex normals on a sphere); the distance is (p - P) . ns
+ * and grad is ns. Value and grad are continuous across facet edges (they
+ * only depend on the edge's two vertices there). Where the exact gradient
+ * ge and ns disagree (cos <= 0.8, 36.9 deg: at sharp CAD edges, whose
+ * vertex normals are averages across the crease, outside convex edges,
+ * and where ns points against ge or the vertex normals nearly cancel) the
+ * result is the exact distance and its gradient; between cos 0.8 and 0.95
+ * (18.2 deg) a smoothstep blends the two (value and grad blended with the
+ * same weight; grad is then not the value's exact derivative). Near a
+ * sharp edge the blended zone lies off the faceted surface by up to about
+ * a tenth of the triangles' size (the averaged normals lift P), and beyond
+ * a convex edge the level sets become flat chamfers within 18 deg of the
+ * averaged normal. Same failure (INFINITY, zero grad) and thread-safety
+ * as kb__mesh_sdf_eval. */
 double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[3]);
+/* Frees s and sets *s to NULL; accepts NULL and *s == NULL. */
 void kb__mesh_sdf_destroy(kb__mesh_sdf **s);
 
 #endif

@@ -352,7 +352,11 @@ double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
     return sign * dist;
 }
 
-/* Barycentric coordinates of q (a point of triangle abc's plane). */
+/* Barycentric coordinates of q (a point of triangle abc's plane), clamped
+ * to the triangle. A triangle without area (collinear or repeated vertices:
+ * repair drops them on import, a caller's mesh may still hold one) gives
+ * the coordinates along its longest edge, so that q on that edge gets the
+ * same coordinates as from the proper triangle beside it. */
 static void barycentric(const double *q, const double *a, const double *b, const double *c, double u[3])
 {
     double v0[3], v1[3], v2[3];
@@ -361,9 +365,22 @@ static void barycentric(const double *q, const double *a, const double *b, const
     sub(q, a, v2);
     double d00 = dot(v0, v0), d01 = dot(v0, v1), d11 = dot(v1, v1), d20 = dot(v2, v0), d21 = dot(v2, v1);
     double den = d00 * d11 - d01 * d01;
-    if (!(den > 0)) {
-        u[0] = 1.0;
-        u[1] = u[2] = 0.0;
+    if (!(den > 1e-12 * d00 * d11)) {
+        const double *x[3] = {a, b, c};
+        int i = 0;
+        double e[3], longest = -1;
+        for (int k = 0; k < 3; k++) {
+            sub(x[(k + 1) % 3], x[k], e);
+            if (dot(e, e) > longest)
+                longest = dot(e, e), i = k;
+        }
+        int j = (i + 1) % 3;
+        sub(x[j], x[i], e);
+        sub(q, x[i], v2);
+        double t = longest > 0 ? fmin(1.0, fmax(0.0, dot(v2, e) / longest)) : 0.0;
+        u[i] = 1.0 - t;
+        u[j] = t;
+        u[3 - i - j] = 0.0;
         return;
     }
     u[1] = (d11 * d20 - d01 * d21) / den;
@@ -400,10 +417,16 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
     else
         memcpy(ge, s->face_n + 3 * bt, sizeof ge);
     /* Phong surface over the nearest triangle: the interpolated unit vertex
-     * normal ns at the nearest point and the point P lifted onto the
-     * vertices' tangent planes (Phong tessellation, shape factor 1: the
-     * sagitta of a circle through the vertices, to 4th order in the edge's
-     * angle). The distance is measured along ns from P. */
+     * normal ns at the nearest point and the point P moved towards the
+     * vertices' tangent planes (Phong tessellation, Boubekeur & Alexa 2008,
+     * with shape factor 1/2: P = bq - 1/2 sum u_k ((bq - v_k) . n_k) n_k).
+     * On a circle through two vertices with their true normals, half the
+     * angle a between them, the edge's midpoint goes from R cos a (the
+     * chord, sagitta R a^2 / 2 below) to R cos a (1 + sin^2 a / 2) =
+     * R (1 + O(a^4)); shape factor 1 (the full projection) would overshoot
+     * by the sagitta, as far outside as the chord is inside, and put the
+     * facets' slope kinks back into the values (not the normals) at every
+     * vertex. The distance is measured along ns from P. */
     double u[3], ns[3] = {0, 0, 0}, P[3] = {0, 0, 0};
     barycentric(bq, V(m, bt, 0), V(m, bt, 1), V(m, bt, 2), u);
     for (int k = 0; k < 3; k++) {
@@ -416,18 +439,24 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
         double h = dot(w, n);
         for (int a = 0; a < 3; a++) {
             ns[a] += u[k] * n[a];
-            P[a] += u[k] * (bq[a] - h * n[a]);
+            P[a] += u[k] * (bq[a] - 0.5 * h * n[a]);
         }
     }
     double ln = sqrt(dot(ns, ns));
-    /* where the vertex normals disagree strongly (a sharp CAD edge) or p
-     * lies well off the smooth normal (outside a convex edge), blend back
-     * to the exact distance: weight 1 for cos >= 0.95, 0 below 0.8 */
+    /* Where the nearest direction ge (the exact gradient; the face normal
+     * on the surface itself) and the interpolated normal disagree, blend
+     * back to the exact distance: weight 1 for cos >= 0.95 (18.2 deg), a
+     * smoothstep down to 0 at cos <= 0.8 (36.9 deg). That is the case at a
+     * sharp CAD edge (vertex normals averaged across the crease), outside a
+     * convex edge (p well off the smooth normal), where the vertex normals
+     * nearly cancel (|ns| <= 0.5) and where they point against the
+     * pseudonormal sign (cos < 0: a fold or misoriented patch; the smooth
+     * distance would have the wrong sign). */
     double wgt = 0.0;
     if (ln > 0.5) {
         for (int a = 0; a < 3; a++)
             ns[a] /= ln;
-        double c = dist > 1e-9 ? fabs(dot(ge, ns)) : 1.0;
+        double c = dot(ge, ns);
         double t = fmin(1.0, fmax(0.0, (c - 0.8) / 0.15));
         wgt = t * t * (3.0 - 2.0 * t);
     }
