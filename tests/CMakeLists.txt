@@ -33,6 +33,8 @@ kb_add_test(test_loads_etibia SOURCES solver/loads/test_loads_etibia.c LIBS kb_l
 
 # --- geometry ---
 kb_add_test(test_geometry SOURCES solver/geometry/test_geometry.c LIBS kb_geometry kb_study TIMEOUT 300)
+# the smooth (Phong) mesh distance of the imported femur: sphere and box meshes (~1 s)
+kb_add_test(test_mesh_distance SOURCES solver/geometry/test_mesh_distance.c LIBS kb_geometry)
 
 # --- model ---
 kb_add_test(test_model SOURCES solver/model/test_model.c LIBS kb_model TIMEOUT 300)
