@@ -254,6 +254,34 @@ int main(int argc, char **argv)
     if (acc_crease > 0)
         phong_vs_facets("articular surface, crease triangles", m, cum_crease, sdf, n_err);
     phong_vs_facets("whole mesh (sharp CAD edges and flat cuts included)", m, cum_all, sdf, n_err);
+    /* the Phong distance's cost: the implant's field (h = 0.35 mm, band 3
+     * mm, this box) built from the exact distance instead */
+    {
+        double lo[3], hi[3];
+        for (int a = 0; a < 3; a++)
+            lo[a] = INFINITY, hi[a] = -INFINITY;
+        for (size_t v = 0; v < m->n_vertices; v++)
+            for (int a = 0; a < 3; a++) {
+                lo[a] = fmin(lo[a], m->vertices[3 * v + a] - 3.5);
+                hi[a] = fmax(hi[a], m->vertices[3 * v + a] + 3.5);
+            }
+        kb_distance_field *fe = NULL;
+        double t0 = kb_now(), c1 = cpu_now();
+        if (kb__distance_build_ex(kb__mesh_sdf_eval, sdf, lo, hi, 0.35, 3.0, 2, 1, &fe, &err) != KB_OK) {
+            fprintf(stderr, "bench_implant_import: %s\n", err.message);
+            return 1;
+        }
+        double te = kb_now() - t0, ce = cpu_now() - c1;
+        kb__distance_destroy(&fe);
+        t0 = kb_now(), c1 = cpu_now();
+        if (kb__distance_build_ex(kb__mesh_sdf_eval_smooth, sdf, lo, hi, 0.35, 3.0, 2, 1, &fe, &err) != KB_OK) {
+            fprintf(stderr, "bench_implant_import: %s\n", err.message);
+            return 1;
+        }
+        printf("  field at h = 0.35 mm over the whole femur's box: from the exact distance %.2f s wall, %.2f s CPU; "
+               "from the Phong distance %.2f s wall, %.2f s CPU\n", te, ce, kb_now() - t0, cpu_now() - c1);
+        kb__distance_destroy(&fe);
+    }
     double spacing[3] = {0, 0.35, 0.5};
     for (int s = 0; s < 3; s++) {
         kb_distance_field *f = imp->femur_distance, *own = NULL;
