@@ -232,25 +232,27 @@ int kb__mesh_sdf_create(const kb_mesh *m, kb__mesh_sdf **out, kb_error *err);
  * bound (a hint: the result does not depend on it). */
 double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3]);
 /* The signed distance (mm) from p to the smooth surface through the mesh's
- * vertices with their angle-weighted normals, which the imported femur's
- * field samples: at the exact nearest point q of the nearest triangle,
- * with barycentric weights u, the normal ns = sum u_k n_k (normalized) and
- * the point P = q - 1/2 sum u_k ((q - v_k) . n_k) n_k (Phong tessellation,
- * shape factor 1/2: exact to fourth order in the angle between
- * neighbouring vertex normals on a sphere); the distance is (p - P) . ns
- * and grad is ns. Value and grad are continuous across facet edges (they
- * only depend on the edge's two vertices there). Where the exact gradient
- * ge and ns disagree (cos <= 0.8, 36.9 deg: at sharp CAD edges, whose
- * vertex normals are averages across the crease, outside convex edges,
- * and where ns points against ge or the vertex normals nearly cancel) the
- * result is the exact distance and its gradient; between cos 0.8 and 0.95
- * (18.2 deg) a smoothstep blends the two (value and grad blended with the
- * same weight; grad is then not the value's exact derivative). Near a
- * sharp edge the blended zone lies off the faceted surface by up to about
- * a tenth of the triangles' size (the averaged normals lift P), and beyond
- * a convex edge the level sets become flat chamfers within 18 deg of the
- * averaged normal. Same failure (INFINITY, zero grad) and thread-safety
- * as kb__mesh_sdf_eval. */
+ * vertices, which the imported femur's field samples: at the exact nearest
+ * point q of the nearest triangle, with barycentric weights u, the normal
+ * ns = sum u_k n_k (normalized) and the point P = q - 1/2 sum u_k ((q - v_k)
+ * . n_k) n_k (Phong tessellation, shape factor 1/2: exact to fourth order in
+ * the angle between neighbouring normals on a sphere); the distance is
+ * (p - P) . ns and grad is ns. n_k is the vertex's angle-weighted normal
+ * where no two of the vertex's triangles are 30 deg or more apart; at any
+ * other vertex (a crease: a sharp CAD edge or corner) it is the
+ * angle-weighted normal of the vertex's triangles within 30 deg of this
+ * triangle (its side of the crease), and the smooth distance is blended
+ * out towards such vertices (weight sum u_k [vertex k smooth]: the exact
+ * distance on an edge between two crease vertices), so on a flat face next
+ * to a crease it is the exact distance. Value and grad are continuous
+ * across facet edges away from creases (they only depend on the edge's two
+ * vertices there). Where the exact gradient ge and ns disagree (cos <=
+ * 0.8, 36.9 deg: outside convex edges, where ns points against ge or the
+ * normals nearly cancel) the result is the exact distance and its
+ * gradient; between cos 0.8 and 0.95 (18.2 deg) a smoothstep blends the
+ * two (value and grad blended with the same weight; grad is then not the
+ * value's exact derivative). Same failure (INFINITY, zero grad) and
+ * thread-safety as kb__mesh_sdf_eval. */
 double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[3]);
 /* Frees s and sets *s to NULL; accepts NULL and *s == NULL. */
 void kb__mesh_sdf_destroy(kb__mesh_sdf **s);

@@ -22,6 +22,8 @@ struct kb__mesh_sdf {
     double *face_n;   /* n_t x 3 unit face normals */
     double *vert_n;   /* n_v x 3 angle-weighted vertex normals */
     double *edge_n;   /* n_t x 3 x 3: normal of edge k (v_k, v_k+1) = sum of both faces */
+    double *corner_n; /* n_t x 3 x 3: the smooth surface's normal at corner k (see corner_normals) */
+    unsigned char *smooth_v; /* n_v: 1 when no two triangles at the vertex are 30 deg apart */
     int32_t *order;   /* triangle ids in leaf order */
     bvh_node *nodes;
     size_t n_nodes;
@@ -112,6 +114,86 @@ static int pseudonormals(kb__mesh_sdf *s)
     return KB_OK;
 }
 
+/* Angle of triangle t at its corner k (radians). */
+static double corner_angle(const kb_mesh *m, int32_t t, int k)
+{
+    double a[3], b[3];
+    sub(V(m, t, (k + 1) % 3), V(m, t, k), a);
+    sub(V(m, t, (k + 2) % 3), V(m, t, k), b);
+    normalize(a);
+    normalize(b);
+    return acos(fmax(-1.0, fmin(1.0, dot(a, b))));
+}
+
+/* The normals of the smooth surface at the triangles' corners. A vertex
+ * whose triangles are all within 30 deg of each other is smooth: every
+ * corner there takes its angle-weighted vertex normal. At any other vertex
+ * (a crease: a sharp CAD edge or corner) a corner takes the angle-weighted
+ * normal of the vertex's triangles within 30 deg of its own triangle (its
+ * side of the crease), so the surface on each side is not bent towards the
+ * other; the smooth distance is blended out towards such vertices
+ * (kb__mesh_sdf_eval_smooth). Triangles without a normal (no area) are
+ * left out of both tests. */
+static int corner_normals(kb__mesh_sdf *s)
+{
+    const kb_mesh *m = s->m;
+    size_t nt = m->n_triangles, nv = m->n_vertices;
+    const double crease_cos = 0.86602540378443865; /* cos 30 deg */
+    int32_t *start = kb_calloc(nv + 1, sizeof(int32_t)), *fill = kb_malloc(nv * sizeof(int32_t) + 1);
+    int32_t *adj = kb_malloc(3 * nt * sizeof(int32_t) + 1);
+    if (!start || !fill || !adj) {
+        kb_free(start);
+        kb_free(fill);
+        kb_free(adj);
+        return KB_EFAIL;
+    }
+    for (size_t h = 0; h < 3 * nt; h++)
+        start[m->triangles[h] + 1]++;
+    for (size_t v = 0; v < nv; v++) {
+        start[v + 1] += start[v];
+        fill[v] = start[v];
+    }
+    for (size_t h = 0; h < 3 * nt; h++)
+        adj[fill[m->triangles[h]]++] = (int32_t)(h / 3);
+    for (size_t v = 0; v < nv; v++) {
+        const int32_t *f = adj + start[v];
+        int32_t deg = start[v + 1] - start[v];
+        int smooth = 1;
+        for (int32_t i = 0; i < deg && smooth; i++)
+            for (int32_t j = i + 1; j < deg && smooth; j++) {
+                const double *na = s->face_n + 3 * f[i], *nb = s->face_n + 3 * f[j];
+                if (dot(na, na) > 0 && dot(nb, nb) > 0 && dot(na, nb) < crease_cos)
+                    smooth = 0;
+            }
+        s->smooth_v[v] = (unsigned char)smooth;
+        for (int32_t i = 0; i < deg; i++) {
+            int32_t t = f[i];
+            const double *nt_ = s->face_n + 3 * t;
+            double n[3] = {0, 0, 0};
+            if (smooth) {
+                memcpy(n, s->vert_n + 3 * v, sizeof n);
+            } else {
+                for (int32_t j = 0; j < deg; j++) {
+                    const double *nf = s->face_n + 3 * f[j];
+                    if (f[j] != t && !(dot(nf, nt_) >= crease_cos))
+                        continue;
+                    for (int k = 0; k < 3; k++)
+                        if (m->triangles[3 * f[j] + k] == (int32_t)v)
+                            for (int q = 0; q < 3; q++)
+                                n[q] += corner_angle(m, f[j], k) * nf[q];
+                }
+            }
+            for (int k = 0; k < 3; k++)
+                if (m->triangles[3 * t + k] == (int32_t)v)
+                    memcpy(s->corner_n + 9 * t + 3 * k, n, sizeof n);
+        }
+    }
+    kb_free(start);
+    kb_free(fill);
+    kb_free(adj);
+    return KB_OK;
+}
+
 static const kb_mesh *g_sort_mesh;
 static int g_sort_axis;
 static int cmp_centroid(const void *a, const void *b)
@@ -167,9 +249,12 @@ int kb__mesh_sdf_create(const kb_mesh *m, kb__mesh_sdf **out, kb_error *err)
     s->face_n = kb_calloc(3 * nt, sizeof(double));
     s->vert_n = kb_calloc(3 * m->n_vertices, sizeof(double));
     s->edge_n = kb_calloc(9 * nt, sizeof(double));
+    s->corner_n = kb_calloc(9 * nt, sizeof(double));
+    s->smooth_v = kb_calloc(m->n_vertices + 1, 1);
     s->order = kb_malloc(nt * sizeof(int32_t));
     s->nodes = kb_malloc(2 * nt * sizeof(bvh_node) + sizeof(bvh_node));
-    if (!s->face_n || !s->vert_n || !s->edge_n || !s->order || !s->nodes || pseudonormals(s) != KB_OK) {
+    if (!s->face_n || !s->vert_n || !s->edge_n || !s->corner_n || !s->smooth_v || !s->order || !s->nodes ||
+        pseudonormals(s) != KB_OK || corner_normals(s) != KB_OK) {
         kb__mesh_sdf_destroy(&s);
         KB_FAIL(err, KB_EFAIL, "mesh distance: out of memory (%zu triangles)", nt);
     }
@@ -188,6 +273,8 @@ void kb__mesh_sdf_destroy(kb__mesh_sdf **ps)
     kb_free(s->face_n);
     kb_free(s->vert_n);
     kb_free(s->edge_n);
+    kb_free(s->corner_n);
+    kb_free(s->smooth_v);
     kb_free(s->order);
     kb_free(s->nodes);
     kb_free(s);
@@ -416,9 +503,10 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
             ge[a] = sign * d[a] / dist;
     else
         memcpy(ge, s->face_n + 3 * bt, sizeof ge);
-    /* Phong surface over the nearest triangle: the interpolated unit vertex
-     * normal ns at the nearest point and the point P moved towards the
-     * vertices' tangent planes (Phong tessellation, Boubekeur & Alexa 2008,
+    /* Phong surface over the nearest triangle: the interpolated unit corner
+     * normal ns at the nearest point (the vertex normals, or at a crease
+     * vertex the normal of this triangle's side: corner_normals) and the
+     * point P moved towards the corners' tangent planes (Phong tessellation, Boubekeur & Alexa 2008,
      * with shape factor 1/2: P = bq - 1/2 sum u_k ((bq - v_k) . n_k) n_k).
      * On a circle through two vertices with their true normals, half the
      * angle a between them, the edge's midpoint goes from R cos a (the
@@ -429,8 +517,15 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
      * vertex. The distance is measured along ns from P. */
     double u[3], ns[3] = {0, 0, 0}, P[3] = {0, 0, 0};
     barycentric(bq, V(m, bt, 0), V(m, bt, 1), V(m, bt, 2), u);
+    /* towards a crease vertex the smooth distance fades out (weight
+     * omega = the interpolated smooth flags, 0 on a crease edge itself):
+     * there the two sides' surfaces meet at an angle, and which side's
+     * triangle is the nearest is a tie */
+    double omega = 0.0;
+    for (int k = 0; k < 3; k++)
+        omega += u[k] * s->smooth_v[m->triangles[3 * bt + k]];
     for (int k = 0; k < 3; k++) {
-        const double *v = V(m, bt, k), *nk = s->vert_n + 3 * m->triangles[3 * bt + k];
+        const double *v = V(m, bt, k), *nk = s->corner_n + 9 * bt + 3 * k;
         double ln = sqrt(dot(nk, nk));
         if (!(ln > 0))
             nk = s->face_n + 3 * bt, ln = 1.0;
@@ -446,19 +541,19 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
     /* Where the nearest direction ge (the exact gradient; the face normal
      * on the surface itself) and the interpolated normal disagree, blend
      * back to the exact distance: weight 1 for cos >= 0.95 (18.2 deg), a
-     * smoothstep down to 0 at cos <= 0.8 (36.9 deg). That is the case at a
-     * sharp CAD edge (vertex normals averaged across the crease), outside a
-     * convex edge (p well off the smooth normal), where the vertex normals
-     * nearly cancel (|ns| <= 0.5) and where they point against the
-     * pseudonormal sign (cos < 0: a fold or misoriented patch; the smooth
-     * distance would have the wrong sign). */
+     * smoothstep down to 0 at cos <= 0.8 (36.9 deg). That is the case
+     * outside a convex edge sharper than the creases' 30 deg (p well off
+     * the smooth normal), where the normals nearly cancel (|ns| <= 0.5) and
+     * where they point against the pseudonormal sign (cos < 0: a fold or a
+     * misoriented patch; the smooth distance would have the wrong sign).
+     * The weight is multiplied by omega (creases, above). */
     double wgt = 0.0;
     if (ln > 0.5) {
         for (int a = 0; a < 3; a++)
             ns[a] /= ln;
         double c = dot(ge, ns);
         double t = fmin(1.0, fmax(0.0, (c - 0.8) / 0.15));
-        wgt = t * t * (3.0 - 2.0 * t);
+        wgt = omega * t * t * (3.0 - 2.0 * t);
     }
     double ex = sign * dist;
     if (wgt <= 0.0) {

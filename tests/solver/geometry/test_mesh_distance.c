@@ -262,16 +262,17 @@ static void box_mesh(double a, double b, double c, int n, kb_mesh *m)
     m->triangles = tri;
 }
 
-/* (c) At the box's 90-degree edges and corners the vertex normals are
- * averages across the crease (45 and 55 degrees from the faces), so the
- * blend is off (weight 0 below cos = 0.8, 36.9 deg) for every point whose
- * nearest direction is a face's normal: the points above a face whose
- * nearest point is on an edge or a corner, and the points beyond an edge
- * or corner within 8 degrees of a face's normal. There the smooth distance
- * must equal the exact one (1e-9 mm). The exact distance is checked too
- * (against the analytic distance to the box). Between those points and the
- * faces' interior the blend is partly on: what that costs is measured and
- * bounded below. */
+/* (c) A box's 90-degree edges and corners are creases: its vertices there
+ * have triangles 90 deg apart, so each corner takes its own face's normal
+ * (its side of the crease) and the smooth distance fades out towards them.
+ * On a box the smooth distance must therefore be the exact one everywhere
+ * (1e-9 mm): at points off the edges and corners along a face's normal
+ * (tilted up to 8 deg towards the outside of the edge: the nearest point is
+ * on the edge or corner, the nearest direction near a face's normal), on
+ * the faces (no lift off the flat faces) and at random points within 2 mm
+ * inside and outside. The exact distance is checked too (against the
+ * analytic distance to the box). Meshes: faces of one square (two
+ * triangles: every vertex a corner of the box) and of 12 x 12 squares. */
 static double box_distance(const double size[3], const double p[3])
 {
     double out2 = 0, in = -INFINITY;
@@ -325,35 +326,147 @@ static void test_box_sharp_edges(void **state)
             worst = fmax(worst, fabs(kb__mesh_sdf_eval_smooth(s, p, g) - ex));
             count++;
         }
-        /* elsewhere on the faces, next to the edges, the blend is partly
-         * on and the Phong surface of the crease-averaged normals lies
-         * outside the flat faces (a point of a face is inside it): measured
-         * 0.150 of the squares' side for the one-square faces (1.50 mm),
-         * 0.097 for the 12 x 12 ones (0.081 mm, in the squares along the
-         * edges); asserted: outside by at most 0.2 of the side, never
-         * inside the faces */
-        double lift = 0, lift_min = 0, side_len = fmax(size[0], fmax(size[1], size[2])) / n;
+        /* on the faces, and anywhere within 2 mm */
+        double worst_face = 0, worst_near = 0;
         for (int k = 0; k < 4000; k++) {
             double p[3], g[3];
             int face = (int)(3 * urand(&seed));
             for (int a = 0; a < 3; a++)
                 p[a] = size[a] * urand(&seed);
             p[face] = urand(&seed) < 0.5 ? 0 : size[face];
-            double d = kb__mesh_sdf_eval_smooth(s, p, g);
-            lift = fmax(lift, d);
-            lift_min = fmin(lift_min, d);
+            worst_face = fmax(worst_face, fabs(kb__mesh_sdf_eval_smooth(s, p, g)));
+            for (int a = 0; a < 3; a++)
+                p[a] = -2 + (size[a] + 4) * urand(&seed);
+            double ex = kb__mesh_sdf_eval(s, p, g);
+            if (fabs(ex) > 2)
+                continue;
+            KB_ASSERT_NEAR(ex, box_distance(size, p), 1e-9);
+            worst_near = fmax(worst_near, fabs(kb__mesh_sdf_eval_smooth(s, p, g) - ex));
         }
         if (verbose())
-            fprintf(stderr, "box %gx%gx%g mm, %d x %d squares per face: %d points off its edges and corners, "
-                    "largest |smooth - exact| %.3e mm; on the faces the smooth distance is %.3e to %.3e mm "
-                    "(%.3f of the longest square side)\n", size[0], size[1], size[2], n, n, count, worst,
-                    lift_min, lift, -lift_min / side_len);
+            fprintf(stderr, "box %gx%gx%g mm, %d x %d squares per face: largest |smooth - exact| %.3e mm at %d "
+                    "points off its edges and corners, %.3e mm on its faces, %.3e mm within 2 mm\n", size[0],
+                    size[1], size[2], n, n, worst, count, worst_face, worst_near);
         KB_ASSERT_RANGE(worst, 0.0, 1e-9);
-        KB_ASSERT_RANGE(lift, 0.0, 1e-9);
-        KB_ASSERT_RANGE(-lift_min, 0.0, 0.2 * side_len);
+        KB_ASSERT_RANGE(worst_face, 0.0, 1e-9);
+        KB_ASSERT_RANGE(worst_near, 0.0, 1e-9);
         kb__mesh_sdf_destroy(&s);
         kb_mesh_free(&m);
     }
+}
+
+/* A closed cylinder (radius r, height h, axis z from 0 to h): n_seg
+ * segments around, rings every ~dz, each end cap a fan of long thin
+ * triangles from its centre (as CAD tools export flat faces). The rims are
+ * 90-degree creases between the curved side and the flat caps. */
+static void cylinder_mesh(double r, double h, int n_seg, double dz, kb_mesh *m)
+{
+    int n_ring = (int)ceil(h / dz) + 1;
+    size_t nv = (size_t)n_seg * n_ring + 2, nt = 2 * (size_t)n_seg * (n_ring - 1) + 2 * (size_t)n_seg;
+    m->vertices = kb_malloc(3 * nv * sizeof(double));
+    m->triangles = kb_malloc(3 * nt * sizeof(int32_t));
+    assert_non_null(m->vertices);
+    assert_non_null(m->triangles);
+    for (int j = 0; j < n_ring; j++)
+        for (int i = 0; i < n_seg; i++) {
+            double a = 2 * 3.14159265358979323846 * i / n_seg, *v = m->vertices + 3 * ((size_t)j * n_seg + i);
+            v[0] = r * cos(a), v[1] = r * sin(a), v[2] = h * j / (n_ring - 1);
+        }
+    int32_t bottom = (int32_t)(nv - 2), top = (int32_t)(nv - 1);
+    double *vb = m->vertices + 3 * (size_t)bottom, *vt = m->vertices + 3 * (size_t)top;
+    vb[0] = vb[1] = vb[2] = 0;
+    vt[0] = vt[1] = 0, vt[2] = h;
+    size_t t = 0;
+    for (int j = 0; j + 1 < n_ring; j++)
+        for (int i = 0; i < n_seg; i++) {
+            int32_t a = j * n_seg + i, b = j * n_seg + (i + 1) % n_seg, c = a + n_seg, d = b + n_seg;
+            int32_t q[2][3] = {{a, b, d}, {a, d, c}};
+            memcpy(m->triangles + 3 * t++, q[0], sizeof q[0]);
+            memcpy(m->triangles + 3 * t++, q[1], sizeof q[1]);
+        }
+    for (int i = 0; i < n_seg; i++) {
+        int32_t a = i, b = (i + 1) % n_seg, c = (n_ring - 1) * n_seg + i, d = (n_ring - 1) * n_seg + (i + 1) % n_seg;
+        int32_t lo[3] = {bottom, b, a}, hi[3] = {top, c, d};
+        memcpy(m->triangles + 3 * t++, lo, sizeof lo);
+        memcpy(m->triangles + 3 * t++, hi, sizeof hi);
+    }
+    m->n_vertices = nv;
+    m->n_triangles = t;
+}
+
+/* (d) Creases next to a curved surface: a cylinder R = 20 mm, 20 mm high,
+ * 180 segments (0.70 mm chords) and 0.7 mm rings, with fan caps. On the
+ * side away from the rims the smooth distance follows the true cylinder
+ * (the faceted error l^2 / (8R) = 3.0e-3 mm; asserted below a tenth of
+ * the faceted one and 3e-4 mm). Near the rims (the last 1.5 mm of the
+ * side) the side's corner normals are the side's own, so the smooth
+ * surface stays between the facets and the true cylinder: on the facets
+ * its distance is at most 0 and at least -1.2 l^2 / (8R) (the true
+ * cylinder lies that far outside the chords; the crease-averaged vertex
+ * normals would lift it by up to ~0.1 of a triangle's size). On the flat
+ * caps, long fan triangles whose rim vertices are creases, the smooth
+ * distance is the exact one (1e-9 mm), and so it is beyond the rims along
+ * a face's normal (tilted up to 8 deg): there the two sides' surfaces meet
+ * and the blend is off. */
+static void test_cylinder_creases(void **state)
+{
+    (void)state;
+    const double r = 20, h = 20, sag = 2 * r * sin(3.14159265358979323846 / 180) * 2 * r *
+                                      sin(3.14159265358979323846 / 180) / (8 * r);
+    kb_mesh m = {0};
+    cylinder_mesh(r, h, 180, 0.7, &m);
+    assert_true(kb_mesh_is_closed_oriented(&m));
+    kb_error err = {0};
+    kb__mesh_sdf *s = NULL;
+    KB_ASSERT_OK(kb__mesh_sdf_create(&m, &s, &err), &err);
+    unsigned long long seed = 33;
+    double side_flat = 0, side_smooth = 0, rim_hi = -INFINITY, rim_lo = INFINITY, cap = 0, beyond = 0;
+    for (int k = 0; k < 20000; k++) {
+        double a = 2 * 3.14159265358979323846 * urand(&seed), g[3];
+        /* the side, 3 mm or more from the rims, within 1 mm radially */
+        double rho = r + (2 * urand(&seed) - 1), z = 3 + (h - 6) * urand(&seed);
+        double p[3] = {rho * cos(a), rho * sin(a), z};
+        side_flat = fmax(side_flat, fabs(kb__mesh_sdf_eval(s, p, g) - (rho - r)));
+        side_smooth = fmax(side_smooth, fabs(kb__mesh_sdf_eval_smooth(s, p, g) - (rho - r)));
+        /* a point of the side's facets in the last 1.5 mm before a rim */
+        int i = (int)(180 * urand(&seed)) % 180;
+        double f = urand(&seed), a0 = 2 * 3.14159265358979323846 * i / 180, a1 = 2 * 3.14159265358979323846 * (i + 1) / 180;
+        z = 1.5 * urand(&seed);
+        if (urand(&seed) < 0.5)
+            z = h - z;
+        double q[3] = {r * ((1 - f) * cos(a0) + f * cos(a1)), r * ((1 - f) * sin(a0) + f * sin(a1)), z};
+        double d = kb__mesh_sdf_eval_smooth(s, q, g);
+        rim_hi = fmax(rim_hi, d);
+        rim_lo = fmin(rim_lo, d);
+        /* a point of a cap */
+        double rc = (r - 0.5) * sqrt(urand(&seed)), ac = 2 * 3.14159265358979323846 * urand(&seed);
+        double c[3] = {rc * cos(ac), rc * sin(ac), urand(&seed) < 0.5 ? 0 : h};
+        cap = fmax(cap, fabs(kb__mesh_sdf_eval_smooth(s, c, g) - kb__mesh_sdf_eval(s, c, g)));
+        /* beyond a rim vertex along the side's or the cap's normal, tilted
+         * up to 8 deg outwards */
+        int top = urand(&seed) < 0.5, j = (int)(180 * urand(&seed)) % 180;
+        const double *v = m.vertices + 3 * ((top ? m.n_vertices - 2 - 180 : 0) + (size_t)j);
+        double rad[3] = {v[0] / r, v[1] / r, 0}, ax[3] = {0, 0, top ? 1 : -1}, tilt = 8 * DEG * urand(&seed);
+        double dist = 0.05 + 1.95 * urand(&seed), pb[3];
+        int along_side = urand(&seed) < 0.5;
+        for (int b = 0; b < 3; b++)
+            pb[b] = v[b] + dist * (along_side ? cos(tilt) * rad[b] + sin(tilt) * ax[b]
+                                              : cos(tilt) * ax[b] + sin(tilt) * rad[b]);
+        beyond = fmax(beyond, fabs(kb__mesh_sdf_eval_smooth(s, pb, g) - kb__mesh_sdf_eval(s, pb, g)));
+    }
+    if (verbose())
+        fprintf(stderr, "cylinder R %g mm, %zu triangles (faceted depth %.2e mm): side vs the true cylinder "
+                "faceted %.3e, Phong %.3e mm; side facets near the rims: smooth distance %.3e to %.3e mm; "
+                "caps |smooth - exact| %.3e mm; beyond the rims %.3e mm\n", r, m.n_triangles, sag, side_flat,
+                side_smooth, rim_lo, rim_hi, cap, beyond);
+    KB_ASSERT_RANGE(side_flat, 0.9 * sag, 1.1 * sag);
+    KB_ASSERT_RANGE(side_smooth, 0.0, fmin(0.1 * side_flat, 3e-4));
+    KB_ASSERT_RANGE(rim_hi, -INFINITY, 1e-9);
+    KB_ASSERT_RANGE(rim_lo, -1.2 * sag, 0.0);
+    KB_ASSERT_RANGE(cap, 0.0, 1e-9);
+    KB_ASSERT_RANGE(beyond, 0.0, 1e-9);
+    kb__mesh_sdf_destroy(&s);
+    kb_mesh_free(&m);
 }
 
 /* An open mesh (an articular-only surface): the cap z > 10 mm of the
@@ -446,6 +559,7 @@ int main(void)
         cmocka_unit_test(test_sphere_accuracy),
         cmocka_unit_test(test_sphere_normal_continuity),
         cmocka_unit_test(test_box_sharp_edges),
+        cmocka_unit_test(test_cylinder_creases),
         cmocka_unit_test(test_open_cap),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
