@@ -36,7 +36,8 @@ check "601/601 steps" "grep -q 'kneebend *601/601' $work/o"
 # study's 981 N; SYNTHETIC loads, a plausibility check, not a validation)
 pf=$(awk -F, 'NR == 2 { for (i = 1; i <= NF; i++) c[$i] = i; next } NR > 2 && $c["F_pf_N"] > m { m = $c["F_pf_N"] } END { printf "%.1f", m }' "$work/run/kneebend/timeseries.csv")
 # the first step from the neutral pose (docs/geometry.md, "Initial pose"):
-# 11 iterations measured; 219 before the first step held F^Q at the preload
+# 15 iterations measured on the Phong field (11 on the exact mesh distance;
+# 219 before the first step held F^Q at the preload)
 it0=$(awk -F, 'NR == 2 { for (i = 1; i <= NF; i++) c[$i] = i; next } NR == 3 { print $c["iterations"] }' "$work/run/kneebend/timeseries.csv")
 check "step 0 in $it0 <= 50 Newton iterations" "[ -n \"$it0\" ] && [ $it0 -le 50 ]"
 check "knee bend peak PF $pf N within 1.5-4.5 BW" "awk -v f=$pf 'BEGIN { exit !(f >= 1.5 * 981 && f <= 4.5 * 981) }'"
