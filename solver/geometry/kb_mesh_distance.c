@@ -506,8 +506,9 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
     /* Phong surface over the nearest triangle: the interpolated unit corner
      * normal ns at the nearest point (the vertex normals, or at a crease
      * vertex the normal of this triangle's side: corner_normals) and the
-     * point P moved towards the corners' tangent planes (Phong tessellation, Boubekeur & Alexa 2008,
-     * with shape factor 1/2: P = bq - 1/2 sum u_k ((bq - v_k) . n_k) n_k).
+     * point P moved towards the corners' tangent planes (Phong
+     * tessellation, Boubekeur & Alexa 2008, with shape factor 1/2:
+     * P = bq - 1/2 sum u_k ((bq - v_k) . n_k) n_k).
      * On a circle through two vertices with their true normals, half the
      * angle a between them, the edge's midpoint goes from R cos a (the
      * chord, sagitta R a^2 / 2 below) to R cos a (1 + sin^2 a / 2) =
@@ -542,7 +543,7 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
      * on the surface itself) and the interpolated normal disagree, blend
      * back to the exact distance: weight 1 for cos >= 0.95 (18.2 deg), a
      * smoothstep down to 0 at cos <= 0.8 (36.9 deg). That is the case
-     * outside a convex edge sharper than the creases' 30 deg (p well off
+     * beyond an open mesh's boundary and outside convex edges (p well off
      * the smooth normal), where the normals nearly cancel (|ns| <= 0.5) and
      * where they point against the pseudonormal sign (cos < 0: a fold or a
      * misoriented patch; the smooth distance would have the wrong sign).
