@@ -36,8 +36,9 @@ static const char help[] =
     "      --data DIR      the Grand Challenge files (default data/gc4)\n"
     "      --examples DIR  the example studies (default examples)\n"
     "      --design FILE   take the implant (the design block) from this study instead of\n"
-    "                      the examples', e.g. examples/gc4-implant.yaml (the subject's own\n"
-    "                      implant meshes); the report and table then name that design\n\n"
+    "                      the examples' (the subject's own implant meshes, design.from:\n"
+    "                      gc4-implant.yaml), e.g. examples/default.yaml: the built-in\n"
+    "                      parametric design; the report and table then name that design\n\n"
     "Run it from the source tree (the defaults are relative to it). docs/validation.md shows\n"
     "and discusses the table.\n";
 
@@ -118,10 +119,8 @@ static int run_trial(const trial *t, const char *data, const char *examples, con
     KB_CALL(kb_study_load(yaml, &study, err));
     if (steps > 0)
         study.loads.steps = steps;
-    if (design) {
-        kb_study other;
-        KB_CALL(kb_study_load(design, &other, err));
-        study.design = other.design;
+    if (design) { /* the loader's design.from code: one way to take a design from a file */
+        KB_CALL(kb_study_load_design(design, &study.design, err));
         kb_log_info("%s: implant '%s' from %s", t->name, study.design.name, design);
     }
     /* 1. convert */

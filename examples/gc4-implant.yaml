@@ -9,7 +9,8 @@
 # converge; the peak PF force is 3.6 BW (knee bend), 3.3 (sit down) and 4.2
 # (stand up; docs/geometry.md, "Quadriceps wrap and peak PF"). The
 # tibial tray is for the pictures only (the overview video): the contact
-# model does not use it.
+# model does not use it. examples/gc4-squat.yaml and gc4-chairrise.yaml run
+# this design on the subject's MEASURED loads (design.from: this file).
 name: gc4-implant
 
 design:

@@ -10,11 +10,14 @@
 #       --cycle kneebend --out out/validate/gc4-squat/loads
 # `kneebench validate` does that, runs this study, renders and reports it.
 #
-# Implant: the built-in parametric design, not the subject's: the GC4 implant
-# (examples/gc4-implant.yaml) does not converge at every step of these
-# repetitions yet (docs/validation.md). A measured load on a different implant:
-# say so when quoting.
+# Implant: the subject's own, the GC4 eTibia CAD meshes with only their pose:
+# the design block of examples/gc4-implant.yaml (design.from, docs/study.md).
+# `kneebench validate --design STUDY.yaml` takes another (a study without a
+# design block: the built-in parametric design, for comparison).
 name: gc4-squat
+
+design:
+  from: gc4-implant.yaml
 
 loads:
   cycles:

@@ -729,9 +729,10 @@ static int resolve_one(char *field, const char *dir, const where *w, const char 
 }
 
 /* Resolves the mesh and load file paths against the study file's directory. */
-static int resolve_paths(kb_study *s, const char *study_path, const where *w, kb_error *err)
+/* The absolute directory of the study file at study_path, into abs_dir[PATH_MAX]. */
+static int study_dir(const char *study_path, char *abs_dir, kb_error *err)
 {
-    char dir[KB_PATH_MAX], abs_dir[PATH_MAX];
+    char dir[KB_PATH_MAX];
     snprintf(dir, sizeof dir, "%s", study_path);
     char *slash = strrchr(dir, '/');
     if (!slash)
@@ -742,6 +743,13 @@ static int resolve_paths(kb_study *s, const char *study_path, const where *w, kb
         *slash = '\0';
     KB_CHECK(err, realpath(dir, abs_dir), KB_EFAIL, "%s: cannot resolve the directory %s: %s",
              study_path, dir, strerror(errno));
+    return KB_OK;
+}
+
+static int resolve_paths(kb_study *s, const char *study_path, const where *w, kb_error *err)
+{
+    char abs_dir[PATH_MAX];
+    KB_CALL(study_dir(study_path, abs_dir, err));
     KB_CALL(resolve_one(s->design.femur.file, abs_dir, w, "design.femur.file", err));
     KB_CALL(resolve_one(s->design.insert.file, abs_dir, w, "design.insert.file", err));
     KB_CALL(resolve_one(s->design.patella.file, abs_dir, w, "design.patella.file", err));
@@ -933,7 +941,53 @@ int kb_study_validate(const kb_study *s, kb_error *err)
 
 /* ================================================================ load */
 
-int kb_study_load(const char *path, kb_study *s, kb_error *err)
+/* The study that names a file with design.from (its messages prefix the
+ * naming file, line and value: apply_from). */
+typedef struct from_ref {
+    const char *file;  /* the naming study file */
+} from_ref;
+
+/* 1 if the file of keys sets any design key (design.from aside). */
+static int has_design_keys(const key_table *keys)
+{
+    for (size_t i = 0; i < keys->n; i++)
+        if (!strncmp(keys->v[i].path, "design.", 7) && strcmp(keys->v[i].path, "design.from"))
+            return 1;
+    return 0;
+}
+
+static int load_study(const char *path, kb_study *s, const from_ref *referrer, kb_error *err);
+
+/* Applies design.from of the study file `path` (value as written, on line
+ * `line`): s->design becomes the named file's design. */
+static int apply_from(const char *path, int line, const char *value, kb_study *s, kb_error *err)
+{
+    char dir[PATH_MAX], file[KB_PATH_MAX];
+    KB_CALL(study_dir(path, dir, err));
+    int n = value[0] == '/' ? snprintf(file, sizeof file, "%s", value)
+                            : snprintf(file, sizeof file, "%s/%s", dir, value);
+    KB_CHECK(err, n > 0 && (size_t)n < sizeof file, KB_EINPUT,
+             "%s:%d: key 'design.from': value \"%s\": expected a path shorter than %d bytes once "
+             "joined with %s", path, line, value, KB_PATH_MAX, dir);
+    KB_CHECK(err, kb_path_exists(file), KB_EINPUT,
+             "%s:%d: key 'design.from': value \"%s\": no such file %s: expected a study file "
+             "(relative to the directory of %s)", path, line, value, file, path);
+    kb_study *other = kb_malloc(sizeof *other);
+    KB_CHECK(err, other, KB_EFAIL, "out of memory reading a study file");
+    from_ref ref = {.file = path};
+    int rc = load_study(file, other, &ref, err);
+    if (rc != KB_OK)
+        rc = kb_error_set(err, rc, __FILE__, __LINE__, "%s:%d: key 'design.from': value \"%s\"",
+                          path, line, value);
+    else
+        s->design = other->design;
+    kb_free(other);
+    return rc;
+}
+
+/* kb_study_load; referrer: the study whose design.from names this file
+ * (NULL at the top), which must then have design keys and no design.from. */
+static int load_study(const char *path, kb_study *s, const from_ref *referrer, kb_error *err)
 {
     char *text = NULL;
     size_t len = 0;
@@ -947,7 +1001,35 @@ int kb_study_load(const char *path, kb_study *s, kb_error *err)
     KB_CALL_GOTO(rc, done, parse_text(path, text, len, &parsed, err));
 
     kb_study_defaults(s);
-    overlay(s, parsed, &keys);
+    int from_line = keys_find(&keys, "design.from");
+    const char *from = from_line && parsed ? parsed->design.from : "";
+    if (referrer && from[0]) {
+        /* a chain (or a cycle): the design would depend on files the
+         * naming study does not name */
+        char self[PATH_MAX], next[PATH_MAX], dir[PATH_MAX], joined[2 * PATH_MAX];
+        int cycle = 0;
+        if (study_dir(path, dir, NULL) == KB_OK) {
+            snprintf(joined, sizeof joined, "%s/%s", dir, from);
+            cycle = realpath(from[0] == '/' ? from : joined, next) &&
+                    realpath(referrer->file, self) && !strcmp(self, next);
+        }
+        rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                          "%s:%d has a design.from of its own (\"%s\"%s): expected a study "
+                          "file whose design block is complete (design.from does not chain)",
+                          path, from_line, from,
+                          cycle ? ", back to the first file: a cycle" : ", a chain");
+        goto done;
+    }
+    if (referrer && !has_design_keys(&keys)) {
+        rc = kb_error_set(err, KB_EINPUT, __FILE__, __LINE__,
+                          "%s has no design block: expected a study file with design keys "
+                          "(e.g. design.femur.file)", path);
+        goto done;
+    }
+    if (from[0])
+        KB_CALL_GOTO(rc, done, apply_from(path, from_line, from, s, err));
+    overlay(s, parsed, &keys);   /* the file's own keys, design keys over design.from's */
+    memset(s->design.from, 0, sizeof s->design.from); /* applied: s holds the whole design */
     snprintf(s->source_path, sizeof s->source_path, "%s", path);
     where w = {.file = path, .keys = &keys};
     KB_CALL_GOTO(rc, done, resolve_paths(s, path, &w, err));
@@ -956,6 +1038,22 @@ done:
     parsed_free(parsed);
     keys_free(&keys);
     kb_free(text);
+    return rc;
+}
+
+int kb_study_load(const char *path, kb_study *s, kb_error *err)
+{
+    return load_study(path, s, NULL, err);
+}
+
+int kb_study_load_design(const char *path, kb_design *design, kb_error *err)
+{
+    kb_study *s = kb_malloc(sizeof *s);
+    KB_CHECK(err, s, KB_EFAIL, "out of memory reading a study file");
+    int rc = load_study(path, s, NULL, err);
+    if (rc == KB_OK)
+        *design = s->design;
+    kb_free(s);
     return rc;
 }
 

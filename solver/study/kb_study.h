@@ -105,6 +105,10 @@ typedef struct kb_landmarks_in {
 } kb_landmarks_in;
 
 typedef struct kb_design {
+    char from[KB_PATH_MAX];          /* the study file key design.from: a study file whose
+                                        design this one starts from. Applied and cleared by
+                                        kb_study_load: a loaded study holds the whole design
+                                        and "" here (so the resolved study stands alone) */
     char name[KB_NAME_MAX];          /* default "generic-uc-size4" */
     kb_parametric_design parametric;
     kb_mesh_component femur, insert, patella;
@@ -199,8 +203,22 @@ void kb_study_defaults(kb_study *s);
 
 /* Reads and validates a YAML study file. Absent or zero fields take their
  * defaults. Unknown keys, wrong types and out-of-range values fail with
- * KB_EINPUT and a message "FILE:LINE: key 'a.b.c': value V: expected ...". */
+ * KB_EINPUT and a message "FILE:LINE: key 'a.b.c': value V: expected ...".
+ * design.from: FILE (relative to the study file's directory) starts the
+ * design from FILE's design block (kb_study_load_design); the study's own
+ * design keys override it. FILE must exist, have design keys and no
+ * design.from of its own (no chains, no cycles); each failure is KB_EINPUT
+ * naming the study file, the line of design.from and its value. */
 int kb_study_load(const char *path, kb_study *s, kb_error *err);
+
+/* The design block of the study file at path, as a study that names it
+ * with design.from (or `kneebench validate --design`) takes it: the file is
+ * loaded and validated as a whole (kb_study_load, its own design.from
+ * applied), and its design, with the defaults of the keys it does not set and
+ * absolute mesh paths, is copied to *design. A file without design keys gives
+ * the default (parametric) design. Fails like kb_study_load; *design is
+ * untouched on failure. */
+int kb_study_load_design(const char *path, kb_design *design, kb_error *err);
 
 /* Checks every field against its allowed range (after defaults are applied);
  * messages name the key path and the range. */

@@ -67,6 +67,7 @@ static const char *const side_names[] = {"", "right", "left", NULL};
 const kb__field kb__study_fields[] = {
     STR("name", name, "default", NULL, 1, "study name; outputs go to out/<name> by default"),
 
+    STR("design.from", design.from, "", NULL, 0, "a study file whose design block this one starts from (its own design keys override it); \"\" = none; relative to the study file; no chains"),
     STR("design.name", design.name, "generic-uc-size4", NULL, 1, "design label used in reports"),
     NUM(PD "distal_radius_mm", KB__DOUBLE, P_(distal_radius_mm), 35.0, KB__EXCL, 0, KB__NONE, 0, "distal sagittal arc radius (centre C), mm"),
     NUM(PD "posterior_radius_mm", KB__DOUBLE, P_(posterior_radius_mm), 21.0, KB__EXCL, 0, KB__NONE, 0, "posterior sagittal arc radius, mm"),

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # MEASURED loads end to end: `loads convert --format etibia` on the shipped
 # Grand Challenge squat (files, refusals, bad options), then `kneebench
-# validate` on one full repetition (kneebend-1, 600 steps: solve about 15-40 s
-# on a shared machine; render skipped) and its validation numbers recomputed
+# validate` on one full repetition on the GC4 implant (kneebend-1, 600 steps:
+# solve about 5-15 s on a shared machine; render skipped); design.from and its
+# errors through `config` and its validation numbers recomputed
 # here from timeseries.csv by an independent script (python3) against the
 # report's assets/validation.csv; the report's MEASURED banner, no SYNTHETIC
 # banner, "not measured" moments; F^G at the subject's weight.
@@ -40,10 +41,30 @@ check "validate --trial nosuch exits 2" "[ $rc -eq 2 ] && grep -q 'expected squa
 "$kb" validate --trial squat --examples "$src/examples" --design "$work/nosuch.yaml" --out "$work/v1" > /dev/null 2> "$work/e"; rc=$?
 check "validate --design with a missing study exits 2 naming it" "[ $rc -eq 2 ] && grep -q 'nosuch.yaml' $work/e"
 
+# design.from (docs/study.md): the shipped examples take the GC4 implant; its errors exit 2
+# naming the study file, the line of design.from and its value
+"$kb" config --resolved "$src/examples/gc4-squat.yaml" > "$work/o" 2>&1; rc=$?
+check "gc4-squat.yaml resolves to the GC4 implant, design.from applied" "[ $rc -eq 0 ] && grep -q 'name: \"gc4-etibia\"' $work/o && grep -q 'data/gc4/Tibial_Insert.stl' $work/o && grep -q 'from: \"\"' $work/o"
+mkdir -p "$work/f"
+printf 'name: f\ndesign:\n  from: nosuch.yaml\n' > "$work/f/missing.yaml"
+"$kb" config --check "$work/f/missing.yaml" > /dev/null 2> "$work/e"; rc=$?
+check "design.from: a missing file exits 2 naming file, line, key and value" "[ $rc -eq 2 ] && grep -q 'missing.yaml:3: key .design.from.: value \"nosuch.yaml\": no such file' $work/e"
+printf 'loads:\n  steps: 100\n' > "$work/f/no-design.yaml"
+printf 'design:\n  from: no-design.yaml\n' > "$work/f/from-no-design.yaml"
+"$kb" config --check "$work/f/from-no-design.yaml" > /dev/null 2> "$work/e"; rc=$?
+check "design.from: a file without a design block exits 2" "[ $rc -eq 2 ] && grep -q 'from-no-design.yaml:2: key .design.from.: value \"no-design.yaml\": .*no-design.yaml has no design block' $work/e"
+printf 'design:\n  from: b.yaml\n' > "$work/f/a.yaml"
+printf 'design:\n  from: a.yaml\n' > "$work/f/b.yaml"
+"$kb" config --check "$work/f/a.yaml" > /dev/null 2> "$work/e"; rc=$?
+check "design.from: a cycle exits 2" "[ $rc -eq 2 ] && grep -q 'a.yaml:2: key .design.from.: value \"b.yaml\": .*b.yaml:2 has a design.from of its own (\"a.yaml\", back to the first file: a cycle)' $work/e"
+
 # one full repetition through validate: an examples directory with a one-cycle squat study
+# on the GC4 implant, as examples/gc4-squat.yaml (solve about 5-15 s on a shared machine)
 mkdir -p "$work/examples"
-cat > "$work/examples/gc4-squat.yaml" <<'EOF'
+cat > "$work/examples/gc4-squat.yaml" <<EOF
 name: gc4-squat-one
+design:
+  from: $src/examples/gc4-implant.yaml
 loads:
   cycles:
     - {cycle: kneebend, file: loads/kneebend-1.csv, label: kneebend-1}
@@ -55,6 +76,7 @@ check "validate exits 0" "[ $rc -eq 0 ]"
 d="$work/v/gc4-squat"
 check "validate converted, solved and reported" "[ -s $d/loads/kneebend-4.csv ] && [ -s $d/kneebend-1/timeseries.csv ] && [ -s $d/report.html ] && [ -s $d/report.pdf ] && [ -s $d/assets/validation.csv ]"
 check "validate prints the table" "grep -q 'Validation, squat' $work/o && grep -q 'kneebend-1' $work/o && grep -q pooled $work/o"
+check "validate ran the GC4 implant" "grep -q 'building the implant (gc4-etibia)' $work/o && grep -q 'gc4-etibia' $d/report.html"
 check "run summary: Mx, Mz not measured" "grep -q 'not measured' $work/o"
 check "report: MEASURED banner with provenance, no SYNTHETIC banner" "grep -q 'id=\"measured-banner\"' $d/report.html && grep -q 'subject JW' $d/report.html && ! grep -q 'id=\"synthetic-banner\"' $d/report.html"
 check "report: validation section, unmeasured moments as such" "grep -q 'id=\"validation\"' $d/report.html && grep -q 'Mx (flexion-extension): not measured' $d/report.html && [ -s $d/assets/validation_kneebend.svg ] && [ -s $d/assets/kneebend-1/validation.svg ]"

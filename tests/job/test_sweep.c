@@ -16,7 +16,7 @@
 
 /* Recorded hashes (test_hash_recorded). */
 #define KNEEBENCH_FNV 0xdf13fd3c6fb3b8f0ULL
-#define DEFAULTS_HASH 0x1ba2bdd1fa79664fULL
+#define DEFAULTS_HASH 0xd58fbbd77d23a251ULL
 
 static kb_sweep *parse_ok(const char *text)
 {

@@ -347,6 +347,130 @@ static void test_examples_load(void **state)
         if (i == 2)
             assert_int_equal(s.materials.contact_law, KB_CONTACT_NONLINEAR);
     }
+    /* the MEASURED-load examples run the subject's own implant: the design
+     * of gc4-implant.yaml, whole (design.from, no key of their own) */
+    kb_design gc4;
+    kb_error err = {0};
+    KB_ASSERT_OK(kb_study_load_design(KB_SOURCE_DIR "/examples/gc4-implant.yaml", &gc4, &err), &err);
+    assert_string_equal(gc4.name, "gc4-etibia");
+    assert_non_null(strstr(gc4.femur.file, "data/gc4/Femoral_Component.stl"));
+    static const char *const measured[] = {"gc4-squat.yaml", "gc4-chairrise.yaml"};
+    for (size_t i = 0; i < 2; i++) {
+        char path[512];
+        snprintf(path, sizeof path, "%s/examples/%s", KB_SOURCE_DIR, measured[i]);
+        kb_study s;
+        KB_ASSERT_OK(kb_study_load(path, &s, &err), &err);
+        assert_memory_equal(&s.design, &gc4, sizeof gc4);
+        assert_true(s.loads.n_cycles == 4 + 4 * (int)i);
+    }
+}
+
+/* design.from: the design block of another study file, the naming file's
+ * own design keys over it; its mesh paths resolved against its own
+ * directory, the naming file's against the naming file's; nothing outside
+ * the design block taken; the loaded study stands alone (from is cleared,
+ * the resolved study reloads equal). kb_study_load_design gives the same
+ * design. */
+static void test_design_from(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    char dir[PATH_MAX], want[PATH_MAX + 64];
+    assert_non_null(realpath(STUDY_DIR "from", dir));
+    kb_study s, ref;
+    kb_error err = {0};
+    KB_ASSERT_OK(kb_study_load(STUDY_DIR "from/sub/good.yaml", &s, &err), &err);
+    KB_ASSERT_OK(kb_study_load(STUDY_DIR "from/implant.yaml", &ref, &err), &err);
+    assert_string_equal(s.name, "from-good");
+    assert_string_equal(s.design.from, "");               /* applied */
+    assert_string_equal(s.design.name, "own-name");       /* own key over the block */
+    snprintf(want, sizeof want, "%s/meshes/femur.stl", dir); /* the block's, its directory */
+    assert_string_equal(s.design.femur.file, want);
+    assert_string_equal(s.design.femur.units, "mm");      /* own key over the block */
+    assert_string_equal(ref.design.femur.units, "m");
+    KB_ASSERT_NEAR(s.design.femur.translation_mm[0], 1.5, 0.0);
+    KB_ASSERT_NEAR(s.design.femur.translation_mm[1], -2.0, 0.0);
+    KB_ASSERT_NEAR(s.design.femur.translation_mm[2], 0.25, 0.0);
+    assert_string_equal(s.design.insert.file, "/abs/insert.stl");
+    snprintf(want, sizeof want, "%s/sub/meshes/patella.stl", dir); /* own, own directory */
+    assert_string_equal(s.design.patella.file, want);
+    KB_ASSERT_NEAR(s.design.landmarks.rotation_centre_mm[2], 35.0, 0.0);
+    assert_true(isnan(s.design.landmarks.mcl_femur_mm[0]));
+    KB_ASSERT_NEAR(ref.materials.friction, 0.2, 0.0);
+    KB_ASSERT_NEAR(s.materials.friction, 0.05, 0.0);      /* only the design block */
+    /* the block alone equals the block's file's design */
+    kb_design d;
+    memset(&d, 0xa5, sizeof d);
+    KB_ASSERT_OK(kb_study_load_design(STUDY_DIR "from/implant.yaml", &d, &err), &err);
+    assert_memory_equal(&d, &ref.design, sizeof d);
+    /* with the two own keys put back, the design is the block's */
+    kb_design mine = s.design;
+    memcpy(mine.name, ref.design.name, sizeof mine.name);
+    memcpy(mine.femur.units, ref.design.femur.units, sizeof mine.femur.units);
+    memcpy(&mine.patella, &ref.design.patella, sizeof mine.patella);
+    assert_memory_equal(&mine, &ref.design, sizeof mine);
+    /* the resolved study needs no other file */
+    char tmp[64];
+    kb_study back;
+    write_temp(&s, tmp);
+    KB_ASSERT_OK(kb_study_load(tmp, &back, &err), &err);
+    assert_same_study(&s, &back);
+    unlink(tmp);
+    assert_int_equal(kb_alloc_live(), live);
+}
+
+/* Every design.from failure: KB_EINPUT, the naming file, the line of
+ * design.from and its value, then what is wrong with the named file. */
+static void test_design_from_errors(void **state)
+{
+    (void)state;
+    long live = kb_alloc_live();
+    char dir[PATH_MAX];
+    assert_non_null(realpath(STUDY_DIR "from", dir));
+    static const struct {
+        const char *file, *value, *fmt; /* fmt: %1$s the from directory */
+        int line;
+    } cases[] = {
+        {"bad-missing.yaml", "nosuch.yaml",
+         "no such file %1$s/nosuch.yaml: expected a study file (relative to the directory of "
+         STUDY_DIR "from/bad-missing.yaml)", 3},
+        {"bad-no-block.yaml", "no-block.yaml",
+         "%1$s/no-block.yaml has no design block: expected a study file with design keys (e.g. "
+         "design.femur.file)", 4},
+        {"bad-chain.yaml", "sub/good.yaml",
+         "%1$s/sub/good.yaml:4 has a design.from of its own (\"../implant.yaml\", a chain): "
+         "expected a study file whose design block is complete (design.from does not chain)", 2},
+        {"bad-self.yaml", "bad-self.yaml",
+         "%1$s/bad-self.yaml:2 has a design.from of its own (\"bad-self.yaml\", back to the "
+         "first file: a cycle): expected a study file whose design block is complete "
+         "(design.from does not chain)", 2},
+        {"cycle-a.yaml", "cycle-b.yaml",
+         "%1$s/cycle-b.yaml:3 has a design.from of its own (\"cycle-a.yaml\", back to the first "
+         "file: a cycle): expected a study file whose design block is complete (design.from "
+         "does not chain)", 2},
+        {"bad-inner.yaml", "bad-ref.yaml",
+         "%1$s/bad-ref.yaml:4: key 'design.femur.units': value \"cm\": expected one of \"mm\", "
+         "\"m\"", 2},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        char path[512], what[1024], expected[2048];
+        snprintf(path, sizeof path, STUDY_DIR "from/%s", cases[i].file);
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
+        snprintf(what, sizeof what, cases[i].fmt, dir);
+#pragma GCC diagnostic pop
+        snprintf(expected, sizeof expected, "%s:%d: key 'design.from': value \"%s\": %s", path,
+                 cases[i].line, cases[i].value, what);
+        kb_study s;
+        kb_design d;
+        kb_error err = {0};
+        KB_ASSERT_STATUS(kb_study_load(path, &s, &err), KB_EINPUT, &err);
+        assert_string_equal(err.message, expected);
+        kb_error_clear(&err);
+        KB_ASSERT_STATUS(kb_study_load_design(path, &d, &err), KB_EINPUT, &err);
+        assert_string_equal(err.message, expected);
+        assert_int_equal(kb_alloc_live(), live); /* failures release everything too */
+    }
 }
 
 /* A value of key f other than its default that the key allows (the cross
@@ -391,6 +515,8 @@ static int other_value(const kb__field *f, char *text, size_t size, char *p)
     case KB__STRING: {
         if (strstr(f->path, ".file"))
             return 0; /* a mesh file needs a mesh and landmarks: test_mesh_file */
+        if (!strcmp(f->path, "design.from"))
+            return 0; /* names a study file, applied and cleared: test_design_from */
         const char *t = "k1";
         if (f->names)
             for (int i = 0; f->names[i]; i++)
@@ -469,6 +595,8 @@ int main(void)
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_cycle_names),
         cmocka_unit_test(test_examples_load),
+        cmocka_unit_test(test_design_from),
+        cmocka_unit_test(test_design_from_errors),
         cmocka_unit_test(test_every_key_loads),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -1,0 +1,2 @@
+design:
+  from: sub/good.yaml

@@ -1,0 +1,2 @@
+design:
+  from: bad-ref.yaml

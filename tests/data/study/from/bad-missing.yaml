@@ -1,0 +1,3 @@
+name: bad-missing
+design:
+  from: nosuch.yaml

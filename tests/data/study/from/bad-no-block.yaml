@@ -1,0 +1,4 @@
+name: bad-no-block
+design:
+  name: mine
+  from: no-block.yaml

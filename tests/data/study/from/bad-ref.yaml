@@ -1,0 +1,4 @@
+design:
+  name: bad-ref
+  femur:
+    units: cm

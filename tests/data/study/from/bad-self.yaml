@@ -1,0 +1,3 @@
+design:
+  from: bad-self.yaml
+  name: self

@@ -1,0 +1,2 @@
+design:
+  from: cycle-b.yaml

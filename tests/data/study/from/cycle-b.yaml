@@ -1,0 +1,3 @@
+design:
+  name: b
+  from: cycle-a.yaml

@@ -1,0 +1,3 @@
+name: no-block
+materials:
+  friction: 0.1
