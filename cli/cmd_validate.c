@@ -64,9 +64,9 @@ static int print_table(const char *trial_dir, const char *trial_name, kb_error *
     char *text = NULL;
     KB_CALL(kb_read_file(path, &text, NULL, err));
     printf("\nValidation, %s (MEASURED in vivo, subject JW; N and subject BW):\n", trial_name);
-    printf("%-10s %-12s %5s %17s %17s %9s %9s %7s %7s %15s %16s %12s\n", "cycle", "run", "steps",
-           "RMSE med. N (BW)", "RMSE lat. N (BW)", "peak med", "peak lat", "r med", "r lat",
-           "med.share p/m", "meas. peak N", "equal split");
+    printf("%-10s %-12s %5s %17s %17s %9s %9s %7s %7s %15s %16s %12s %7s\n", "cycle", "run",
+           "steps", "RMSE med. N (BW)", "RMSE lat. N (BW)", "peak med", "peak lat", "r med",
+           "r lat", "med.share p/m", "meas. peak N", "equal split", "relaxed");
     int rows = 0;
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == '#' || !strncmp(line, "group,", 6))
@@ -93,15 +93,17 @@ static int print_table(const char *trial_dir, const char *trial_name, kb_error *
         snprintf(tot, sizeof tot, "%.0f (%.2f BW)", atof(f[12]), atof(f[12]) / bw);
         char eq[32];
         snprintf(eq, sizeof eq, "%.0f (%.2f)", atof(f[16]), atof(f[16]) / bw);
-        printf("%-10s %-12s %5s %17s %17s %9s %9s %7.2f %7.2f %15s %16s %12s\n", f[0], f[1], f[2],
-               rm[0], rm[1], pk[0], pk[1], atof(f[8]), atof(f[9]), sh, tot, eq);
+        printf("%-10s %-12s %5s %17s %17s %9s %9s %7.2f %7.2f %15s %16s %12s %7s\n", f[0], f[1],
+               f[2], rm[0], rm[1], pk[0], pk[1], atof(f[8]), atof(f[9]), sh, tot, eq,
+               n > 17 ? f[17] : "-");
         rows++;
     }
     kb_free(text);
     KB_CHECK(err, rows > 0, KB_EFAIL, "%s: no validation rows", path);
     printf("(predicted = axial contact force per compartment; measured = eTibia split; peak = predicted\n"
            " minus measured peak, N; med.share at the measured peak total, predicted / measured;\n"
-           " equal split: RMSE N (BW) of predicting total / 2 per compartment, the baseline to beat)\n");
+           " equal split: RMSE N (BW) of predicting total / 2 per compartment, the baseline to beat;\n"
+           " relaxed: steps solved by pseudo-time relaxation, where the path jumped; the report lists them)\n");
     return KB_OK;
 }
 

@@ -395,6 +395,7 @@ const char *kb__moment_reference_axis(const kb__run *run, int k);
  * (%) of predicted and of measured at the row of the largest measured total
  * (medial + lateral). The frontal-plane moment: predicted M_y against
  * My_measured_Nm (RMSE Nm, r), NaN when the run has none. NaN = undefined. */
+#define KB__VAL_RELAXED_LISTED 3
 typedef struct kb__val_stats {
     int n;                                   /* rows compared */
     double rmse_N[2], r[2], peak_pred_N[2], peak_meas_N[2], peak_err_N[2];
@@ -403,6 +404,9 @@ typedef struct kb__val_stats {
     double my_rmse_Nm, my_r;
     double rmse_equal_N;                     /* RMSE of the naive equal split (total / 2) against
                                                 the measured medial force: what a model must beat */
+    int relaxed;                             /* compared rows solved by pseudo-time relaxation
+                                                (kb_step_state.relaxed): where the path jumped */
+    int relaxed_step[KB__VAL_RELAXED_LISTED]; /* one run: the step numbers of its first ones */
 } kb__val_stats;
 
 /* Statistics of the rows of n_runs runs pooled (one run: that run alone). */
@@ -423,6 +427,7 @@ void kb__validation_groups(const kb_report *r, kb__val_groups *g);
 typedef struct kb__val_row {
     char what[96], n[16], rmse[2][48], peak[2][64], r[2][16], share[48], total[64], my[48];
     char equal[48];
+    char relaxed[64];                        /* "0", "1 (step 217)", "2 (steps 236, 248)" */
 } kb__val_row;
 /* Formats s (bw_N: the subject's body weight for the BW figures). */
 void kb__validation_row(const char *what, const kb__val_stats *s, double bw_N, kb__val_row *row);

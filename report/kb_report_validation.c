@@ -52,7 +52,9 @@ const char *kb__validation_intro(void)
            "together. The model is given the measured total force, so the medial and lateral "
            "errors are equal and opposite and r mostly reflects the total's shape: the column "
            "'equal split' is the RMSE of the naive prediction total / 2, which the model must "
-           "beat to say anything about the split. The shear forces and the flexion-extension and axial moments were not "
+           "beat to say anything about the split. 'Relaxed steps': converged steps solved by "
+           "pseudo-time relaxation, where the equilibrium path folded and the pose jumped to "
+           "another equilibrium (the curves may step there). The shear forces and the flexion-extension and axial moments were not "
            "measured: the loads carry them as fills and they are not compared.";
 }
 
@@ -66,6 +68,8 @@ static int usable(const kb_step_state *s)
 void kb__validation_stats(const kb__run *const *runs, int n_runs, kb__val_stats *s)
 {
     memset(s, 0, sizeof *s);
+    for (int i = 0; i < KB__VAL_RELAXED_LISTED; i++)
+        s->relaxed_step[i] = -1; /* pooled: the count only */
     double sx[2] = {0}, sy[2] = {0}, sxx[2] = {0}, syy[2] = {0}, sxy[2] = {0}, sdd[2] = {0};
     double mx = 0, my = 0, mxx = 0, myy = 0, mxy = 0, mdd = 0, edd = 0;
     int nm = 0;
@@ -97,6 +101,11 @@ void kb__validation_stats(const kb__run *const *runs, int n_runs, kb__val_stats 
                 s->share_meas_pct = total > 0 ? 100.0 * meas[0] / total : NAN;
                 double pt = pred[0] + pred[1];
                 s->share_pred_pct = pt > 0 ? 100.0 * pred[0] / pt : NAN;
+            }
+            if (st->relaxed) {
+                if (n_runs == 1 && s->relaxed < KB__VAL_RELAXED_LISTED)
+                    s->relaxed_step[s->relaxed] = st->step;
+                s->relaxed++;
             }
             if (isfinite(st->My_measured_Nm)) {
                 double a = st->M[1], b = st->My_measured_Nm;
@@ -192,6 +201,16 @@ void kb__validation_row(const char *what, const kb__val_stats *s, double bw_N, k
         snprintf(row->my, sizeof row->my, "%.1f Nm, r %.2f", s->my_rmse_Nm, s->my_r);
     else
         snprintf(row->my, sizeof row->my, "not measured");
+    /* the count, and for one run the first steps: where its curves jump */
+    int listed = s->relaxed < KB__VAL_RELAXED_LISTED ? s->relaxed : KB__VAL_RELAXED_LISTED;
+    size_t len = (size_t)snprintf(row->relaxed, sizeof row->relaxed, "%d", s->relaxed);
+    for (int i = 0; i < listed && s->relaxed_step[0] >= 0 && len < sizeof row->relaxed; i++)
+        len += (size_t)snprintf(row->relaxed + len, sizeof row->relaxed - len, "%s%d",
+                                i ? ", " : (s->relaxed == 1 ? " (step " : " (steps "),
+                                s->relaxed_step[i]);
+    if (listed && s->relaxed_step[0] >= 0 && len < sizeof row->relaxed)
+        snprintf(row->relaxed + len, sizeof row->relaxed - len, "%s)",
+                 s->relaxed > listed ? ", ..." : "");
 }
 
 /* The body weight the group's figures are expressed in (its first run's). */
@@ -213,7 +232,7 @@ int kb__validation_csv(const kb_report *r, const char *dir, kb_error *err)
                      "group,run,rows,body_weight_N,rmse_medial_N,rmse_lateral_N,"
                      "peak_error_medial_N,peak_error_lateral_N,r_medial,r_lateral,"
                      "medial_share_predicted_pct,medial_share_measured_pct,peak_total_measured_N,"
-                     "peak_flexion_deg,my_rmse_Nm,my_r,rmse_equal_split_N\n");
+                     "peak_flexion_deg,my_rmse_Nm,my_r,rmse_equal_split_N,relaxed_steps\n");
     for (int k = 0; k < g.n; k++) {
         const kb__run *members[KB_REPORT_MAX_RUNS];
         for (int j = 0; j <= g.n_members[k]; j++) {
@@ -229,11 +248,11 @@ int kb__validation_csv(const kb_report *r, const char *dir, kb_error *err)
                 name = "pooled";
             }
             kb__buf_printf(&b, "%s,%s,%d,%.1f,%.3f,%.3f,%.3f,%.3f,%.4f,%.4f,%.2f,%.2f,%.1f,%.1f,"
-                               "%.3f,%.4f,%.3f\n",
+                               "%.3f,%.4f,%.3f,%d\n",
                            g.cycle[k], name, s.n, group_bw(r, &g, k), s.rmse_N[0], s.rmse_N[1],
                            s.peak_err_N[0], s.peak_err_N[1], s.r[0], s.r[1], s.share_pred_pct,
                            s.share_meas_pct, s.peak_total_N, s.peak_flexion_deg, s.my_rmse_Nm,
-                           s.my_r, s.rmse_equal_N);
+                           s.my_r, s.rmse_equal_N, s.relaxed);
         }
     }
     int rc = KB_OK;
@@ -408,6 +427,7 @@ static void set_row(kb__tpl *it, const kb__val_row *row)
     kb__tpl_set(it, "total", row->total);
     kb__tpl_set(it, "my", row->my);
     kb__tpl_set(it, "equal", row->equal);
+    kb__tpl_set(it, "relaxed", row->relaxed);
 }
 
 static void add_plot(kb__tpl *it, const kb__plot_file *p, int *figure_no)
@@ -549,6 +569,15 @@ void kb__validation_pdf(kb__pdfw *p, const kb__doc *d, const char *dir, int *fig
             memcpy(cells + NC * j, row, sizeof row);
         }
         kb__pdfw_table(p, NC, width, header, right, 6.8, cells, m + 1);
+        /* the relaxed steps as a line (the table has its 8 columns) */
+        size_t len = (size_t)snprintf(line, sizeof line, "Relaxed steps (solved by pseudo-time "
+                                                         "relaxation: the path jumped):");
+        for (int j = 0; j <= m && len < sizeof line; j++)
+            len += (size_t)snprintf(line + len, sizeof line - len, "%s %s %s", j ? ";" : "",
+                                    rows[j].what, rows[j].relaxed);
+        if (len < sizeof line)
+            snprintf(line + len, sizeof line - len, ".");
+        kb__pdfw_para(p, line, 7.5, 1);
         char cap[400];
         snprintf(cap, sizeof cap, "Figure %d. %s", ++*figure_no, d->val_plot[k].caption);
         kb__pdfw_plot(p, &d->val_plot[k], cap);

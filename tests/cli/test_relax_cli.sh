@@ -9,7 +9,8 @@
 # flagged in the state (column relaxed) and in the log, and each is a true
 # equilibrium: its residual is below the solver tolerance (0.1 N) and the
 # tibiofemoral contact force equals -F^B (docs/model.md section 5), checked
-# here from timeseries.csv to 0.5 N. ~20 s on 2 cores.
+# here from timeseries.csv to 0.5 N; the report's validation section counts
+# and lists the relaxed steps (validation.csv, the HTML row). ~25 s on 2 cores.
 # Usage: test_relax_cli.sh KNEEBENCH SOURCE_DIR
 set -u
 kb="$1"; src="$2"
@@ -21,7 +22,7 @@ check() { # name, condition (command string)
 "$kb" loads convert "$src/data/gc4/jw_2legsquat1_knee_forces.csv" --format etibia --cycle kneebend \
   --out "$work/loads" -q
 check "the squat converts" "[ -s $work/loads/kneebend-3.csv ]"
-{ echo "name: relax"; sed -n '/^design:/,$p' "$src/examples/gc4-implant.yaml" | sed "s#\.\./data/gc4#$src/data/gc4#"
+{ echo "name: relax"; echo "design:"; echo "  from: $src/examples/gc4-implant.yaml"
   echo "loads:"; echo "  cycles:"
   echo "    - {cycle: kneebend, file: $work/loads/kneebend-3.csv, label: kneebend-3}"; } > "$work/study.yaml"
 
@@ -50,5 +51,15 @@ check "the first relaxed step is where the run without it stopped (step $first_r
 check "every relaxed step has residual < 0.1 N" "[ $bad_res -eq 0 ]"
 check "every relaxed step: |F_tf - F^B| <= 0.5 N" "[ $bad_eq -eq 0 ]"
 check "the log says which step was relaxed" "grep -q \"step $first_relaxed (flexion .* deg): the equilibrium path folded; solved by pseudo-time relaxation\" $work/e2"
+# the report's validation section shows the relaxed steps per repetition (the path jumps there)
+"$kb" report "$work/relax" --no-pdf > /dev/null 2> "$work/e3"
+rc=$?
+check "report of the relaxed run (exit 0, got $rc)" "[ $rc -eq 0 ]"
+v="$work/relax/assets/validation.csv"
+csv_relaxed=$(awk -F, '/^group,/ { for (i = 1; i <= NF; i++) c[$i] = i; next }
+  !/^#/ && $c["run"] == "kneebend-3" { print $c["relaxed_steps"] }' "$v" 2>/dev/null)
+check "validation.csv: relaxed_steps of kneebend-3 = the state's count ($csv_relaxed vs $n_relaxed)" "[ \"$csv_relaxed\" = \"$n_relaxed\" ]"
+if [ "$n_relaxed" -eq 1 ]; then listed="1 (step $first_relaxed)"; else listed="$n_relaxed (steps $first_relaxed, "; fi
+check "report.html: the repetition's row lists its relaxed steps ('$listed')" "grep -q '<td class=\"num\">$listed' $work/relax/report.html && grep -q '<th>relaxed steps</th>' $work/relax/report.html"
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]

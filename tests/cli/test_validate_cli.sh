@@ -106,7 +106,8 @@ mine = {'rmse_medial_N': rmse(pm, mm), 'rmse_lateral_N': rmse(pl, ml),
         'medial_share_predicted_pct': 100 * pm[ip] / (pm[ip] + pl[ip]),
         'medial_share_measured_pct': 100 * mm[ip] / (mm[ip] + ml[ip]),
         'peak_total_measured_N': mm[ip] + ml[ip],
-        'rmse_equal_split_N': rmse([(a + b) / 2 for a, b in zip(mm, ml)], mm)}
+        'rmse_equal_split_N': rmse([(a + b) / 2 for a, b in zip(mm, ml)], mm),
+        'relaxed_steps': sum(r['relaxed'] == '1' for r in rows)}
 got = [r for r in csv.DictReader(l for l in open(val) if not l.startswith('#')) if r['run'] == 'kneebend-1'][0]
 for k, v in mine.items():
     g = float(got[k]); tol = 0.002 + 1e-4 * abs(v)   # validation.csv prints 3 decimals (r: 4)

@@ -1,7 +1,8 @@
 /* test_report_validation.c - the validation statistics (kb__validation_stats)
  * on hand-made rows with known answers: a constant offset, a scaled split,
  * pooling, rows that did not converge or carry no measurement, the equal-split
- * baseline, the frontal-plane moment; the unmeasured-moment test; grouping. */
+ * baseline, the frontal-plane moment; the unmeasured-moment test; grouping; the
+ * relaxed steps. */
 #define _XOPEN_SOURCE 700
 #include "kb_test.h"
 
@@ -163,12 +164,57 @@ static void test_unmeasured_and_groups(void **state)
     assert_int_equal(g.n_members[0], 1);
 }
 
+/* The relaxed steps (kb_step_state.relaxed): counted among the compared rows
+ * only, listed by step number for one run (at most three, then "..."), the
+ * count alone when pooled. */
+static void test_relaxed_steps(void **state)
+{
+    (void)state;
+    static kb_step_state a_rows[N], b_rows[N];
+    kb__run a, b;
+    make_run(&a, a_rows, 0.5, 0);
+    make_run(&b, b_rows, 0.5, 0);
+    for (int i = 0; i < N; i++)
+        a_rows[i].step = b_rows[i].step = i;
+    const kb__run *one[1] = {&a};
+    kb__val_stats s;
+    kb__val_row row;
+    kb__validation_stats(one, 1, &s);
+    kb__validation_row("kneebend-x", &s, 654.3, &row);
+    assert_int_equal(s.relaxed, 0);
+    assert_string_equal(row.relaxed, "0");
+    a_rows[0].relaxed = 1;                  /* step 0: the end of a ramp */
+    a_rows[40].relaxed = 1;
+    a_rows[60].relaxed = 1, a_rows[60].reason = -1; /* not converged: not compared */
+    kb__validation_stats(one, 1, &s);
+    kb__validation_row("kneebend-x", &s, 654.3, &row);
+    assert_int_equal(s.relaxed, 2);
+    assert_string_equal(row.relaxed, "2 (steps 0, 40)");
+    a_rows[0].relaxed = 0;
+    kb__validation_stats(one, 1, &s);
+    kb__validation_row("kneebend-x", &s, 654.3, &row);
+    assert_string_equal(row.relaxed, "1 (step 40)");
+    for (int i = 70; i < 74; i++)
+        a_rows[i].relaxed = 1;
+    kb__validation_stats(one, 1, &s);
+    kb__validation_row("kneebend-x", &s, 654.3, &row);
+    assert_int_equal(s.relaxed, 5);
+    assert_string_equal(row.relaxed, "5 (steps 40, 70, 71, ...)");
+    b_rows[99].relaxed = 1;
+    const kb__run *both[2] = {&a, &b};
+    kb__validation_stats(both, 2, &s);
+    kb__validation_row("pooled (2)", &s, 654.3, &row);
+    assert_int_equal(s.relaxed, 6);
+    assert_string_equal(row.relaxed, "6");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_offset),
         cmocka_unit_test(test_excluded_rows_and_pooling),
         cmocka_unit_test(test_unmeasured_and_groups),
+        cmocka_unit_test(test_relaxed_steps),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
