@@ -36,8 +36,9 @@ static const char help[] =
     "      --data DIR      the Grand Challenge files (default data/gc4)\n"
     "      --examples DIR  the example studies (default examples)\n"
     "      --design FILE   take the implant (the design block) from this study instead of\n"
-    "                      the examples', e.g. examples/gc4-implant.yaml (the subject's own\n"
-    "                      implant meshes); the report and table then name that design\n\n"
+    "                      the examples' (the subject's own implant meshes, design.from:\n"
+    "                      gc4-implant.yaml), e.g. examples/default.yaml: the built-in\n"
+    "                      parametric design; the report and table then name that design\n\n"
     "Run it from the source tree (the defaults are relative to it). docs/validation.md shows\n"
     "and discusses the table.\n";
 
@@ -63,9 +64,9 @@ static int print_table(const char *trial_dir, const char *trial_name, kb_error *
     char *text = NULL;
     KB_CALL(kb_read_file(path, &text, NULL, err));
     printf("\nValidation, %s (MEASURED in vivo, subject JW; N and subject BW):\n", trial_name);
-    printf("%-10s %-12s %5s %17s %17s %9s %9s %7s %7s %15s %16s %12s\n", "cycle", "run", "steps",
-           "RMSE med. N (BW)", "RMSE lat. N (BW)", "peak med", "peak lat", "r med", "r lat",
-           "med.share p/m", "meas. peak N", "equal split");
+    printf("%-10s %-12s %5s %17s %17s %9s %9s %7s %7s %15s %16s %12s %7s\n", "cycle", "run",
+           "steps", "RMSE med. N (BW)", "RMSE lat. N (BW)", "peak med", "peak lat", "r med",
+           "r lat", "med.share p/m", "meas. peak N", "equal split", "relaxed");
     int rows = 0;
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == '#' || !strncmp(line, "group,", 6))
@@ -92,15 +93,17 @@ static int print_table(const char *trial_dir, const char *trial_name, kb_error *
         snprintf(tot, sizeof tot, "%.0f (%.2f BW)", atof(f[12]), atof(f[12]) / bw);
         char eq[32];
         snprintf(eq, sizeof eq, "%.0f (%.2f)", atof(f[16]), atof(f[16]) / bw);
-        printf("%-10s %-12s %5s %17s %17s %9s %9s %7.2f %7.2f %15s %16s %12s\n", f[0], f[1], f[2],
-               rm[0], rm[1], pk[0], pk[1], atof(f[8]), atof(f[9]), sh, tot, eq);
+        printf("%-10s %-12s %5s %17s %17s %9s %9s %7.2f %7.2f %15s %16s %12s %7s\n", f[0], f[1],
+               f[2], rm[0], rm[1], pk[0], pk[1], atof(f[8]), atof(f[9]), sh, tot, eq,
+               n > 17 ? f[17] : "-");
         rows++;
     }
     kb_free(text);
     KB_CHECK(err, rows > 0, KB_EFAIL, "%s: no validation rows", path);
     printf("(predicted = axial contact force per compartment; measured = eTibia split; peak = predicted\n"
            " minus measured peak, N; med.share at the measured peak total, predicted / measured;\n"
-           " equal split: RMSE N (BW) of predicting total / 2 per compartment, the baseline to beat)\n");
+           " equal split: RMSE N (BW) of predicting total / 2 per compartment, the baseline to beat;\n"
+           " relaxed: steps solved by pseudo-time relaxation, where the path jumped; the report lists them)\n");
     return KB_OK;
 }
 
@@ -118,10 +121,8 @@ static int run_trial(const trial *t, const char *data, const char *examples, con
     KB_CALL(kb_study_load(yaml, &study, err));
     if (steps > 0)
         study.loads.steps = steps;
-    if (design) {
-        kb_study other;
-        KB_CALL(kb_study_load(design, &other, err));
-        study.design = other.design;
+    if (design) { /* the loader's design.from code: one way to take a design from a file */
+        KB_CALL(kb_study_load_design(design, &study.design, err));
         kb_log_info("%s: implant '%s' from %s", t->name, study.design.name, design);
     }
     /* 1. convert */
