@@ -26,7 +26,7 @@ echo "CPU: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2) x $(grep -c proc
 { echo "name: gc4-implant"; sed -n '/^design:/,$p' "$src/examples/gc4-implant.yaml" | sed "s#\.\./data/gc4#$src/data/gc4#"; } > "$work/gc4.yaml"
 printf 'name: parametric\n' > "$work/parametric.yaml"
 mkdir -p "$work/examples"
-for e in gc4-squat gc4-chairrise; do
+for e in gc4-squat gc4-chairrise gc4-implant; do
   sed "s#\.\./data/gc4#$src/data/gc4#" "$src/examples/$e.yaml" > "$work/examples/$e.yaml"
   [ -n "$extra" ] && printf '%s\n' "$extra" >> "$work/examples/$e.yaml"
 done

@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # The pseudo-time relaxation (solver/model/kb_model_solve.c relax; docs/model.md
 # "Solver") on a case that needs it: the GC4 implant (examples/gc4-implant.yaml,
-# CAD meshes with only their pose) on the third knee bend of subject JW's
-# MEASURED squat (data/gc4/; AP shear not measured, applied as 0). Its
-# equilibrium path folds at step 217 (69.6 deg): without the relaxation
-# (KB_NO_RELAX=1) Newton, continuation and step bisection all stall there and
-# the cycle stops (exit 3); with it every step converges, the relaxed steps are
-# flagged in the state (column relaxed) and in the log, and each is a true
+# CAD meshes with only their pose) WITHOUT friction (materials.friction: 0, a
+# common modelling choice) on the third knee bend of subject JW's MEASURED
+# squat (data/gc4/; AP shear not measured, applied as 0). With nothing but the
+# shallow dish's conformity holding the tibia's AP position its equilibrium
+# path folds (at step 232, 75 deg, on the code of 21 Dec 2026): without the
+# relaxation (KB_NO_RELAX=1) Newton, continuation and step bisection all stall
+# there and the cycle stops (exit 3); with it every step converges, the relaxed
+# steps are flagged in the state (column relaxed) and in the log, and each is a
+# true
 # equilibrium: its residual is below the solver tolerance (0.1 N) and the
 # tibiofemoral contact force equals -F^B (docs/model.md section 5), checked
 # here from timeseries.csv to 0.5 N; the report's validation section counts
@@ -23,6 +26,7 @@ check() { # name, condition (command string)
   --out "$work/loads" -q
 check "the squat converts" "[ -s $work/loads/kneebend-3.csv ]"
 { echo "name: relax"; echo "design:"; echo "  from: $src/examples/gc4-implant.yaml"
+  echo "materials:"; echo "  friction: 0"
   echo "loads:"; echo "  cycles:"
   echo "    - {cycle: kneebend, file: $work/loads/kneebend-3.csv, label: kneebend-3}"; } > "$work/study.yaml"
 
