@@ -284,7 +284,7 @@ static int write_manifest(const char *tmp_dir, worker *ws, int n, kb_error *err)
     char rel[300];
     for (int i = 0; i < n && rc == KB_OK; i++)
         if (ws[i].video_done) {
-            snprintf(rel, sizeof rel, "render/%s", ws[i].video_name);
+            snprintf(rel, sizeof rel, "render/%.*s", (int)sizeof ws[i].video_name, ws[i].video_name);
             rc = kb__manifest_row(&w, "video", kb_render_view_name(ws[i].view), NULL, -1, NAN,
                                          rel, path, err);
         }

@@ -260,7 +260,7 @@ static int open_attr(hid_t obj, const char *file, const char *name, hid_t *attr,
 int kb__h5_read_attr_string(hid_t obj, const char *file, const char *name, char **out,
                             kb_error *err)
 {
-    hid_t a;
+    hid_t a = H5I_INVALID_HID;
     *out = NULL;
     KB_CALL(open_attr(obj, file, name, &a, err));
     int rc = read_string(a, 1, file, name, out, err);
@@ -271,7 +271,7 @@ int kb__h5_read_attr_string(hid_t obj, const char *file, const char *name, char 
 static int read_attr_number(hid_t obj, const char *file, const char *name, hid_t mem_type,
                             void *out, kb_error *err)
 {
-    hid_t a;
+    hid_t a = H5I_INVALID_HID;
     KB_CALL(open_attr(obj, file, name, &a, err));
     hid_t t = H5Aget_type(a), space = H5Aget_space(a);
     H5T_class_t cls = H5Tget_class(t);

@@ -258,7 +258,7 @@ static void allowed_keys(const char *path, char *buf, size_t size)
 /* ================================================================ key line table */
 
 typedef struct key_line {
-    char path[KEY_PATH_MAX];
+    char path[KEY_PATH_MAX + 16]; /* a cycle entry path[i] too */
     int line;
 } key_line;
 

@@ -1578,7 +1578,7 @@ static void test_von_mises_video(void **state)
 /* The command line: exit codes and messages. */
 static int run_cli(const char *args, const char *env, char *out, size_t n)
 {
-    char cmd[2000];
+    char cmd[4200];
     snprintf(cmd, sizeof cmd, "%s '%s' %s 2>&1", env ? env : "", kneebench_exe, args);
     FILE *p = popen(cmd, "r");
     if (!p)

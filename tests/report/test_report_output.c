@@ -41,7 +41,9 @@ static int exists(const char *path)
     return stat(path, &st) == 0;
 }
 
-static char *slurp(const char *path)
+/* not inlined: GCC 12 at -O3 then takes the returned heap text for the
+ * local pointer variable and warns of a dangling pointer */
+__attribute__((noinline)) static char *slurp(const char *path)
 {
     char *text = NULL;
     kb_error err = {0};
