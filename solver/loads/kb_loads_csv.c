@@ -140,6 +140,8 @@ static int parse_header(const kb__load_raw *raw, const kb_csv_reader *r, layout 
     lay->names[0] = '\0';
     for (int i = 0; i < lay->n_fields; i++) {
         const char *name = kb_csv_field(r, i);
+        if (!name) /* not for i < n_fields; said so that GCC's -O3 analysis knows it */
+            name = "";
         size_t len = strlen(lay->names);
         snprintf(lay->names + len, sizeof lay->names - len, "%s%s", i ? ", " : "", name);
         /* the measured reference columns of a MEASURED file (not loads) */
