@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # The pseudo-time relaxation (solver/model/kb_model_solve.c relax; docs/model.md
 # "Solver") on a case that needs it: the GC4 implant (examples/gc4-implant.yaml,
-# CAD meshes with only their pose) on the third knee bend of subject JW's
-# MEASURED squat (data/gc4/; AP shear not measured, applied as 0). Its
-# equilibrium path folds at step 217 (69.6 deg): without the relaxation
+# CAD meshes with only their pose), frictionless (materials.friction: 0), on
+# the third knee bend of subject JW's MEASURED squat (data/gc4/; AP shear not
+# measured, applied as 0). Its equilibrium path folds at step 232 (75.1 deg;
+# with the default friction it no longer folds since the femur's field is
+# the Phong surface with shape factor 1/2 and crease normals, docs/geometry.md;
+# it folded at step 217 on the earlier field): without the relaxation
 # (KB_NO_RELAX=1) Newton, continuation and step bisection all stall there and
 # the cycle stops (exit 3); with it every step converges, the relaxed steps are
 # flagged in the state (column relaxed) and in the log, and each is a true
@@ -22,6 +25,7 @@ check() { # name, condition (command string)
   --out "$work/loads" -q
 check "the squat converts" "[ -s $work/loads/kneebend-3.csv ]"
 { echo "name: relax"; sed -n '/^design:/,$p' "$src/examples/gc4-implant.yaml" | sed "s#\.\./data/gc4#$src/data/gc4#"
+  printf 'materials:\n  friction: 0\n'
   echo "loads:"; echo "  cycles:"
   echo "    - {cycle: kneebend, file: $work/loads/kneebend-3.csv, label: kneebend-3}"; } > "$work/study.yaml"
 
