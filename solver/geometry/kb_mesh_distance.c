@@ -415,28 +415,39 @@ static double side(const kb__mesh_sdf *s, int32_t bt, int bf, const double p[3],
     return dot(d, pn) >= 0 ? 1.0 : -1.0;
 }
 
-double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
+/* The exact signed distance of p to the mesh: its nearest triangle (-1 for
+ * an empty mesh; then *dist = INFINITY and ge = 0), the feature and point
+ * bq there, and the unit gradient ge (the face normal on the surface). */
+static int32_t exact_distance(const kb__mesh_sdf *s, const double p[3], double bq[3], int *bf,
+                              double *dist, double ge[3])
 {
-    const kb__mesh_sdf *s = sdf;
-    double bq[3] = {0, 0, 0}, best;
-    int bf;
-    int32_t bt = nearest(s, p, bq, &bf, &best);
+    double best;
+    int32_t bt = nearest(s, p, bq, bf, &best);
     if (bt < 0) {
-        if (grad)
-            grad[0] = grad[1] = grad[2] = 0;
-        return INFINITY;
+        ge[0] = ge[1] = ge[2] = 0;
+        *dist = INFINITY;
+        return bt;
     }
     double d[3];
     sub(p, bq, d);
-    double dist = sqrt(best), sign = side(s, bt, bf, p, bq);
-    if (grad) {
-        if (dist > 1e-12)
-            for (int a = 0; a < 3; a++)
-                grad[a] = sign * d[a] / dist;
-        else
-            memcpy(grad, s->face_n + 3 * bt, 3 * sizeof(double));
-    }
-    return sign * dist;
+    double len = sqrt(best), sign = side(s, bt, *bf, p, bq);
+    if (len > 1e-12)
+        for (int a = 0; a < 3; a++)
+            ge[a] = sign * d[a] / len;
+    else
+        memcpy(ge, s->face_n + 3 * bt, 3 * sizeof(double));
+    *dist = sign * len;
+    return bt;
+}
+
+double kb__mesh_sdf_eval(const void *sdf, const double p[3], double grad[3])
+{
+    double bq[3] = {0, 0, 0}, ge[3], dist;
+    int bf;
+    exact_distance(sdf, p, bq, &bf, &dist, ge);
+    if (grad)
+        memcpy(grad, ge, sizeof ge);
+    return dist;
 }
 
 /* Barycentric coordinates of q (a point of triangle abc's plane), clamped
@@ -486,23 +497,14 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
 {
     const kb__mesh_sdf *s = sdf;
     const kb_mesh *m = s->m;
-    double bq[3] = {0, 0, 0}, best;
+    double bq[3] = {0, 0, 0}, ge[3], ex;
     int bf;
-    int32_t bt = nearest(s, p, bq, &bf, &best);
+    int32_t bt = exact_distance(s, p, bq, &bf, &ex, ge);
     if (bt < 0) {
         if (grad)
             grad[0] = grad[1] = grad[2] = 0;
         return INFINITY;
     }
-    double d[3];
-    sub(p, bq, d);
-    double dist = sqrt(best), sign = side(s, bt, bf, p, bq);
-    double ge[3];
-    if (dist > 1e-12)
-        for (int a = 0; a < 3; a++)
-            ge[a] = sign * d[a] / dist;
-    else
-        memcpy(ge, s->face_n + 3 * bt, sizeof ge);
     /* Phong surface over the nearest triangle: the interpolated unit corner
      * normal ns at the nearest point (the vertex normals, or at a crease
      * vertex the normal of this triangle's side: corner_normals) and the
@@ -556,7 +558,6 @@ double kb__mesh_sdf_eval_smooth(const void *sdf, const double p[3], double grad[
         double t = fmin(1.0, fmax(0.0, (c - 0.8) / 0.15));
         wgt = omega * t * t * (3.0 - 2.0 * t);
     }
-    double ex = sign * dist;
     if (wgt <= 0.0) {
         if (grad)
             memcpy(grad, ge, sizeof ge);
