@@ -6,10 +6,7 @@
 set -u
 kb="$1"; src="$2"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-pass=0; fail=0
-check() { # name, condition (command string)
-  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
-}
+. "$(dirname "$0")/check.sh"
 "$kb" --help > "$work/help" 2>&1;            check "--help exits 0" "[ $? -eq 0 ]"
 check "--help lists commands and exit codes" "grep -q 'geometry' $work/help && grep -q 'Exit codes' $work/help && grep -q SYNTHETIC $work/help"
 "$kb" --version > "$work/ver";              check "--version names the git revision" "grep -q 'git ' $work/ver"
@@ -68,5 +65,4 @@ check "run with a bad study exits 2 naming the key, and writes nothing" "[ $rc -
 check "the full verify passes, with the FE insert's Hertz checks, and writes verify.csv" "[ $rc -eq 0 ] && grep -q 'all checks passed' $work/v && grep -Eq 'FE insert, Hertz sphere: approach +PASS' $work/v && grep -Eq 'FE insert, Hertz sphere: contact area +PASS' $work/v && grep -q 'Hertz' $work/verify_out/verify.csv"
 "$kb" verify --out > /dev/null 2> "$work/e"; rc=$?
 check "verify --out without a directory is a usage error" "[ $rc -eq 2 ]"
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+check_summary

@@ -5,10 +5,7 @@
 set -u
 kb="$1"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-pass=0; fail=0
-check() { # name, condition (command string)
-  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
-}
+. "$(dirname "$0")/check.sh"
 cd "$work"
 "$kb" > out.txt 2> err.txt; rc=$?
 check "the default job exits 0" "[ $rc -eq 0 ]"
@@ -26,5 +23,4 @@ check "report.html and assets/" "[ -s out/default/report.html ] && [ -d out/defa
 pdftotext -f 1 -l 1 out/default/report.pdf page1.txt 2> /dev/null
 check "the PDF's first page says SYNTHETIC" "grep -q SYNTHETIC page1.txt"
 check "no temporary directories are left" "! ls -a out | grep -q tmp"
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+check_summary

@@ -7,10 +7,7 @@
 set -u
 kb="$1"; src="$2"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-pass=0; fail=0
-check() { # name, condition (command string)
-  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
-}
+. "$(dirname "$0")/check.sh"
 "$kb" run "$src/examples/deformable.yaml" --cycle kneebend --out "$work/d" --no-render \
   > "$work/o" 2> "$work/e"; rc=$?
 check "deformable knee bend exits 0" "[ $rc -eq 0 ]"
@@ -30,5 +27,4 @@ check "vonmises on the rigid baseline is refused (exit 2)" "[ $rc -eq 2 ] && gre
 check "report exits 0" "[ $rc -eq 0 ]"
 check "the report compares rigid and deformable" "grep -q 'Rigid vs deformable' $work/d/report.html && grep -q 'peak PF' $work/d/report.html"
 check "and says it is a model-to-model comparison of synthetic loads" "grep -q 'MODEL-TO-MODEL' $work/d/report.html"
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+check_summary

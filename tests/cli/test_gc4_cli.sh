@@ -10,10 +10,7 @@
 set -u
 kb="$1"; src="$2"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-pass=0; fail=0
-check() { # name, condition (command string)
-  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
-}
+. "$(dirname "$0")/check.sh"
 "$kb" geometry "$src/examples/gc4-implant.yaml" --out "$work/g" > "$work/o" 2> "$work/e"
 check "geometry builds the GC4 implant" "[ $? -eq 0 ]"
 check "the femur's sliver fins are repaired with a warning" "grep -q 'Femoral_Component.stl: repaired: .* 2 pairs of coincident opposite triangles' $work/e"
@@ -57,5 +54,4 @@ check "mixed design: 601/601 steps" "grep -q 'kneebend *601/601' $work/mo"
 mpf=$(awk -F, 'NR == 2 { for (i = 1; i <= NF; i++) c[$i] = i; next } NR > 2 && $c["F_pf_N"] > m { m = $c["F_pf_N"] } END { printf "%.1f", m }' "$work/mrun/kneebend/timeseries.csv")
 check "mixed design: knee bend peak PF $mpf N within 1.5-4.5 BW" "awk -v f=$mpf 'BEGIN { exit !(f >= 1.5 * 981 && f <= 4.5 * 981) }'"
 grep kneebend "$work/mo"
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+check_summary

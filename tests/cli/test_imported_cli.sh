@@ -11,10 +11,7 @@
 set -u
 kb="$1"; src="$2"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-pass=0; fail=0
-check() { # name, condition (command string)
-  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
-}
+. "$(dirname "$0")/check.sh"
 steps=150 # both sides of every comparison use the same steps
 for f in stl obj ply; do
   "$kb" geometry --out "$work/g_$f" --format $f -q > /dev/null 2>&1
@@ -86,5 +83,4 @@ printf "$(printf '\\%03o\\%03o\\%03o\\%03o' $(( (n-1) & 255 )) $(( ((n-1) >> 8) 
 printf 'design:\n  insert: {file: hole.stl}\n' > "$work/hole.yaml"
 "$kb" geometry "$work/hole.yaml" --out "$work/hg" > /dev/null 2> "$work/e"; rc=$?
 check "an open mesh is refused with exit 2, the count and location of its open edges" "[ $rc -eq 2 ] && grep -q 'hole.stl: the mesh is open after repair: 3 open edges' $work/e && grep -q 'first at (' $work/e"
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+check_summary

@@ -18,10 +18,7 @@
 set -u
 kb="$1"; src="$2"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-pass=0; fail=0
-check() { # name, condition (command string)
-  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
-}
+. "$(dirname "$0")/check.sh"
 "$kb" loads convert "$src/data/gc4/jw_2legsquat1_knee_forces.csv" --format etibia --cycle kneebend \
   --out "$work/loads" -q
 check "the squat converts" "[ -s $work/loads/kneebend-3.csv ]"
@@ -65,5 +62,4 @@ csv_relaxed=$(awk -F, '/^group,/ { for (i = 1; i <= NF; i++) c[$i] = i; next }
 check "validation.csv: relaxed_steps of kneebend-3 = the state's count ($csv_relaxed vs $n_relaxed)" "[ \"$csv_relaxed\" = \"$n_relaxed\" ]"
 if [ "$n_relaxed" -eq 1 ]; then listed="1 (step $first_relaxed)"; else listed="$n_relaxed (steps $first_relaxed, "; fi
 check "report.html: the repetition's row lists its relaxed steps ('$listed')" "grep -q '<td class=\"num\">$listed' $work/relax/report.html && grep -q '<th>relaxed steps</th>' $work/relax/report.html"
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+check_summary

@@ -11,10 +11,7 @@
 set -u
 kb="$1"; src="$2"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
-pass=0; fail=0
-check() { # name, condition (command string)
-  if eval "$2"; then pass=$((pass+1)); else fail=$((fail+1)); echo "FAIL: $1"; fi
-}
+. "$(dirname "$0")/check.sh"
 squat="$src/data/gc4/jw_2legsquat1_knee_forces.csv"
 
 "$kb" loads convert "$squat" --format etibia --cycle kneebend --out "$work/l" > "$work/o" 2>&1; rc=$?
@@ -129,5 +126,4 @@ EOF
 check "validation numbers equal an independent computation from timeseries.csv" "tail -1 $work/py | grep -q '^ok$'"
 grep -q '^ok$' "$work/py" || cat "$work/py"
 
-echo "test_validate_cli: $pass passed, $fail failed"
-[ $fail -eq 0 ]
+check_summary
