@@ -174,6 +174,19 @@ static void phong_vs_facets(const char *what, const kb_mesh *m, const double *cu
     kb_free(offs);
 }
 
+/* The box of the femur's vertices grown by 3.5 mm (the field's 3 mm band
+ * and a margin), mm. */
+static void femur_box(const kb_mesh *m, double lo[3], double hi[3])
+{
+    for (int a = 0; a < 3; a++)
+        lo[a] = INFINITY, hi[a] = -INFINITY;
+    for (size_t v = 0; v < m->n_vertices; v++)
+        for (int a = 0; a < 3; a++) {
+            lo[a] = fmin(lo[a], m->vertices[3 * v + a] - 3.5);
+            hi[a] = fmax(hi[a], m->vertices[3 * v + a] + 3.5);
+        }
+}
+
 int main(int argc, char **argv)
 {
     const char *path = argc > 1 ? argv[1] : "examples/gc4-implant.yaml";
@@ -258,13 +271,7 @@ int main(int argc, char **argv)
      * mm, this box) built from the exact distance instead */
     {
         double lo[3], hi[3];
-        for (int a = 0; a < 3; a++)
-            lo[a] = INFINITY, hi[a] = -INFINITY;
-        for (size_t v = 0; v < m->n_vertices; v++)
-            for (int a = 0; a < 3; a++) {
-                lo[a] = fmin(lo[a], m->vertices[3 * v + a] - 3.5);
-                hi[a] = fmax(hi[a], m->vertices[3 * v + a] + 3.5);
-            }
+        femur_box(m, lo, hi);
         kb_distance_field *fe = NULL;
         double t0 = kb_now(), c1 = cpu_now();
         if (kb__distance_build_ex(kb__mesh_sdf_eval, sdf, lo, hi, 0.35, 3.0, 2, 1, &fe, &err) != KB_OK) {
@@ -288,13 +295,7 @@ int main(int argc, char **argv)
         double tb = 0;
         if (spacing[s] > 0) {
             double lo[3], hi[3];
-            for (int a = 0; a < 3; a++)
-                lo[a] = INFINITY, hi[a] = -INFINITY;
-            for (size_t v = 0; v < m->n_vertices; v++)
-                for (int a = 0; a < 3; a++) {
-                    lo[a] = fmin(lo[a], m->vertices[3 * v + a] - 3.5);
-                    hi[a] = fmax(hi[a], m->vertices[3 * v + a] + 3.5);
-                }
+            femur_box(m, lo, hi);
             double t0 = kb_now();
             if (kb__distance_build_ex(kb__mesh_sdf_eval_smooth, sdf, lo, hi, spacing[s], 3.0, 2, 1, &own, &err) != KB_OK) {
                 fprintf(stderr, "bench_implant_import: %s\n", err.message);
