@@ -57,6 +57,18 @@ static void assert_same_study(const kb_study *a, const kb_study *b)
     assert_memory_equal(&x, &y, sizeof x);
 }
 
+/* Writing s and loading it back gives the same study (assert_same_study). */
+static void assert_round_trip(const kb_study *s)
+{
+    char tmp[64];
+    kb_study back;
+    kb_error err = {0};
+    write_temp(s, tmp);
+    KB_ASSERT_OK(kb_study_load(tmp, &back, &err), &err);
+    assert_same_study(s, &back);
+    unlink(tmp);
+}
+
 static void test_defaults_valid(void **state)
 {
     (void)state;
@@ -159,12 +171,7 @@ static void test_partial_file(void **state)
     assert_string_equal(s.loads.cycles[0].file, expected);
 
     /* write -> load gives the same study (paths are absolute by now) */
-    char tmp[64];
-    kb_study back;
-    write_temp(&s, tmp);
-    KB_ASSERT_OK(kb_study_load(tmp, &back, &err), &err);
-    assert_same_study(&s, &back);
-    unlink(tmp);
+    assert_round_trip(&s);
     assert_int_equal(kb_alloc_live(), live);
 }
 
@@ -193,12 +200,7 @@ static void test_mesh_file(void **state)
     assert_true(isnan(s.design.landmarks.mcl_tibia_mm[0]) && isnan(s.design.landmarks.patella_centre_mm[2]));
     assert_int_equal(s.loads.n_cycles, 3);
 
-    char tmp[64];
-    kb_study back;
-    write_temp(&s, tmp);
-    KB_ASSERT_OK(kb_study_load(tmp, &back, &err), &err);
-    assert_same_study(&s, &back);
-    unlink(tmp);
+    assert_round_trip(&s);
 }
 
 static void test_strings_round_trip(void **state)
@@ -410,12 +412,7 @@ static void test_design_from(void **state)
     memcpy(&mine.patella, &ref.design.patella, sizeof mine.patella);
     assert_memory_equal(&mine, &ref.design, sizeof mine);
     /* the resolved study needs no other file */
-    char tmp[64];
-    kb_study back;
-    write_temp(&s, tmp);
-    KB_ASSERT_OK(kb_study_load(tmp, &back, &err), &err);
-    assert_same_study(&s, &back);
-    unlink(tmp);
+    assert_round_trip(&s);
     assert_int_equal(kb_alloc_live(), live);
 }
 
