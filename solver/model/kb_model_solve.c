@@ -281,19 +281,15 @@ static double step_scale(const kb_model *m, const double *dq)
     return s;
 }
 
-/* Levenberg-Marquardt step for a nearly singular Jacobian (a Newton step
- * that the trust box would shrink a hundredfold, e.g. a patella free to
- * spin in a symmetric groove): minimises |W (R + J dq)|^2 + lambda
- * |D dq|^2 with W the residual scaling of kb_model_residual_norm and D^2
- * the diagonal of J^T W^2 J, increasing lambda until the step fits the box.
- * Returns 0, or -1 if no damped system could be solved. */
-static int lm_step(const kb_model *m, const double *J, const double *R, double *dq)
+/* The weighted normal equations of the least-squares step: JtJ = J^T W^2 J
+ * and g = -J^T W^2 R (n x n and n, W the residual scaling of
+ * kb_model_residual_norm). */
+static void normal_equations(const kb_model *m, const double *J, const double *R, double *JtJ, double *g)
 {
     const int n = m->n;
-    double w[KB_NQ], A[KB_NQ * KB_NQ], g[KB_NQ];
+    double w[KB_NQ];
     for (int i = 0; i < n; i++)
         w[i] = residual_scale(i) * residual_scale(i);
-    double JtJ[KB_NQ * KB_NQ];
     for (int a = 0; a < n; a++) {
         g[a] = 0.0;
         for (int r = 0; r < n; r++)
@@ -305,6 +301,19 @@ static int lm_step(const kb_model *m, const double *J, const double *R, double *
             JtJ[a * n + b] = acc;
         }
     }
+}
+
+/* Levenberg-Marquardt step for a nearly singular Jacobian (a Newton step
+ * that the trust box would shrink a hundredfold, e.g. a patella free to
+ * spin in a symmetric groove): minimises |W (R + J dq)|^2 + lambda
+ * |D dq|^2 with W the residual scaling of kb_model_residual_norm and D^2
+ * the diagonal of J^T W^2 J, increasing lambda until the step fits the box.
+ * Returns 0, or -1 if no damped system could be solved. */
+static int lm_step(const kb_model *m, const double *J, const double *R, double *dq)
+{
+    const int n = m->n;
+    double A[KB_NQ * KB_NQ], g[KB_NQ], JtJ[KB_NQ * KB_NQ];
+    normal_equations(m, J, R, JtJ, g);
     for (double lambda = 1e-6; lambda <= 1e6; lambda *= 10.0) {
         memcpy(A, JtJ, sizeof(double) * (size_t)n * (size_t)n);
         for (int a = 0; a < n; a++) {
@@ -323,20 +332,8 @@ static int lm_step(const kb_model *m, const double *J, const double *R, double *
 static int damped_step(const kb_model *m, const double *J, const double *R, double lambda, double *dq)
 {
     const int n = m->n;
-    double w[KB_NQ], A[KB_NQ * KB_NQ];
-    for (int i = 0; i < n; i++)
-        w[i] = residual_scale(i) * residual_scale(i);
-    for (int a = 0; a < n; a++) {
-        dq[a] = 0.0;
-        for (int r = 0; r < n; r++)
-            dq[a] -= J[r * n + a] * w[r] * R[r];
-        for (int b = 0; b < n; b++) {
-            double acc = 0.0;
-            for (int r = 0; r < n; r++)
-                acc += J[r * n + a] * w[r] * J[r * n + b];
-            A[a * n + b] = acc;
-        }
-    }
+    double A[KB_NQ * KB_NQ];
+    normal_equations(m, J, R, A, dq);
     for (int a = 0; a < n; a++)
         A[a * n + a] *= 1.0 + lambda;
     return dense_solve(n, A, dq);
